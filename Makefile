@@ -1,0 +1,56 @@
+# scppl: every entry point. `make run` and `make test` work on a fresh clone.
+SHELL := /bin/bash
+VENV ?= .venv
+PY := $(VENV)/bin/python
+PIP := $(VENV)/bin/pip
+export VIRTUAL_ENV := $(abspath $(VENV))
+export PATH := $(abspath $(VENV))/bin:$(PATH)
+
+.PHONY: install venv build run test test-rust test-py bench lint fmt clean
+
+$(PY):
+	python3 -m venv $(VENV)
+	$(PIP) install --upgrade pip
+
+# Python deps are pinned in requirements.txt; the stamp makes re-runs instant.
+$(VENV)/.deps: requirements.txt | $(PY)
+	$(PIP) install -r requirements.txt
+	touch $@
+
+venv: $(VENV)/.deps
+
+# Builds the Rust core in release mode and installs it into the venv (editable).
+build: venv
+	$(VENV)/bin/maturin develop --release --quiet
+
+install: build
+
+run: install
+	$(VENV)/bin/scppl reproduce --quick --out results/quick
+
+test: install test-rust test-py
+
+test-rust:
+	cargo test --workspace --release
+
+test-py: install
+	$(PY) -m pytest -q tests
+
+bench: install
+	cargo bench --workspace
+	$(PY) benches/env_throughput.py
+
+lint: venv
+	cargo fmt --all -- --check
+	cargo clippy --workspace --all-targets --release -- -D warnings
+	$(VENV)/bin/ruff check python tests benches
+	$(VENV)/bin/ruff format --check python tests benches
+
+fmt: venv
+	cargo fmt --all
+	$(VENV)/bin/ruff format python tests benches
+	$(VENV)/bin/ruff check --fix python tests benches
+
+clean:
+	cargo clean
+	rm -rf $(VENV)

@@ -1,0 +1,320 @@
+//! The terrain grid every part of scppl shares: heights and surface classes on a
+//! regular grid, with bilinear height and normal queries.
+//!
+//! Conventions (DESIGN.md §2): `heights[row * cols + col]`, row ↔ world y,
+//! col ↔ world x, origin at the grid centre, `cell_size` in metres, z up.
+//! Column `c` sits at `x = (c − (cols − 1)/2) · cell_size`, row `r` at
+//! `y = (r − (rows − 1)/2) · cell_size`.
+
+use parry3d::math::Vector;
+
+/// What a patch of ground is made of; colours the camera and correlates with slope.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+#[repr(u8)]
+pub enum SurfaceClass {
+    /// Gentle, smooth ground.
+    #[default]
+    Grass = 0,
+    /// Moderate slopes and bare soil.
+    Dirt = 1,
+    /// Rough ground.
+    Gravel = 2,
+    /// Steep or rocky ground.
+    Rock = 3,
+}
+
+impl SurfaceClass {
+    /// All classes, in the order of their `u8` codes.
+    pub const ALL: [SurfaceClass; 4] = [Self::Grass, Self::Dirt, Self::Gravel, Self::Rock];
+
+    /// The class with this code, or `None` past 3.
+    pub fn from_code(code: u8) -> Option<Self> {
+        Self::ALL.get(code as usize).copied()
+    }
+}
+
+/// Why a heightfield could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum HeightfieldError {
+    /// Fewer than 2 rows or columns.
+    #[error("heightfield must be at least 2x2, got {rows}x{cols}")]
+    TooSmall {
+        /// Rows given.
+        rows: usize,
+        /// Columns given.
+        cols: usize,
+    },
+    /// The cell size is not a positive finite number.
+    #[error("cell_size must be a positive finite number of metres, got {0}")]
+    BadCellSize(f32),
+    /// A height is NaN or infinite.
+    #[error("heights must be finite, found {value} at row {row}, col {col}")]
+    NonFinite {
+        /// Row of the bad value.
+        row: usize,
+        /// Column of the bad value.
+        col: usize,
+        /// The bad value.
+        value: f32,
+    },
+    /// A data array has the wrong length for `rows × cols`.
+    #[error("{what} has {got} values, expected rows*cols = {expected}")]
+    SizeMismatch {
+        /// Which array.
+        what: &'static str,
+        /// Expected length.
+        expected: usize,
+        /// Given length.
+        got: usize,
+    },
+}
+
+/// A regular height grid with a surface-class map.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Heightfield {
+    rows: usize,
+    cols: usize,
+    cell_size: f32,
+    heights: Vec<f32>,
+    surface: Vec<SurfaceClass>,
+    min_height: f32,
+    max_height: f32,
+}
+
+impl Heightfield {
+    /// Builds a heightfield from row-major heights (metres), every cell grass.
+    ///
+    /// `cell_size` is the grid spacing in metres. Errors when the grid is smaller
+    /// than 2×2, the cell size is not positive and finite, or a height is not finite.
+    pub fn new(
+        rows: usize,
+        cols: usize,
+        cell_size: f32,
+        heights: Vec<f32>,
+    ) -> Result<Self, HeightfieldError> {
+        if rows < 2 || cols < 2 {
+            return Err(HeightfieldError::TooSmall { rows, cols });
+        }
+        if !(cell_size.is_finite() && cell_size > 0.0) {
+            return Err(HeightfieldError::BadCellSize(cell_size));
+        }
+        if heights.len() != rows * cols {
+            return Err(HeightfieldError::SizeMismatch {
+                what: "heights",
+                expected: rows * cols,
+                got: heights.len(),
+            });
+        }
+        if let Some(i) = heights.iter().position(|h| !h.is_finite()) {
+            return Err(HeightfieldError::NonFinite {
+                row: i / cols,
+                col: i % cols,
+                value: heights[i],
+            });
+        }
+        let min_height = heights.iter().copied().fold(f32::INFINITY, f32::min);
+        let max_height = heights.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        Ok(Self {
+            rows,
+            cols,
+            cell_size,
+            heights,
+            surface: vec![SurfaceClass::Grass; rows * cols],
+            min_height,
+            max_height,
+        })
+    }
+
+    /// A flat grid at height `z` (handy for tests).
+    pub fn flat(rows: usize, cols: usize, cell_size: f32, z: f32) -> Result<Self, HeightfieldError> {
+        Self::new(rows, cols, cell_size, vec![z; rows * cols])
+    }
+
+    /// Replaces the surface-class map (row-major, same layout as the heights).
+    pub fn with_surface(mut self, surface: Vec<SurfaceClass>) -> Result<Self, HeightfieldError> {
+        if surface.len() != self.rows * self.cols {
+            return Err(HeightfieldError::SizeMismatch {
+                what: "surface",
+                expected: self.rows * self.cols,
+                got: surface.len(),
+            });
+        }
+        self.surface = surface;
+        Ok(self)
+    }
+
+    /// Number of rows (along y).
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+    /// Number of columns (along x).
+    pub fn cols(&self) -> usize {
+        self.cols
+    }
+    /// Grid spacing in metres.
+    pub fn cell_size(&self) -> f32 {
+        self.cell_size
+    }
+    /// Row-major heights in metres.
+    pub fn heights(&self) -> &[f32] {
+        &self.heights
+    }
+    /// Row-major surface classes.
+    pub fn surface(&self) -> &[SurfaceClass] {
+        &self.surface
+    }
+    /// Lowest height in the grid.
+    pub fn min_height(&self) -> f32 {
+        self.min_height
+    }
+    /// Highest height in the grid.
+    pub fn max_height(&self) -> f32 {
+        self.max_height
+    }
+    /// Extent in x (metres): `(cols − 1) · cell_size`.
+    pub fn size_x(&self) -> f32 {
+        (self.cols - 1) as f32 * self.cell_size
+    }
+    /// Extent in y (metres): `(rows − 1) · cell_size`.
+    pub fn size_y(&self) -> f32 {
+        (self.rows - 1) as f32 * self.cell_size
+    }
+    /// Smallest x on the grid (metres).
+    pub fn min_x(&self) -> f32 {
+        -0.5 * self.size_x()
+    }
+    /// Smallest y on the grid (metres).
+    pub fn min_y(&self) -> f32 {
+        -0.5 * self.size_y()
+    }
+
+    /// World x of column `col`.
+    pub fn x_of_col(&self, col: usize) -> f32 {
+        self.min_x() + col as f32 * self.cell_size
+    }
+    /// World y of row `row`.
+    pub fn y_of_row(&self, row: usize) -> f32 {
+        self.min_y() + row as f32 * self.cell_size
+    }
+    /// Height stored at (row, col).
+    pub fn height(&self, row: usize, col: usize) -> f32 {
+        self.heights[row * self.cols + col]
+    }
+    /// Surface class stored at (row, col).
+    pub fn surface_class(&self, row: usize, col: usize) -> SurfaceClass {
+        self.surface[row * self.cols + col]
+    }
+
+    /// Whether (x, y) lies on the grid.
+    pub fn contains(&self, x: f32, y: f32) -> bool {
+        let (u, v) = self.grid_coords(x, y);
+        (0.0..=(self.cols - 1) as f32).contains(&u) && (0.0..=(self.rows - 1) as f32).contains(&v)
+    }
+
+    /// Continuous (col, row) coordinates of a world point.
+    pub fn grid_coords(&self, x: f32, y: f32) -> (f32, f32) {
+        ((x - self.min_x()) / self.cell_size, (y - self.min_y()) / self.cell_size)
+    }
+
+    /// Cell (row, col) holding (x, y) and the fractions inside it, clamped to the grid.
+    fn cell(&self, x: f32, y: f32) -> (usize, usize, f32, f32) {
+        let (u, v) = self.grid_coords(x, y);
+        let u = u.clamp(0.0, (self.cols - 1) as f32);
+        let v = v.clamp(0.0, (self.rows - 1) as f32);
+        let c = (u.floor() as usize).min(self.cols - 2);
+        let r = (v.floor() as usize).min(self.rows - 2);
+        (r, c, u - c as f32, v - r as f32)
+    }
+
+    /// Bilinear height at (x, y); points off the grid take the nearest edge value.
+    pub fn height_at(&self, x: f32, y: f32) -> f32 {
+        let (r, c, fu, fv) = self.cell(x, y);
+        let h00 = self.height(r, c);
+        let h01 = self.height(r, c + 1);
+        let h10 = self.height(r + 1, c);
+        let h11 = self.height(r + 1, c + 1);
+        let h0 = h00 + (h01 - h00) * fu;
+        let h1 = h10 + (h11 - h10) * fu;
+        h0 + (h1 - h0) * fv
+    }
+
+    /// Gradient (∂z/∂x, ∂z/∂y) of the bilinear surface at (x, y).
+    pub fn gradient_at(&self, x: f32, y: f32) -> (f32, f32) {
+        let (r, c, fu, fv) = self.cell(x, y);
+        let h00 = self.height(r, c);
+        let h01 = self.height(r, c + 1);
+        let h10 = self.height(r + 1, c);
+        let h11 = self.height(r + 1, c + 1);
+        let dx = ((h01 - h00) * (1.0 - fv) + (h11 - h10) * fv) / self.cell_size;
+        let dy = ((h10 - h00) * (1.0 - fu) + (h11 - h01) * fu) / self.cell_size;
+        (dx, dy)
+    }
+
+    /// Upward unit normal of the bilinear surface at (x, y).
+    pub fn normal_at(&self, x: f32, y: f32) -> Vector {
+        let (dx, dy) = self.gradient_at(x, y);
+        Vector::new(-dx, -dy, 1.0).normalize()
+    }
+
+    /// Surface class of the cell nearest to (x, y).
+    pub fn surface_at(&self, x: f32, y: f32) -> SurfaceClass {
+        let (u, v) = self.grid_coords(x, y);
+        let c = (u.round().max(0.0) as usize).min(self.cols - 1);
+        let r = (v.round().max(0.0) as usize).min(self.rows - 1);
+        self.surface_class(r, c)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn index_to_world_mapping_is_centred() {
+        // 3 rows × 5 cols at 0.5 m: x spans [-1, 1], y spans [-0.5, 0.5].
+        let mut h = vec![0.0; 15];
+        h[2 * 5 + 4] = 7.0; // last row (max y), last col (max x)
+        let hf = Heightfield::new(3, 5, 0.5, h).unwrap();
+        assert_eq!(hf.x_of_col(0), -1.0);
+        assert_eq!(hf.x_of_col(4), 1.0);
+        assert_eq!(hf.y_of_row(0), -0.5);
+        assert_eq!(hf.y_of_row(2), 0.5);
+        assert_eq!(hf.height_at(1.0, 0.5), 7.0);
+        assert_eq!(hf.height_at(-1.0, -0.5), 0.0);
+        // Halfway between the corner and its x-neighbour: bilinear mean.
+        assert!((hf.height_at(0.75, 0.5) - 3.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn normal_of_a_plane_is_exact() {
+        // z = 0.5 x  → normal ∝ (-0.5, 0, 1).
+        let (rows, cols, cs) = (4, 6, 0.25);
+        let h: Vec<f32> = (0..rows * cols)
+            .map(|i| 0.5 * (-(cols as f32 - 1.0) / 2.0 + (i % cols) as f32) * cs)
+            .collect();
+        let hf = Heightfield::new(rows, cols, cs, h).unwrap();
+        let n = hf.normal_at(0.1, 0.05);
+        let expect = Vector::new(-0.5, 0.0, 1.0).normalize();
+        assert!((n - expect).length() < 1e-5, "{n:?}");
+    }
+
+    #[test]
+    fn bad_input_is_a_typed_error() {
+        assert_eq!(
+            Heightfield::new(1, 5, 1.0, vec![0.0; 5]),
+            Err(HeightfieldError::TooSmall { rows: 1, cols: 5 })
+        );
+        assert!(matches!(
+            Heightfield::new(2, 2, 0.0, vec![0.0; 4]),
+            Err(HeightfieldError::BadCellSize(_))
+        ));
+        assert!(matches!(
+            Heightfield::new(2, 2, 1.0, vec![0.0, f32::NAN, 0.0, 0.0]),
+            Err(HeightfieldError::NonFinite { row: 0, col: 1, .. })
+        ));
+        assert!(matches!(
+            Heightfield::new(2, 2, 1.0, vec![0.0; 3]),
+            Err(HeightfieldError::SizeMismatch { .. })
+        ));
+    }
+}

@@ -1,0 +1,3 @@
+"""Type stubs for the compiled core ``scppl._native`` (crates/scppl_py)."""
+
+__version__: str
