@@ -1,9 +1,23 @@
-//! `scppl._native`: the thin pyo3 layer over `terrain_sim`. No simulation logic lives here.
+//! `scppl._native`: the thin pyo3 layer over `terrain_sim`. No simulation logic lives here:
+//! each file wraps one concept, and every Rust error or panic becomes a Python exception
+//! in `errors.rs`.
 
 use pyo3::prelude::*;
+
+mod convert;
+mod errors;
+mod planner;
+mod sim;
+mod terrain;
+mod vec_sim;
 
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_class::<terrain::PyTerrain>()?;
+    m.add_class::<sim::PySim>()?;
+    m.add_class::<sim::PySimSnapshot>()?;
+    m.add_class::<vec_sim::PyVecSim>()?;
+    m.add_function(wrap_pyfunction!(planner::plan_grid_path, m)?)?;
     Ok(())
 }

@@ -1,9 +1,88 @@
-//! Sensor hot-path benchmarks (filled in by the sensors work).
-use criterion::{criterion_group, criterion_main, Criterion};
+//! Sensor hot-path benchmarks on a 256 × 256-sample bumpy terrain (100 m at 0.39 m),
+//! the scene size the issue compares against (Embree: 675 LiDAR rays ≈ 120 µs).
+//!
+//! `cargo bench -p sensors`; each iteration renders from the next of 16 poses
+//! spread over the terrain, the body tilted to the local ground normal.
+use std::hint::black_box;
+use std::sync::Arc;
 
-fn placeholder(c: &mut Criterion) {
-    c.bench_function("noop", |b| b.iter(|| 1 + 1));
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use parry3d::math::{Pose, Rotation, Vector};
+use parry3d::query::{Ray, RayCast};
+use sensors::{cast_ray, Camera, CameraConfig, Lidar, LidarConfig, Scene, Sphere};
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+fn poses(scene: &Scene) -> Vec<Pose> {
+    let hf = &scene.terrain;
+    (0..16)
+        .map(|k| {
+            let a = k as f32 * 0.39;
+            let (x, y) = (30.0 * (1.7 * a).cos(), 30.0 * (1.1 * a).sin());
+            let tilt = Rotation::from_rotation_arc(Vector::Z, hf.normal_at(x, y));
+            let p = Vector::new(x, y, hf.height_at(x, y) + 0.1);
+            Pose::from_parts(p, tilt * Rotation::from_rotation_z(a * 2.3))
+        })
+        .collect()
 }
 
-criterion_group!(benches, placeholder);
+fn scene() -> Scene {
+    let goal = |x: f32, y: f32| Sphere { center: Vector::new(x, y, 1.5), radius: 0.5 };
+    Scene::new(Arc::new(common::bumpy(256, 100.0 / 255.0)))
+        .with_spheres(vec![goal(10.0, 5.0), goal(-20.0, 12.0), goal(3.0, -25.0)])
+}
+
+fn bench(c: &mut Criterion) {
+    let scene = scene();
+    let poses = poses(&scene);
+    let mut k = 0;
+    let mut next = || {
+        k = (k + 1) % poses.len();
+        &poses[k]
+    };
+
+    let mut lidar = Lidar::new(LidarConfig::default(), 0).unwrap();
+    let mut ranges = vec![0.0; 675];
+    let mut g = c.benchmark_group("lidar");
+    g.throughput(Throughput::Elements(675));
+    g.bench_function("scan_675", |b| {
+        b.iter(|| lidar.scan(&scene, next(), &mut ranges).unwrap())
+    });
+    // The same 675 beams through parry's HeightField and through our marcher.
+    let cfg = LidarConfig::default();
+    let beams: Vec<Vector> = (0..675)
+        .map(|i| Vector::new(cfg.beam_yaw(i).cos(), cfg.beam_yaw(i).sin(), 0.0))
+        .collect();
+    let (phf, ppose) = scene.terrain.to_parry();
+    g.bench_function("parry_675", |b| {
+        b.iter(|| {
+            let s = *next() * cfg.mount;
+            for d in &beams {
+                let ray = Ray::new(s.translation, s.rotation * *d);
+                black_box(phf.cast_ray(&ppose, &ray, 30.0, true));
+            }
+        })
+    });
+    g.bench_function("cast_ray_675", |b| {
+        b.iter(|| {
+            let s = *next() * cfg.mount;
+            for d in &beams {
+                black_box(cast_ray(&scene.terrain, s.translation, s.rotation * *d, 30.0));
+            }
+        })
+    });
+    g.finish();
+
+    let camera = Camera::new(CameraConfig::default()).unwrap();
+    let mut image = vec![0u8; camera.buffer_len()];
+    let mut g = c.benchmark_group("camera");
+    g.throughput(Throughput::Elements(64 * 64));
+    g.bench_function("frame_64x64", |b| {
+        b.iter(|| camera.render(&scene, next(), &mut image).unwrap())
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
 criterion_main!(benches);

@@ -6,7 +6,11 @@
 //! Column `c` sits at `x = (c − (cols − 1)/2) · cell_size`, row `r` at
 //! `y = (r − (rows − 1)/2) · cell_size`.
 
-use parry3d::math::Vector;
+use parry3d::math::{Pose, Rotation, Vector};
+use parry3d::shape::HeightField;
+use parry3d::utils::Array2;
+
+use crate::pyramid::MinMaxPyramid;
 
 /// What a patch of ground is made of; colours the camera and correlates with slope.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
@@ -79,6 +83,9 @@ pub struct Heightfield {
     surface: Vec<SurfaceClass>,
     min_height: f32,
     max_height: f32,
+    /// Min/max mip pyramid over the cells for the ray marcher; a pure function
+    /// of the heights, which never change after construction.
+    pyramid: MinMaxPyramid,
 }
 
 impl Heightfield {
@@ -114,11 +121,13 @@ impl Heightfield {
         }
         let min_height = heights.iter().copied().fold(f32::INFINITY, f32::min);
         let max_height = heights.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        let pyramid = MinMaxPyramid::new(rows, cols, &heights);
         Ok(Self {
             rows,
             cols,
             cell_size,
             heights,
+            pyramid,
             surface: vec![SurfaceClass::Grass; rows * cols],
             min_height,
             max_height,
@@ -262,6 +271,27 @@ impl Heightfield {
         let c = (u.round().max(0.0) as usize).min(self.cols - 1);
         let r = (v.round().max(0.0) as usize).min(self.rows - 1);
         self.surface_class(r, c)
+    }
+
+    /// The min/max pyramid the ray marcher skips empty space with.
+    pub(crate) fn pyramid(&self) -> &MinMaxPyramid {
+        &self.pyramid
+    }
+
+    /// This grid as a parry [`HeightField`] plus the world pose of its local frame.
+    ///
+    /// Parry's local frame is y-up with rows along local z and `scale` the whole
+    /// extent. The pose is a +90° rotation about x (local x → world x, local y →
+    /// world z, local z → world −y), so parry row `i` holds our row `rows − 1 − i`.
+    /// Parry splits every cell along the diagonal from sample `(r, c)` to
+    /// `(r + 1, c + 1)`; the sensors' ray marcher uses the same triangles, and
+    /// the physics must use this mapping too so both see one surface.
+    pub fn to_parry(&self) -> (HeightField, Pose) {
+        let (rows, cols) = (self.rows, self.cols);
+        let heights = Array2::from_fn(rows, cols, |i, j| self.height(rows - 1 - i, j));
+        let scale = Vector::new(self.size_x(), 1.0, self.size_y());
+        let pose = Pose::from_rotation(Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2));
+        (HeightField::new(heights, scale), pose)
     }
 }
 

@@ -3,7 +3,25 @@
 //!
 //! This crate knows nothing of rapier or Python: `terrain_sim` feeds it poses and
 //! physics readings, and it returns sensor values into caller-provided buffers.
+//! Frames follow DESIGN.md §2: world ENU z-up, body x forward / y left / z up,
+//! poses map body → world, SI units.
+//!
+//! All three sensors cast rays with [`cast_ray`], an exact marcher over parry's
+//! triangulation of the [`Heightfield`] that skips empty space with a min/max pyramid.
 
+pub mod camera;
+pub mod error;
 pub mod heightfield;
+pub mod imu;
+pub mod lidar;
+mod pyramid;
+pub mod raycast;
+pub mod scene;
 
+pub use camera::{Camera, CameraConfig, GOAL_COLOUR, GROUND_COLOURS, SKY_HORIZON, SKY_ZENITH};
+pub use error::SensorError;
 pub use heightfield::{Heightfield, HeightfieldError, SurfaceClass};
+pub use imu::{Imu, ImuAccumulator, DEFAULT_IMU_NOISE_STD};
+pub use lidar::{Lidar, LidarConfig};
+pub use raycast::{cast_ray, cast_scene, Hit, HitKind};
+pub use scene::{Scene, Sphere};

@@ -4,9 +4,20 @@
 //!
 //! Frames follow DESIGN.md §2: world ENU with z up, body x forward / y left / z up.
 
+pub mod collider;
 pub mod error;
+pub mod events;
+pub mod planner;
+pub mod robot;
+pub mod sim;
+pub mod snapshot;
 pub mod state;
+pub mod terrain;
+pub mod world;
 
 pub use error::{Result, SimError};
 pub use sensors::{Heightfield, HeightfieldError, SurfaceClass};
+pub use sim::{Event, Observation, Sim, SimConfig, SimSnapshot};
+pub use snapshot::Snapshot;
 pub use state::{PhysicsEvent, RobotState};
+pub use world::{JointModel, World, WorldConfig};

@@ -1,0 +1,32 @@
+//! Rust values → Python objects. Observation buffers move into numpy without a copy.
+
+use numpy::{IntoPyArray, PyArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use terrain_sim::{Observation, RobotState};
+
+/// An observation as `{"camera": uint8 (3, H, W), "lidar": float32 (rays,), "imu": float32 (6,),
+/// "goal": float32 (2,)}`; the camera and LiDAR vectors are handed to numpy, not copied.
+pub fn observation<'py>(py: Python<'py>, obs: Observation, height: usize, width: usize) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("camera", obs.camera.into_pyarray(py).reshape([3, height, width])?)?;
+    d.set_item("lidar", obs.lidar.into_pyarray(py))?;
+    d.set_item("imu", obs.imu.to_vec().into_pyarray(py))?;
+    d.set_item("goal", obs.goal.to_vec().into_pyarray(py))?;
+    Ok(d)
+}
+
+/// The robot state as a dict of small numpy arrays (scppl.RobotState is built from it).
+pub fn state<'py>(py: Python<'py>, s: &RobotState) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("position", s.position.to_vec().into_pyarray(py))?;
+    d.set_item("quaternion", s.quaternion.to_vec().into_pyarray(py))?;
+    d.set_item("rpy", s.rpy.to_vec().into_pyarray(py))?;
+    d.set_item("lin_vel_body", s.lin_vel_body.to_vec().into_pyarray(py))?;
+    d.set_item("ang_vel_body", s.ang_vel_body.to_vec().into_pyarray(py))?;
+    d.set_item("wheel_speeds", s.wheel_speeds.to_vec().into_pyarray(py))?;
+    d.set_item("wheels_in_contact", s.wheels_in_contact.to_vec())?;
+    d.set_item("step", s.step)?;
+    d.set_item("time", s.time)?;
+    Ok(d)
+}

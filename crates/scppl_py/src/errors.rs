@@ -1,0 +1,81 @@
+//! The one place where Rust errors and panics become Python exceptions.
+//!
+//! The exception classes live in `scppl.errors` (so they can also derive from
+//! `ValueError`/`RuntimeError`); they are looked up once and cached.
+
+use pyo3::exceptions::PyRuntimeError;
+use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::PyType;
+use terrain_sim::SimError;
+
+/// The Python exception classes of `scppl.errors` that the core raises.
+#[derive(Clone, Copy)]
+pub enum Kind {
+    /// `ConfigError`
+    Config,
+    /// `TerrainError`
+    Terrain,
+    /// `ActionError`
+    Action,
+    /// `SimulationError`
+    Simulation,
+}
+
+impl Kind {
+    fn class_name(self) -> &'static str {
+        match self {
+            Kind::Config => "ConfigError",
+            Kind::Terrain => "TerrainError",
+            Kind::Action => "ActionError",
+            Kind::Simulation => "SimulationError",
+        }
+    }
+}
+
+/// Builds a `scppl.errors` exception of the given kind.
+pub fn raise(kind: Kind, message: impl Into<String>) -> PyErr {
+    static CLASSES: [PyOnceLock<Py<PyType>>; 4] = [const { PyOnceLock::new() }; 4];
+    let message = message.into();
+    Python::attach(|py| {
+        let class = CLASSES[kind as usize].get_or_try_init(py, || {
+            py.import("scppl.errors")?
+                .getattr(kind.class_name())?
+                .cast_into::<PyType>()
+                .map(Bound::unbind)
+                .map_err(PyErr::from)
+        });
+        match class {
+            Ok(class) => PyErr::from_type(class.bind(py).clone(), message),
+            Err(_) => PyRuntimeError::new_err(message),
+        }
+    })
+}
+
+/// Maps a simulator error onto the exception hierarchy.
+pub fn to_py(err: SimError) -> PyErr {
+    let kind = match &err {
+        SimError::Heightfield(_) | SimError::OffTerrain { .. } => Kind::Terrain,
+        SimError::Config { .. } => Kind::Config,
+        SimError::NonFiniteAction { .. } => Kind::Action,
+        SimError::Diverged(_) => Kind::Simulation,
+    };
+    raise(kind, err.to_string())
+}
+
+/// Runs `f`, turning a simulator error into its exception and a panic into
+/// `SimulationError`: no Rust panic ever unwinds into Python.
+pub fn guard<T>(f: impl FnOnce() -> Result<T, SimError>) -> PyResult<T> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
+        Ok(Ok(v)) => Ok(v),
+        Ok(Err(e)) => Err(to_py(e)),
+        Err(panic) => {
+            let what = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            Err(raise(Kind::Simulation, format!("internal error in the simulator core: {what}")))
+        }
+    }
+}

@@ -1,0 +1,201 @@
+//! `VecSim`: n simulations stepped in one call, in parallel across cores (rayon), with
+//! batched observations written straight into the arrays handed to numpy.
+
+use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use rayon::prelude::*;
+use terrain_sim::{Sim, SimError};
+
+use crate::errors::{guard, raise, Kind};
+use crate::sim::{sim_config, PySimSnapshot};
+use crate::terrain::PyTerrain;
+
+/// A batch of independent simulations with identical sensor settings.
+#[pyclass(name = "VecSim", module = "scppl._native")]
+pub struct PyVecSim {
+    sims: Vec<Option<Sim>>,
+    kwargs: Kwargs,
+}
+
+#[derive(Clone, Copy)]
+struct Kwargs {
+    friction: f32,
+    imu_noise: f32,
+    lidar_noise: f32,
+    reach_radius: f32,
+    max_steps: u64,
+    camera_height: usize,
+    camera_width: usize,
+}
+
+struct Batch {
+    camera: Vec<u8>,
+    lidar: Vec<f32>,
+    imu: Vec<f32>,
+    goal: Vec<f32>,
+}
+
+impl PyVecSim {
+    fn sim(&self, i: usize) -> PyResult<&Sim> {
+        self.sims
+            .get(i)
+            .and_then(Option::as_ref)
+            .ok_or_else(|| raise(Kind::Config, format!("index {i} has no simulation; call set({i}, ...) first")))
+    }
+
+    fn rays(&self) -> usize {
+        terrain_sim::SimConfig::default().lidar.rays
+    }
+
+    /// Steps (when `actions` is given) and observes every simulation in parallel.
+    fn run(&mut self, actions: Option<Vec<[f32; 2]>>) -> Result<(Batch, Vec<&'static str>), SimError> {
+        let n = self.sims.len();
+        let (h, w, rays) = (self.kwargs.camera_height, self.kwargs.camera_width, self.rays());
+        let mut b = Batch {
+            camera: vec![0; n * 3 * h * w],
+            lidar: vec![0.0; n * rays],
+            imu: vec![0.0; n * 6],
+            goal: vec![0.0; n * 2],
+        };
+        let mut events = vec!["running"; n];
+        self.sims
+            .par_iter_mut()
+            .zip(b.camera.par_chunks_mut(3 * h * w))
+            .zip(b.lidar.par_chunks_mut(rays))
+            .zip(b.imu.par_chunks_mut(6))
+            .zip(b.goal.par_chunks_mut(2))
+            .zip(events.par_iter_mut())
+            .enumerate()
+            .try_for_each(|(i, (((((sim, cam), lid), imu), goal), ev))| {
+                let sim = sim.as_mut().ok_or_else(|| SimError::Config {
+                    field: "index",
+                    message: format!("simulation {i} was never set"),
+                })?;
+                if let Some(a) = &actions {
+                    *ev = sim.step(a[i])?.as_str();
+                }
+                let mut imu6 = [0.0; 6];
+                let mut goal2 = [0.0; 2];
+                sim.observe_slices(cam, lid, &mut imu6, &mut goal2)?;
+                imu.copy_from_slice(&imu6);
+                goal.copy_from_slice(&goal2);
+                Ok::<(), SimError>(())
+            })?;
+        Ok((b, events))
+    }
+
+    fn batch_to_py<'py>(&self, py: Python<'py>, b: Batch) -> PyResult<Bound<'py, PyDict>> {
+        let n = self.sims.len();
+        let (h, w) = (self.kwargs.camera_height, self.kwargs.camera_width);
+        let d = PyDict::new(py);
+        d.set_item("camera", b.camera.into_pyarray(py).reshape([n, 3, h, w])?)?;
+        d.set_item("lidar", b.lidar.into_pyarray(py).reshape([n, self.rays()])?)?;
+        d.set_item("imu", b.imu.into_pyarray(py).reshape([n, 6])?)?;
+        d.set_item("goal", b.goal.into_pyarray(py).reshape([n, 2])?)?;
+        Ok(d)
+    }
+}
+
+#[pymethods]
+impl PyVecSim {
+    #[new]
+    #[pyo3(signature = (n, *, friction=0.5, imu_noise=0.005, lidar_noise=0.0, reach_radius=1.0,
+        max_steps=2000, camera_height=64, camera_width=64))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        n: usize,
+        friction: f32,
+        imu_noise: f32,
+        lidar_noise: f32,
+        reach_radius: f32,
+        max_steps: u64,
+        camera_height: usize,
+        camera_width: usize,
+    ) -> PyResult<Self> {
+        if !(1..=4096).contains(&n) {
+            return Err(raise(Kind::Config, format!("n must be in [1, 4096], got {n}")));
+        }
+        let kwargs = Kwargs { friction, imu_noise, lidar_noise, reach_radius, max_steps, camera_height, camera_width };
+        Ok(Self { sims: (0..n).map(|_| None).collect(), kwargs })
+    }
+
+    /// (Re)builds simulation `i` on `terrain` with a start pose, goalpoints and sensor seed.
+    fn set(
+        &mut self,
+        py: Python<'_>,
+        i: usize,
+        terrain: &PyTerrain,
+        start_pose: (f32, f32, f32),
+        goalpoints: Vec<(f32, f32)>,
+        sensor_seed: u64,
+    ) -> PyResult<()> {
+        if i >= self.sims.len() {
+            return Err(raise(Kind::Config, format!("index must be in [0, {}), got {i}", self.sims.len())));
+        }
+        let k = self.kwargs;
+        let cfg = sim_config(
+            k.friction, k.imu_noise, k.lidar_noise, sensor_seed, k.reach_radius, k.max_steps,
+            k.camera_height, k.camera_width,
+        );
+        let goals = goalpoints.into_iter().map(|(x, y)| [x, y]).collect();
+        let terrain = terrain.inner.clone();
+        let start = [start_pose.0, start_pose.1, start_pose.2];
+        let sim = py.detach(|| guard(|| Sim::new(terrain, start, goals, cfg)))?;
+        self.sims[i] = Some(sim);
+        Ok(())
+    }
+
+    /// Steps every simulation with `actions` (n, 2) float32 in parallel; returns the batched
+    /// observation dict and the list of event names. On an error nothing is reported
+    /// half-done: non-finite actions are rejected before any simulation steps.
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: PyReadonlyArray2<'py, f32>,
+    ) -> PyResult<(Bound<'py, PyDict>, Vec<&'static str>)> {
+        let view = actions.as_array();
+        if view.dim() != (self.sims.len(), 2) {
+            return Err(raise(
+                Kind::Action,
+                format!("actions must have shape ({}, 2), got {:?}", self.sims.len(), view.dim()),
+            ));
+        }
+        let acts: Vec<[f32; 2]> = view.outer_iter().map(|r| [r[0], r[1]]).collect();
+        if let Some(i) = acts.iter().position(|a| !(a[0].is_finite() && a[1].is_finite())) {
+            return Err(raise(Kind::Action, format!("actions[{i}] is not finite: {:?}", acts[i])));
+        }
+        let (b, events) = py.detach(|| guard(|| self.run(Some(acts))))?;
+        Ok((self.batch_to_py(py, b)?, events))
+    }
+
+    /// Observes every simulation without stepping.
+    fn observe<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let (b, _) = py.detach(|| guard(|| self.run(None)))?;
+        self.batch_to_py(py, b)
+    }
+
+    /// State of simulation `i` as a dict.
+    fn state<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
+        crate::convert::state(py, &self.sim(i)?.state())
+    }
+
+    /// Goalpoints reached by simulation `i`.
+    fn waypoint_index(&self, i: usize) -> PyResult<usize> {
+        Ok(self.sim(i)?.waypoint_index())
+    }
+
+    /// Route completion of simulation `i`.
+    fn route_completion(&self, i: usize) -> PyResult<f32> {
+        Ok(self.sim(i)?.route_completion())
+    }
+
+    /// Snapshot of simulation `i`.
+    fn snapshot(&self, i: usize) -> PyResult<PySimSnapshot> {
+        Ok(PySimSnapshot { inner: self.sim(i)?.snapshot() })
+    }
+
+    fn __len__(&self) -> usize {
+        self.sims.len()
+    }
+}

@@ -1,0 +1,190 @@
+//! The software camera: one ray per pixel through the body pose, shaded terrain,
+//! green goal spheres, a sky gradient and distance fog.
+//!
+//! Camera frame: x along the optical axis, y to the image's left, z to its top
+//! (the body-frame convention), so a level mount looks along body x.
+
+use parry3d::math::{Mat3, Pose, Rotation, Vector};
+
+use crate::error::{check_len, check_pose, check_range};
+use crate::raycast::{march, ray_sphere, triangle_normal};
+use crate::{Scene, SensorError, SurfaceClass};
+
+/// Sky colour at the horizon (RGB). Sky pixels are exactly
+/// `SKY_HORIZON + (SKY_ZENITH − SKY_HORIZON) · s`, rounded, with `s` = the world
+/// z of the pixel's ray clamped to [0, 1].
+pub const SKY_HORIZON: [u8; 3] = [190, 210, 235];
+/// Sky colour straight up (RGB).
+pub const SKY_ZENITH: [u8; 3] = [70, 120, 200];
+/// Unlit colour of each surface class, indexed by its `u8` code (RGB).
+pub const GROUND_COLOURS: [[u8; 3]; 4] = [
+    [74, 128, 50],   // grass
+    [128, 94, 60],   // dirt
+    [136, 132, 124], // gravel
+    [96, 90, 86],    // rock
+];
+/// Unlit colour of goal spheres (RGB).
+pub const GOAL_COLOUR: [u8; 3] = [30, 230, 40];
+
+/// Unit direction towards the sun (world frame).
+const SUN: Vector = Vector::new(0.372_597_15, 0.279_447_86, 0.884_918_2);
+/// Share of the terrain's light that is ambient rather than from the sun.
+const AMBIENT: f32 = 0.35;
+/// Goal markers glow, so they stay green from every side.
+const GOAL_AMBIENT: f32 = 0.8;
+/// Fog grows as (distance / max_range)^FOG_POWER, reaching the sky colour at the
+/// far plane so the cut-off never shows.
+const FOG_POWER: i32 = 2;
+
+/// Camera settings. Angles in radians, distances in metres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraConfig {
+    /// Image width in pixels (default 64).
+    pub width: usize,
+    /// Image height in pixels (default 64); pixels are square.
+    pub height: usize,
+    /// Horizontal field of view (default 90° = π/2 rad).
+    pub hfov: f32,
+    /// Body → camera pose (default 0.2 m forward, 0.3 m up, pitched down 10°).
+    pub mount: Pose,
+    /// Far plane in metres (default 60); fog reaches the sky colour there.
+    pub max_range: f32,
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        Self {
+            width: 64,
+            height: 64,
+            hfov: std::f32::consts::FRAC_PI_2,
+            // Positive pitch about y tips the optical axis down (REP-103).
+            mount: Pose::from_parts(
+                Vector::new(0.2, 0.0, 0.3),
+                Rotation::from_rotation_y(10f32.to_radians()),
+            ),
+            max_range: 60.0,
+        }
+    }
+}
+
+impl CameraConfig {
+    /// Checks every field, naming the first bad one and its allowed range.
+    pub fn validate(&self) -> Result<(), SensorError> {
+        for (field, v) in [("camera.width", self.width), ("camera.height", self.height)] {
+            if !(1..=4096).contains(&v) {
+                return Err(SensorError::InvalidConfig {
+                    field,
+                    value: v.to_string(),
+                    allowed: "1..=4096 pixels",
+                });
+            }
+        }
+        check_range("camera.hfov", self.hfov, 1e-3, 3.1, "[0.001, 3.1] rad")?;
+        check_range("camera.max_range", self.max_range, 1e-2, 1e4, "[0.01, 10000] m")?;
+        check_pose("camera.mount", &self.mount)
+    }
+}
+
+/// A pinhole camera with its per-pixel ray directions precomputed.
+#[derive(Clone, Debug)]
+pub struct Camera {
+    config: CameraConfig,
+    /// Unit ray direction of every pixel in the camera frame, row-major from the top-left.
+    dirs: Vec<Vector>,
+}
+
+impl Camera {
+    /// Validates `config` and precomputes the pixel rays.
+    pub fn new(config: CameraConfig) -> Result<Self, SensorError> {
+        config.validate()?;
+        let (w, h) = (config.width, config.height);
+        let f = 0.5 * w as f32 / (0.5 * config.hfov).tan();
+        let mut dirs = Vec::with_capacity(w * h);
+        for row in 0..h {
+            for col in 0..w {
+                let px = col as f32 + 0.5 - 0.5 * w as f32;
+                let py = row as f32 + 0.5 - 0.5 * h as f32;
+                dirs.push(Vector::new(f, -px, -py).normalize());
+            }
+        }
+        Ok(Self { config, dirs })
+    }
+
+    /// The configuration this camera was built with.
+    pub fn config(&self) -> &CameraConfig {
+        &self.config
+    }
+
+    /// Length of the output buffer: `3 · width · height`.
+    pub fn buffer_len(&self) -> usize {
+        3 * self.config.width * self.config.height
+    }
+
+    /// Renders the scene from the robot at `body_pose` (body → world).
+    ///
+    /// Writes RGB uint8 channel-first, `out[ch·H·W + row·W + col]`, row 0 at the
+    /// top; `out.len()` must be [`Camera::buffer_len`]. Allocates nothing.
+    pub fn render(&self, scene: &Scene, body_pose: &Pose, out: &mut [u8]) -> Result<(), SensorError> {
+        check_len("camera", self.buffer_len(), out.len())?;
+        check_pose("body_pose", body_pose)?;
+        let cam = *body_pose * self.config.mount;
+        let rot = Mat3::from_quat(cam.rotation);
+        let origin = cam.translation;
+        let n = self.dirs.len();
+        let (r, rest) = out.split_at_mut(n);
+        let (g, b) = rest.split_at_mut(n);
+        for (p, d) in self.dirs.iter().enumerate() {
+            let c = self.shade(scene, origin, rot * *d);
+            r[p] = (c.x + 0.5) as u8;
+            g[p] = (c.y + 0.5) as u8;
+            b[p] = (c.z + 0.5) as u8;
+        }
+        Ok(())
+    }
+
+    /// Colour (0–255 floats) seen along the unit world ray `origin + t·d`.
+    #[inline]
+    fn shade(&self, scene: &Scene, origin: Vector, d: Vector) -> Vector {
+        let far = self.config.max_range;
+        let hf = &*scene.terrain;
+        let mut t_hit = far;
+        let mut surf = None;
+        if let Some(h) = march(hf, origin, d, far) {
+            t_hit = h.t;
+            let p = origin + d * h.t;
+            let base = rgb(GROUND_COLOURS[hf.surface_at(p.x, p.y) as usize]);
+            surf = Some((base, triangle_normal(hf, &h), AMBIENT));
+        }
+        for s in &scene.spheres {
+            if let Some(t) = ray_sphere(origin, d, s, t_hit) {
+                t_hit = t;
+                let normal = (origin + d * t - s.center) / s.radius;
+                surf = Some((rgb(GOAL_COLOUR), normal, GOAL_AMBIENT));
+            }
+        }
+        let sky = sky_colour(d.z);
+        match surf {
+            None => sky,
+            Some((base, normal, ambient)) => {
+                let lit = base * (ambient + (1.0 - ambient) * normal.dot(SUN).max(0.0));
+                let fog = (t_hit / far).min(1.0).powi(FOG_POWER);
+                lit + (sky - lit) * fog
+            }
+        }
+    }
+}
+
+/// Sky colour (0–255 floats) for a ray whose unit direction has world z `dz`.
+pub fn sky_colour(dz: f32) -> Vector {
+    let (h, z) = (rgb(SKY_HORIZON), rgb(SKY_ZENITH));
+    h + (z - h) * dz.clamp(0.0, 1.0)
+}
+
+fn rgb(c: [u8; 3]) -> Vector {
+    Vector::new(c[0] as f32, c[1] as f32, c[2] as f32)
+}
+
+/// The class code's colour, for callers that colour maps like the camera does.
+pub fn ground_colour(class: SurfaceClass) -> [u8; 3] {
+    GROUND_COLOURS[class as usize]
+}

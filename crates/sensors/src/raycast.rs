@@ -1,0 +1,283 @@
+//! Ray casting against the terrain and the scene.
+//!
+//! The terrain is the triangulated heightfield parry builds (every cell split along
+//! the diagonal from sample `(r, c)` to `(r + 1, c + 1)`, see
+//! [`Heightfield::to_parry`]). Along a ray, the height of that surface is linear
+//! between the points where the ray crosses a cell edge or a diagonal, so the gap
+//! `g(t) = z_ray(t) − surface(t)` is piecewise linear and its first zero is found
+//! exactly by one interpolation per piece. A min/max pyramid skips every node the
+//! ray passes wholly above or below, so open space costs a few steps per level.
+
+use parry3d::math::Vector;
+
+use crate::{Heightfield, Scene, Sphere};
+
+/// What a ray hit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HitKind {
+    /// The terrain surface.
+    Terrain,
+    /// The scene's sphere at this index.
+    Sphere(usize),
+}
+
+/// The first thing a ray hits.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    /// Ray parameter of the hit: the point is `origin + t · dir` (metres when `dir` is unit).
+    pub t: f32,
+    /// Outward unit normal at the hit (world frame).
+    pub normal: Vector,
+    /// What was hit.
+    pub kind: HitKind,
+}
+
+/// A terrain hit with the triangle it lies on, for shading.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct TerrainHit {
+    pub t: f32,
+    pub row: usize,
+    pub col: usize,
+    /// The triangle on the `(r + 1, c)` side of the diagonal (else the `(r, c + 1)` side).
+    pub upper: bool,
+}
+
+/// Slack (metres) on height-bound tests, so a ray that just touches a bound is
+/// never skipped because of rounding.
+const EPS: f32 = 1e-3;
+
+/// First hit of the ray `origin + t · dir`, `0 ≤ t ≤ max_t`, with the terrain surface.
+///
+/// World frame, metres; `dir` need not be unit length (`t` is in units of `dir`).
+/// Returns `None` when the ray misses the grid within `max_t` or is not finite.
+/// Rays from below the surface hit it from below.
+pub fn cast_ray(hf: &Heightfield, origin: Vector, dir: Vector, max_t: f32) -> Option<f32> {
+    march(hf, origin, dir, max_t).map(|h| h.t)
+}
+
+/// First hit of the ray with the terrain or any sphere of the scene, with its normal.
+///
+/// Same conventions as [`cast_ray`]; a ray that starts inside a sphere does not hit it.
+pub fn cast_scene(scene: &Scene, origin: Vector, dir: Vector, max_t: f32) -> Option<Hit> {
+    let hf = &*scene.terrain;
+    let mut best = march(hf, origin, dir, max_t).map(|h| Hit {
+        t: h.t,
+        normal: triangle_normal(hf, &h),
+        kind: HitKind::Terrain,
+    });
+    for (i, s) in scene.spheres.iter().enumerate() {
+        let limit = best.map_or(max_t, |b| b.t);
+        if let Some(t) = ray_sphere(origin, dir, s, limit) {
+            let normal = (origin + dir * t - s.center) / s.radius;
+            best = Some(Hit { t, normal, kind: HitKind::Sphere(i) });
+        }
+    }
+    best
+}
+
+/// Entry parameter of the ray into the sphere, if within `max_t`; `None` from inside.
+pub(crate) fn ray_sphere(o: Vector, d: Vector, s: &Sphere, max_t: f32) -> Option<f32> {
+    let oc = o - s.center;
+    let b = oc.dot(d);
+    let c = oc.dot(oc) - s.radius * s.radius;
+    if c < 0.0 || b > 0.0 {
+        return None; // inside, or moving away
+    }
+    let a = d.dot(d);
+    let disc = b * b - a * c;
+    if disc < 0.0 {
+        return None;
+    }
+    let t = (-b - disc.sqrt()) / a;
+    (t <= max_t).then_some(t)
+}
+
+/// Upward unit normal of the triangle a terrain hit lies on.
+pub(crate) fn triangle_normal(hf: &Heightfield, hit: &TerrainHit) -> Vector {
+    let [h00, h01, h10, h11] = corners(hf, hit.row, hit.col);
+    let (a, b) = if hit.upper { (h11 - h10, h10 - h00) } else { (h01 - h00, h11 - h01) };
+    Vector::new(-a, -b, hf.cell_size()).normalize()
+}
+
+/// Heights at (r, c), (r, c + 1), (r + 1, c), (r + 1, c + 1).
+#[inline(always)]
+fn corners(hf: &Heightfield, r: usize, c: usize) -> [f32; 4] {
+    let (h, cols) = (hf.heights(), hf.cols());
+    let i = r * cols + c;
+    [h[i], h[i + 1], h[i + cols], h[i + cols + 1]]
+}
+
+/// The ray in grid units: `u`, `v` are continuous column/row coordinates, `z` metres.
+struct GridRay {
+    u0: f32,
+    v0: f32,
+    z0: f32,
+    du: f32,
+    dv: f32,
+    dz: f32,
+}
+
+/// Narrows `[t0, t1]` to where `o + d·t ∈ [lo, hi]`; false when that is empty.
+#[inline(always)]
+fn clip(t0: &mut f32, t1: &mut f32, o: f32, d: f32, lo: f32, hi: f32) -> bool {
+    if d != 0.0 {
+        let (a, b) = ((lo - o) / d, (hi - o) / d);
+        *t0 = t0.max(a.min(b));
+        *t1 = t1.min(a.max(b));
+    } else if !(lo..=hi).contains(&o) {
+        return false;
+    }
+    *t0 <= *t1
+}
+
+/// The marcher behind [`cast_ray`]: walks the pyramid top-down, skipping nodes the
+/// ray clears, and tests the triangles of every cell it cannot skip.
+pub(crate) fn march(hf: &Heightfield, o: Vector, d: Vector, max_t: f32) -> Option<TerrainHit> {
+    let inv_cs = 1.0 / hf.cell_size();
+    let ray = GridRay {
+        u0: (o.x - hf.min_x()) * inv_cs,
+        v0: (o.y - hf.min_y()) * inv_cs,
+        z0: o.z,
+        du: d.x * inv_cs,
+        dv: d.y * inv_cs,
+        dz: d.z,
+    };
+    let (mut t0, mut t1) = (0.0f32, max_t);
+    let ok = clip(&mut t0, &mut t1, ray.u0, ray.du, 0.0, (hf.cols() - 1) as f32)
+        && clip(&mut t0, &mut t1, ray.v0, ray.dv, 0.0, (hf.rows() - 1) as f32)
+        && clip(
+            &mut t0,
+            &mut t1,
+            ray.z0,
+            ray.dz,
+            hf.min_height() - EPS,
+            hf.max_height() + EPS,
+        );
+    if !ok {
+        return None; // also catches NaN
+    }
+    let (inv_du, inv_dv) = (1.0 / ray.du, 1.0 / ray.dv);
+    let levels = &hf.pyramid().levels;
+    let top = levels.len() - 1;
+    let (mut k, mut i, mut j) = (top, 0usize, 0usize);
+    let mut t = t0;
+    loop {
+        let lvl = &levels[k];
+        let size = (1u32 << k) as f32;
+        // Parameters where the ray leaves node (i, j) through its u and v sides.
+        let tu = if ray.du > 0.0 {
+            ((i + 1) as f32 * size - ray.u0) * inv_du
+        } else if ray.du < 0.0 {
+            (i as f32 * size - ray.u0) * inv_du
+        } else {
+            f32::INFINITY
+        };
+        let tv = if ray.dv > 0.0 {
+            ((j + 1) as f32 * size - ray.v0) * inv_dv
+        } else if ray.dv < 0.0 {
+            (j as f32 * size - ray.v0) * inv_dv
+        } else {
+            f32::INFINITY
+        };
+        let t_exit = tu.min(tv).min(t1).max(t);
+        let [lo, hi] = lvl.bounds[j * lvl.cols + i];
+        let (za, zb) = (ray.z0 + ray.dz * t, ray.z0 + ray.dz * t_exit);
+        if za.min(zb) <= hi + EPS && za.max(zb) >= lo - EPS {
+            if k == 0 {
+                if let Some(hit) = cell_hit(hf, &ray, j, i, t, t_exit) {
+                    return Some(hit);
+                }
+            } else {
+                // Descend into the child holding the ray at t; on a tie, the one ahead.
+                k -= 1;
+                let half = (1u32 << k) as f32;
+                let (u, v) = (ray.u0 + ray.du * t, ray.v0 + ray.dv * t);
+                let (mu, mv) = ((2 * i + 1) as f32 * half, (2 * j + 1) as f32 * half);
+                let right = if ray.du < 0.0 { u > mu } else { u >= mu };
+                let up = if ray.dv < 0.0 { v > mv } else { v >= mv };
+                i = (2 * i + right as usize).min(levels[k].cols - 1);
+                j = (2 * j + up as usize).min(levels[k].rows - 1);
+                continue;
+            }
+        }
+        if t_exit >= t1 {
+            return None;
+        }
+        t = t_exit;
+        let (pi, pj) = (i >> 1, j >> 1);
+        if tu <= tv {
+            if ray.du > 0.0 {
+                i += 1;
+                if i >= lvl.cols {
+                    return None;
+                }
+            } else if i == 0 {
+                return None;
+            } else {
+                i -= 1;
+            }
+        } else if ray.dv > 0.0 {
+            j += 1;
+            if j >= lvl.rows {
+                return None;
+            }
+        } else if j == 0 {
+            return None;
+        } else {
+            j -= 1;
+        }
+        // Crossing into a new parent: try skipping at the coarser level again.
+        if k < top && ((i >> 1) != pi || (j >> 1) != pj) {
+            k += 1;
+            i >>= 1;
+            j >>= 1;
+        }
+    }
+}
+
+/// First zero of the gap `g` on the ray piece `[ta, tb]` inside cell (r, c).
+#[inline(always)]
+fn cell_hit(hf: &Heightfield, ray: &GridRay, r: usize, c: usize, ta: f32, tb: f32) -> Option<TerrainHit> {
+    let [h00, h01, h10, h11] = corners(hf, r, c);
+    // Ray origin in the cell's local (fu, fv) coordinates.
+    let (cu, cv) = (ray.u0 - c as f32, ray.v0 - r as f32);
+    let gap = |t: f32| {
+        let (fu, fv) = (cu + ray.du * t, cv + ray.dv * t);
+        let s = if fu >= fv {
+            h00 + (h01 - h00) * fu + (h11 - h01) * fv
+        } else {
+            h00 + (h11 - h10) * fu + (h10 - h00) * fv
+        };
+        ray.z0 + ray.dz * t - s
+    };
+    let hit = |t: f32, tm: f32| TerrainHit {
+        t,
+        row: r,
+        col: c,
+        upper: cv + ray.dv * tm > cu + ray.du * tm,
+    };
+    let (ga, gb) = (gap(ta), gap(tb));
+    // Where the ray crosses the diagonal fu = fv, the surface changes triangle.
+    let td = (cv - cu) / (ray.du - ray.dv);
+    if td > ta && td < tb {
+        let gd = gap(td);
+        if let Some(t) = crossing(ta, ga, td, gd) {
+            return Some(hit(t, 0.5 * (ta + td)));
+        }
+        crossing(td, gd, tb, gb).map(|t| hit(t, 0.5 * (td + tb)))
+    } else {
+        crossing(ta, ga, tb, gb).map(|t| hit(t, 0.5 * (ta + tb)))
+    }
+}
+
+/// Zero of the linear gap between (ta, ga) and (tb, gb), if it changes sign there.
+#[inline(always)]
+fn crossing(ta: f32, ga: f32, tb: f32, gb: f32) -> Option<f32> {
+    if ga == 0.0 {
+        Some(ta)
+    } else if (ga > 0.0) != (gb > 0.0) {
+        Some(ta + (tb - ta) * (ga / (ga - gb)))
+    } else {
+        None
+    }
+}

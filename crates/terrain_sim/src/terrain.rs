@@ -1,0 +1,322 @@
+//! Procedural uneven terrain: hills, ridges, a macro slope, pits and rocks, scaled by
+//! one `difficulty` knob, plus a surface-class map correlated with slope and roughness.
+//!
+//! Everything is a pure function of `(seed, TerrainConfig)`: the same inputs give the
+//! same grid bit for bit (Perlin noise from the `noise` crate, rocks and pits placed by
+//! a seeded ChaCha8 stream).
+
+use noise::{NoiseFn, Perlin};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use sensors::{Heightfield, SurfaceClass};
+
+use crate::error::{check_range, Result};
+
+/// Parameters of procedural terrain. Every length is in metres.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TerrainConfig {
+    /// Side length of the square map (m); the grid has `size / cell_size + 1` samples a side.
+    pub size: f32,
+    /// Grid spacing (m).
+    pub cell_size: f32,
+    /// 0 = gentle rolling ground, 1 = steep hills, sharp ridges, deep pits and many rocks.
+    pub difficulty: f32,
+}
+
+impl Default for TerrainConfig {
+    fn default() -> Self {
+        Self {
+            size: 100.0,
+            cell_size: 0.25,
+            difficulty: 0.5,
+        }
+    }
+}
+
+impl TerrainConfig {
+    /// Checks every field against its allowed range.
+    pub fn validate(&self) -> Result<()> {
+        check_range("size", self.size, 5.0, 1000.0)?;
+        check_range("cell_size", self.cell_size, 0.05, 2.0)?;
+        check_range("difficulty", self.difficulty, 0.0, 1.0)?;
+        let samples = (self.size / self.cell_size).round() as usize + 1;
+        if samples > 4097 {
+            return Err(crate::SimError::Config {
+                field: "cell_size",
+                message: format!("size / cell_size gives {samples} samples a side, at most 4097"),
+            });
+        }
+        Ok(())
+    }
+
+    /// Samples along each side of the grid.
+    pub fn samples(&self) -> usize {
+        (self.size / self.cell_size).round() as usize + 1
+    }
+}
+
+/// Amplitudes and counts derived from `difficulty` (all linear in it; documented here
+/// so a reader can see what "difficulty 0.5" means).
+struct Recipe {
+    hill_amp: f64,    // m, fBm hills of ~30 m wavelength
+    ridge_amp: f64,   // m, ridged noise of ~20 m wavelength
+    grade: f64,       // macro slope rise/run
+    fine_amp: f64,    // m, ~1.5 m wavelength roughness
+    pits: usize,      // Gaussian depressions
+    pit_depth: f64,   // m, deepest pit
+    rocks: usize,     // cosine bumps
+    rock_height: f64, // m, tallest rock
+}
+
+impl Recipe {
+    fn new(d: f64) -> Self {
+        Self {
+            hill_amp: 0.8 + 3.2 * d,
+            ridge_amp: 0.2 + 1.6 * d,
+            grade: 0.02 + 0.08 * d,
+            fine_amp: 0.01 + 0.05 * d,
+            pits: (2.0 + 10.0 * d).round() as usize,
+            pit_depth: 0.3 + 1.2 * d,
+            rocks: (10.0 + 110.0 * d).round() as usize,
+            rock_height: 0.15 + 0.45 * d,
+        }
+    }
+}
+
+/// Generates a terrain from a seed. Errors only on an invalid config.
+pub fn generate(seed: u64, config: &TerrainConfig) -> Result<Heightfield> {
+    config.validate()?;
+    let n = config.samples();
+    let cs = config.cell_size as f64;
+    let half = 0.5 * (n - 1) as f64 * cs;
+    let recipe = Recipe::new(config.difficulty as f64);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let hills = Perlin::new(rng.random());
+    let ridges = Perlin::new(rng.random());
+    let fine = Perlin::new(rng.random());
+    let dir = rng.random_range(0.0..std::f64::consts::TAU);
+    let (gx, gy) = (recipe.grade * dir.cos(), recipe.grade * dir.sin());
+
+    let mut heights = vec![0.0f32; n * n];
+    for r in 0..n {
+        let y = -half + r as f64 * cs;
+        for c in 0..n {
+            let x = -half + c as f64 * cs;
+            let mut h = gx * x + gy * y;
+            h += recipe.hill_amp * fbm(&hills, x / 30.0, y / 30.0, 3);
+            h += recipe.ridge_amp * ridged(&ridges, x / 20.0, y / 20.0);
+            h += recipe.fine_amp * fine.get([x / 1.5, y / 1.5]);
+            heights[r * n + c] = h as f32;
+        }
+    }
+    let mut rock_mask = vec![false; n * n];
+    for _ in 0..recipe.pits {
+        let (cx, cy) = (rng.random_range(-half..half), rng.random_range(-half..half));
+        let radius = rng.random_range(2.0..5.0);
+        let depth = rng.random_range(0.3..=recipe.pit_depth.max(0.3));
+        stamp(&mut heights, n, cs, half, cx, cy, 2.5 * radius, |d2| {
+            -depth * (-d2 / (2.0 * radius * radius / 4.0)).exp()
+        });
+    }
+    for _ in 0..recipe.rocks {
+        let (cx, cy) = (rng.random_range(-half..half), rng.random_range(-half..half));
+        let radius: f64 = rng.random_range(0.3..0.9);
+        let height = rng.random_range(0.1..=recipe.rock_height.max(0.1));
+        stamp(&mut heights, n, cs, half, cx, cy, radius, |d2| {
+            let t = (d2.sqrt() / radius).min(1.0);
+            height * 0.5 * (1.0 + (std::f64::consts::PI * t).cos())
+        });
+        mark_disc(&mut rock_mask, n, cs, half, cx, cy, radius);
+    }
+    let hf = Heightfield::new(n, n, config.cell_size, heights)?;
+    let surface = surface_classes(&hf, &rock_mask, &fine);
+    Ok(hf.with_surface(surface)?)
+}
+
+/// Fractal Brownian motion in [-1, 1]-ish: octaves of Perlin noise at doubling frequency.
+fn fbm(p: &Perlin, x: f64, y: f64, octaves: u32) -> f64 {
+    let (mut sum, mut amp, mut freq, mut norm) = (0.0, 1.0, 1.0, 0.0);
+    for _ in 0..octaves {
+        sum += amp * p.get([x * freq, y * freq]);
+        norm += amp;
+        amp *= 0.5;
+        freq *= 2.0;
+    }
+    sum / norm
+}
+
+/// Ridged noise in [0, 1]: sharp crests where the Perlin field crosses zero.
+fn ridged(p: &Perlin, x: f64, y: f64) -> f64 {
+    let v = 1.0 - p.get([x, y]).abs();
+    v * v
+}
+
+/// Adds `f(distance²)` to every sample within `radius` of (cx, cy).
+#[allow(clippy::too_many_arguments)]
+fn stamp(
+    heights: &mut [f32],
+    n: usize,
+    cs: f64,
+    half: f64,
+    cx: f64,
+    cy: f64,
+    radius: f64,
+    f: impl Fn(f64) -> f64,
+) {
+    for_disc(n, cs, half, cx, cy, radius, |i, d2| heights[i] += f(d2) as f32);
+}
+
+fn mark_disc(mask: &mut [bool], n: usize, cs: f64, half: f64, cx: f64, cy: f64, radius: f64) {
+    for_disc(n, cs, half, cx, cy, radius, |i, _| mask[i] = true);
+}
+
+/// Calls `visit(index, distance²)` for every grid sample within `radius` of (cx, cy).
+fn for_disc(
+    n: usize,
+    cs: f64,
+    half: f64,
+    cx: f64,
+    cy: f64,
+    radius: f64,
+    mut visit: impl FnMut(usize, f64),
+) {
+    let to_idx = |v: f64| ((v + half) / cs).clamp(0.0, (n - 1) as f64);
+    let (c0, c1) = (to_idx(cx - radius).floor() as usize, to_idx(cx + radius).ceil() as usize);
+    let (r0, r1) = (to_idx(cy - radius).floor() as usize, to_idx(cy + radius).ceil() as usize);
+    for r in r0..=r1 {
+        let dy = -half + r as f64 * cs - cy;
+        for c in c0..=c1 {
+            let dx = -half + c as f64 * cs - cx;
+            let d2 = dx * dx + dy * dy;
+            if d2 <= radius * radius {
+                visit(r * n + c, d2);
+            }
+        }
+    }
+}
+
+/// Slope of every sample in radians (central differences; one-sided at the border).
+pub fn slope_map(hf: &Heightfield) -> Vec<f32> {
+    let (rows, cols, cs) = (hf.rows(), hf.cols(), hf.cell_size());
+    let mut out = vec![0.0; rows * cols];
+    for r in 0..rows {
+        let (ra, rb) = (r.saturating_sub(1), (r + 1).min(rows - 1));
+        for c in 0..cols {
+            let (ca, cb) = (c.saturating_sub(1), (c + 1).min(cols - 1));
+            let dx = (hf.height(r, cb) - hf.height(r, ca)) / ((cb - ca) as f32 * cs);
+            let dy = (hf.height(rb, c) - hf.height(ra, c)) / ((rb - ra) as f32 * cs);
+            out[r * cols + c] = (dx * dx + dy * dy).sqrt().atan();
+        }
+    }
+    out
+}
+
+/// Roughness of every sample (m): |height − mean of its 3×3 neighbourhood|, the
+/// residual of a local (constant-curvature-free) fit; zero on any plane.
+pub fn roughness_map(hf: &Heightfield) -> Vec<f32> {
+    let (rows, cols) = (hf.rows(), hf.cols());
+    let mut out = vec![0.0; rows * cols];
+    for r in 1..rows - 1 {
+        for c in 1..cols - 1 {
+            let mut sum = 0.0;
+            for dr in 0..3 {
+                for dc in 0..3 {
+                    sum += hf.height(r + dr - 1, c + dc - 1);
+                }
+            }
+            out[r * cols + c] = (hf.height(r, c) - sum / 9.0).abs();
+        }
+    }
+    out
+}
+
+/// Surface classes: rock on rocks and slopes past 25°, gravel on rough ground, dirt on
+/// slopes past 12° or in noise-shaped patches, grass elsewhere.
+fn surface_classes(hf: &Heightfield, rock_mask: &[bool], patches: &Perlin) -> Vec<SurfaceClass> {
+    let slope = slope_map(hf);
+    let rough = roughness_map(hf);
+    let (rows, cols) = (hf.rows(), hf.cols());
+    let mut out = vec![SurfaceClass::Grass; rows * cols];
+    for r in 0..rows {
+        for c in 0..cols {
+            let i = r * cols + c;
+            let (x, y) = (hf.x_of_col(c) as f64, hf.y_of_row(r) as f64);
+            let patch = patches.get([x / 9.0 + 17.0, y / 9.0 - 5.0]);
+            out[i] = if rock_mask[i] || slope[i] > 25f32.to_radians() {
+                SurfaceClass::Rock
+            } else if rough[i] > 0.02 || patch > 0.45 {
+                SurfaceClass::Gravel
+            } else if slope[i] > 12f32.to_radians() || patch < -0.3 {
+                SurfaceClass::Dirt
+            } else {
+                SurfaceClass::Grass
+            };
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small(difficulty: f32) -> TerrainConfig {
+        TerrainConfig {
+            size: 30.0,
+            cell_size: 0.25,
+            difficulty,
+        }
+    }
+
+    #[test]
+    fn same_seed_same_terrain_different_seed_different() {
+        let a = generate(7, &small(0.5)).unwrap();
+        let b = generate(7, &small(0.5)).unwrap();
+        let c = generate(8, &small(0.5)).unwrap();
+        assert_eq!(a, b);
+        assert!(a.heights().iter().zip(c.heights()).any(|(x, y)| x != y));
+    }
+
+    #[test]
+    fn default_grid_is_100m_at_quarter_metre() {
+        let hf = generate(0, &TerrainConfig::default()).unwrap();
+        assert_eq!((hf.rows(), hf.cols()), (401, 401));
+        assert_eq!(hf.size_x(), 100.0);
+        assert_eq!(hf.x_of_col(200), 0.0);
+    }
+
+    #[test]
+    fn difficulty_makes_terrain_steeper_and_rockier() {
+        let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len() as f32;
+        let rock = |hf: &Heightfield| {
+            hf.surface().iter().filter(|s| **s == SurfaceClass::Rock).count()
+        };
+        let easy = generate(3, &small(0.0)).unwrap();
+        let hard = generate(3, &small(1.0)).unwrap();
+        assert!(mean(&slope_map(&hard)) > 1.5 * mean(&slope_map(&easy)));
+        assert!(rock(&hard) > rock(&easy));
+    }
+
+    #[test]
+    fn slope_map_of_a_plane_is_its_angle_and_roughness_zero() {
+        let (n, cs) = (8, 0.5);
+        let h = (0..n * n).map(|i| (i % n) as f32 * cs * 0.25).collect();
+        let hf = Heightfield::new(n, n, cs, h).unwrap();
+        for s in slope_map(&hf) {
+            assert!((s - 0.25f32.atan()).abs() < 1e-5);
+        }
+        assert!(roughness_map(&hf).iter().all(|r| *r < 1e-5));
+    }
+
+    #[test]
+    fn bad_config_names_the_field() {
+        let bad = TerrainConfig {
+            difficulty: 1.5,
+            ..TerrainConfig::default()
+        };
+        match generate(0, &bad) {
+            Err(crate::SimError::Config { field, .. }) => assert_eq!(field, "difficulty"),
+            other => panic!("expected a config error, got {other:?}"),
+        }
+    }
+}

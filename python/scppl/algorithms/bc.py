@@ -1,0 +1,76 @@
+"""Behaviour cloning: the expert drives every step; the policy regresses its actions.
+
+"Offline" in the study's sense: the novice never acts, so the data are exactly the expert's
+20K-step demonstration. Gradient steps are interleaved on the trainer's common schedule so
+every method gets the same gradient budget on the same number of environment steps.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+
+from scppl.algorithms.base import (
+    Algorithm,
+    Decision,
+    Learner,
+    StepContext,
+    batch_tensors,
+    bc_loss,
+)
+from scppl.buffers import DemoBuffer
+from scppl.policy import MultimodalPolicy, PolicyConfig
+
+
+class BehaviorCloning(Algorithm):
+    """BC on (s, a_h) pairs collected while the expert drives."""
+
+    name = "bc"
+    loss_keys: ClassVar[tuple[str, ...]] = ("loss", "bc_loss")
+
+    def __init__(self, *, policy_config: PolicyConfig, capacity: int, batch_size: int,
+                 grad_steps: int, lr: float, rng: np.random.Generator,
+                 device: torch.device) -> None:  # fmt: skip
+        self.learner = Learner(MultimodalPolicy(policy_config), lr=lr, device=device)
+        self.demos = DemoBuffer(capacity)
+        self.batch_size, self.grad_steps, self.rng = batch_size, grad_steps, rng
+
+    def act(self, ctx: StepContext) -> Decision:
+        """The expert always drives."""
+        return Decision(action=ctx.expert_action, expert_in_control=True, reason="bc")
+
+    def record(self, ctx: StepContext, decision: Decision) -> None:
+        """Store (s, a_h)."""
+        self.demos.add_demo(ctx.obs, ctx.expert_action)
+
+    def update(self) -> dict[str, float]:
+        """``grad_steps`` BC steps on uniformly sampled batches."""
+        if len(self.demos) == 0:
+            return {}
+        total = 0.0
+        for _ in range(self.grad_steps):
+            obs, (a,) = batch_tensors(self.demos.sample(self.batch_size, self.rng),
+                                      self.learner.device, "action")  # fmt: skip
+            loss = bc_loss(self.learner.module(obs), a)
+            self.learner.step(loss)
+            total += loss.item()
+        mean = total / self.grad_steps
+        return {"loss": mean, "bc_loss": mean}
+
+    def stats(self) -> dict[str, Any]:
+        """Buffer size."""
+        return {"buffer_sizes": {"D_h": len(self.demos)}}
+
+    def state_dict(self) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
+        """Learner + D_h."""
+        tensors, meta = self.learner.state_dict("learner.")
+        tensors.update(self.demos.state_dict("D_h."))
+        return tensors, {"learner": meta}
+
+    def load_state_dict(self, tensors: Mapping[str, torch.Tensor], meta: Mapping[str, Any]) -> None:
+        """Inverse of :meth:`state_dict`."""
+        self.learner.load_state_dict(tensors, meta["learner"], "learner.")
+        self.demos.load_state_dict(tensors, "D_h.")

@@ -1,0 +1,150 @@
+"""Preallocated replay buffers: D_h (expert labels), the aggregated DAgger set, and D_pref.
+
+Every buffer is a set of named numpy columns allocated once at ``capacity`` (``np.zeros`` is
+lazily committed by the OS, so unused capacity costs no memory). Observations are stored raw
+— the camera as uint8 — and turned into network input only at sampling time
+(:mod:`scppl.preprocess`). Sampling is batched, with an explicit ``numpy.random.Generator``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import torch
+
+from scppl.preprocess import OBS_DTYPES, OBS_KEYS, OBS_SHAPES, Obs
+
+ColumnSpec = dict[str, tuple[tuple[int, ...], np.dtype]]
+
+
+class ArrayBuffer:
+    """Fixed-capacity columnar buffer; ``add`` raises when full (no silent overwrite)."""
+
+    def __init__(self, capacity: int, columns: ColumnSpec) -> None:
+        if capacity < 1:
+            raise ValueError(f"capacity must be >= 1, got {capacity}")
+        self.capacity = capacity
+        self.columns = columns
+        self.data = {k: np.zeros((capacity, *shape), dtype) for k, (shape, dtype) in columns.items()}
+        self.size = 0
+
+    def __len__(self) -> int:
+        return self.size
+
+    def add(self, **row: np.ndarray | float | int) -> int:
+        """Append one row (every column by keyword); returns its index."""
+        if self.size >= self.capacity:
+            raise OverflowError(f"buffer full (capacity {self.capacity})")
+        if row.keys() != self.columns.keys():
+            raise KeyError(f"expected columns {sorted(self.columns)}, got {sorted(row)}")
+        for k, v in row.items():
+            self.data[k][self.size] = v
+        self.size += 1
+        return self.size - 1
+
+    def get(self, idx: np.ndarray) -> dict[str, np.ndarray]:
+        """Rows ``idx`` of every column (copies)."""
+        return {k: v[idx] for k, v in self.data.items()}
+
+    def sample(
+        self, batch_size: int, rng: np.random.Generator, weights: np.ndarray | None = None
+    ) -> dict[str, np.ndarray]:
+        """``batch_size`` rows drawn with replacement, uniformly or ∝ ``weights[:size]``."""
+        if self.size == 0:
+            raise ValueError("cannot sample from an empty buffer")
+        if weights is None:
+            idx = rng.integers(0, self.size, size=batch_size)
+        else:
+            w = np.asarray(weights[: self.size], dtype=np.float64)
+            total = w.sum()
+            if total <= 0:
+                raise ValueError("bootstrap weights are all zero")
+            idx = np.minimum(np.searchsorted(np.cumsum(w), rng.random(batch_size) * total,
+                                             side="right"), self.size - 1)  # fmt: skip
+        return self.get(idx)
+
+    def state_dict(self, prefix: str) -> dict[str, torch.Tensor]:
+        """Filled part of every column as tensors named ``prefix + column``."""
+        return {prefix + k: torch.from_numpy(np.ascontiguousarray(v[: self.size]))
+                for k, v in self.data.items()}  # fmt: skip
+
+    def load_state_dict(self, tensors: Mapping[str, torch.Tensor], prefix: str) -> None:
+        """Restore from :meth:`state_dict` output (sizes must fit the capacity)."""
+        sizes = {tensors[prefix + k].shape[0] for k in self.columns}
+        if len(sizes) != 1:
+            raise ValueError(f"buffer {prefix!r}: columns have different lengths {sizes}")
+        (n,) = sizes
+        if n > self.capacity:
+            raise ValueError(f"buffer {prefix!r}: {n} rows exceed capacity {self.capacity}")
+        for k in self.columns:
+            self.data[k][:n] = tensors[prefix + k].numpy()
+        self.size = n
+
+
+def _obs_columns() -> ColumnSpec:
+    return {k: (OBS_SHAPES[k], OBS_DTYPES[k]) for k in OBS_KEYS}
+
+
+def split_obs(batch: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The observation columns of a sampled batch."""
+    return {k: batch[k] for k in OBS_KEYS}
+
+
+class DemoBuffer(ArrayBuffer):
+    """(s, a_h) pairs: D_h for BC/PPL and the aggregated DAgger set.
+
+    Columns: the observation keys, ``action`` (env units, float32 (2,)) and, with
+    ``bootstrap_members = K > 0``, ``bootstrap`` (K,) uint8 online-bootstrap multiplicities
+    (Poisson(1) per member, Oza & Russell 2001) used to sample member-specific resamples.
+    """
+
+    def __init__(self, capacity: int, bootstrap_members: int = 0) -> None:
+        cols = _obs_columns()
+        cols["action"] = ((2,), np.dtype(np.float32))
+        if bootstrap_members > 0:
+            cols["bootstrap"] = ((bootstrap_members,), np.dtype(np.uint8))
+        super().__init__(capacity, cols)
+        self.bootstrap_members = bootstrap_members
+
+    def add_demo(self, obs: Obs, action: np.ndarray, rng: np.random.Generator | None = None) -> int:
+        """Store one labelled state; draws bootstrap multiplicities from ``rng`` if enabled."""
+        row: dict[str, np.ndarray] = {k: obs[k] for k in OBS_KEYS}
+        row["action"] = np.asarray(action, np.float32)
+        if self.bootstrap_members > 0:
+            if rng is None:
+                raise ValueError("a bootstrap buffer needs an rng to draw multiplicities")
+            row["bootstrap"] = np.minimum(rng.poisson(1.0, self.bootstrap_members), 255)
+        return self.add(**row)
+
+    def sample_member(self, member: int, batch_size: int, rng: np.random.Generator) -> dict:
+        """A batch from member ``member``'s bootstrap resample (uniform while it is empty)."""
+        w = self.data["bootstrap"][: self.size, member]
+        return self.sample(batch_size, rng, weights=w if w.any() else None)
+
+
+class PreferenceBuffer(ArrayBuffer):
+    """D_pref: (s̃_i, a⁺, a⁻, i) preference pairs at predicted states.
+
+    Columns: observation keys of the predicted state s̃_i; ``a_pos``/``a_neg`` (env units);
+    ``horizon`` (int16, i in 1…L); ``anchor`` (int32, index in D_h of the takeover state
+    whose rejected novice action produced the pair); ``label_error`` (float32,
+    ‖a⁺ − π_h(s̃_i)‖ in env units, logged for analysis, never used by the loss).
+    """
+
+    def __init__(self, capacity: int) -> None:
+        cols = _obs_columns()
+        cols.update(
+            a_pos=((2,), np.dtype(np.float32)),
+            a_neg=((2,), np.dtype(np.float32)),
+            horizon=((), np.dtype(np.int16)),
+            anchor=((), np.dtype(np.int32)),
+            label_error=((), np.dtype(np.float32)),
+        )
+        super().__init__(capacity, cols)
+
+    def add_pair(self, obs: Obs, a_pos: np.ndarray, a_neg: np.ndarray, horizon: int,
+                 anchor: int, label_error: float) -> int:  # fmt: skip
+        """Store one preference pair."""
+        return self.add(**{k: obs[k] for k in OBS_KEYS}, a_pos=a_pos, a_neg=a_neg,
+                        horizon=horizon, anchor=anchor, label_error=label_error)  # fmt: skip

@@ -1,0 +1,261 @@
+"""``TerrainNavEnv``: the gymnasium environment over the Rust simulator.
+
+Reward-free (reward is always 0.0): learners are supervised by the expert, and
+episodes end on success (every goalpoint reached), rollover, getting stuck or timeout.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from scppl import _native
+from scppl.config import EnvConfig
+from scppl.errors import ActionError, ConfigError
+from scppl.routes import route_length, sample_route
+from scppl.types import ACTION_HIGH, ACTION_LOW, Route, RobotState
+
+CONTROL_DT = 0.1
+"""Seconds per control step (10 Hz)."""
+LIDAR_RAYS = 675
+TERMINAL_EVENTS = frozenset({"success", "rollover", "stuck"})
+
+
+@functools.lru_cache(maxsize=16)
+def procedural_terrain(seed: int, size: float, cell_size: float, difficulty: float) -> _native.Terrain:
+    """The procedural terrain for these parameters (cached: terrains are immutable)."""
+    return _native.Terrain.generate(seed, size=size, cell_size=cell_size, difficulty=difficulty)
+
+
+@functools.lru_cache(maxsize=256)
+def _cached_route(
+    seed: int, size: float, cell_size: float, difficulty: float, route_seed: int, n: int | None, radius: float
+) -> Route:
+    terrain = procedural_terrain(seed, size, cell_size, difficulty)
+    return sample_route(terrain.heights, cell_size, route_seed, num_goalpoints=n, reach_radius=radius)
+
+
+def default_max_steps(route: Route) -> int:
+    """Step limit derived from the route: its length at 0.4 m/s plus 30 s, at 10 Hz."""
+    return int((route_length(route) / 0.4 + 30.0) / CONTROL_DT)
+
+
+def state_from_dict(d: dict[str, Any], waypoint_index: int) -> RobotState:
+    """Builds a :class:`RobotState` from the core's state dict."""
+    return RobotState(
+        position=d["position"],
+        quaternion=d["quaternion"],
+        rpy=d["rpy"],
+        lin_vel_body=d["lin_vel_body"],
+        ang_vel_body=d["ang_vel_body"],
+        wheel_speeds=d["wheel_speeds"],
+        waypoint_index=int(waypoint_index),
+        step=int(d["step"]),
+    )
+
+
+@dataclass(frozen=True)
+class EnvSnapshot:
+    """Everything :meth:`TerrainNavEnv.step` changes; restore it with :meth:`TerrainNavEnv.restore`."""
+
+    native: _native.SimSnapshot
+    episode: int
+    last_action: np.ndarray
+
+
+class TerrainNavEnv(gym.Env):
+    """A Jackal driving a route of goalpoints on uneven terrain.
+
+    Observation: ``Dict(camera uint8 (3, H, W), lidar float32 (675,) in [0, 1],
+    imu float32 (6,), goal float32 (2,) = (distance m, heading rad))``.
+    Action: ``(v m/s, omega rad/s)`` in ``[-2, 2]²`` (finite values outside are clamped by
+    the core; NaN/inf raise :class:`scppl.ActionError`).
+
+    ``reset(seed=k)`` reseeds the sensor-noise streams; ``reset(options={"route_seed": k})``
+    or ``options={"route": Route(...)}`` switches the route on the same terrain.
+
+    Args:
+        config: an :class:`EnvConfig`; ``overrides`` replace its fields by name.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, config: EnvConfig | None = None, **overrides: Any) -> None:
+        self.config = EnvConfig.from_overrides(config, **overrides)
+        self.render_mode = self.config.render_mode
+        cfg = self.config
+        if cfg.heightfield is not None:
+            self.terrain = _native.Terrain.from_array(cfg.heightfield, cfg.cell_size)
+        else:
+            self.terrain = procedural_terrain(
+                cfg.terrain_seed, float(cfg.terrain_size), float(cfg.cell_size), float(cfg.difficulty)
+            )
+        self.heightfield: np.ndarray = self.terrain.heights
+        self.surface: np.ndarray = self.terrain.surface
+        self.cell_size: float = float(self.terrain.cell_size)
+        self.route: Route = self._make_route(cfg.route_seed)
+        h, w = cfg.camera_size
+        self.observation_space = spaces.Dict(
+            {
+                "camera": spaces.Box(0, 255, (3, h, w), np.uint8),
+                "lidar": spaces.Box(0.0, 1.0, (LIDAR_RAYS,), np.float32),
+                "imu": spaces.Box(-np.inf, np.inf, (6,), np.float32),
+                "goal": spaces.Box(
+                    np.array([0.0, -np.pi], np.float32), np.array([np.inf, np.pi], np.float32)
+                ),
+            }
+        )
+        self.action_space = spaces.Box(ACTION_LOW, ACTION_HIGH, dtype=np.float32)
+        self._sim: _native.Sim | None = None
+        self._sensor_seed = cfg.sensor_seed
+        self._episode = 0
+        self._last_action = np.zeros(2, np.float32)
+        self._last_obs: dict[str, np.ndarray] | None = None
+
+    # ----------------------------------------------------------------- routes
+    def _make_route(self, route_seed: int) -> Route:
+        cfg = self.config
+        if cfg.goalpoints is not None and cfg.start_pose is not None:
+            return Route(cfg.start_pose, np.asarray(cfg.goalpoints, np.float64), cfg.reach_radius)
+        if cfg.heightfield is not None:
+            route = sample_route(
+                self.heightfield, self.cell_size, route_seed,
+                num_goalpoints=cfg.num_goalpoints, reach_radius=cfg.reach_radius,
+            )
+        else:
+            route = _cached_route(
+                cfg.terrain_seed, float(cfg.terrain_size), float(cfg.cell_size), float(cfg.difficulty),
+                route_seed, cfg.num_goalpoints, float(cfg.reach_radius),
+            )
+        start = cfg.start_pose if cfg.start_pose is not None else route.start_pose
+        goals = np.asarray(cfg.goalpoints, np.float64) if cfg.goalpoints is not None else route.goalpoints
+        return Route(start, goals, cfg.reach_radius, dict(route.meta))
+
+    @property
+    def max_steps(self) -> int:
+        """Step limit of the current route."""
+        return self.config.max_steps or default_max_steps(self.route)
+
+    # --------------------------------------------------------------- gym API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        super().reset(seed=seed)
+        if seed is not None:
+            self._sensor_seed = int(seed)
+        options = dict(options or {})
+        if "route" in options:
+            route = options.pop("route")
+            if not isinstance(route, Route):
+                raise ConfigError(f"options['route'] must be a scppl.Route, got {type(route).__name__}")
+            self.route = route
+        if "route_seed" in options:
+            self.route = self._make_route(int(options.pop("route_seed")))
+        if options:
+            raise ConfigError(f"unknown reset options {sorted(options)}; known: route, route_seed")
+        cfg = self.config
+        self._sim = _native.Sim(
+            self.terrain,
+            tuple(float(v) for v in self.route.start_pose),
+            [tuple(float(v) for v in g) for g in self.route.goalpoints],
+            friction=cfg.friction,
+            imu_noise=cfg.imu_noise,
+            lidar_noise=cfg.lidar_noise,
+            sensor_seed=self._sensor_seed,
+            reach_radius=self.route.reach_radius,
+            max_steps=self.max_steps,
+            camera_height=cfg.camera_size[0],
+            camera_width=cfg.camera_size[1],
+        )
+        self._episode += 1
+        self._last_action = np.zeros(2, np.float32)
+        obs = self._sim.observe()
+        self._last_obs = obs
+        return obs, self._info("running")
+
+    def step(
+        self, action: Any
+    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        sim = self._require_sim()
+        a = check_action(action)
+        obs, event = sim.step_observe(a)
+        self._last_action = a
+        self._last_obs = obs
+        terminated = event in TERMINAL_EVENTS
+        truncated = event == "timeout"
+        return obs, 0.0, terminated, truncated, self._info(event)
+
+    def render(self) -> np.ndarray | None:
+        """The robot's camera as an (H, W, 3) uint8 frame in ``rgb_array`` mode."""
+        if self.render_mode != "rgb_array" or self._last_obs is None:
+            return None
+        return np.ascontiguousarray(self._last_obs["camera"].transpose(1, 2, 0))
+
+    # ------------------------------------------------------ privileged access
+    def state(self) -> RobotState:
+        """The privileged robot state (pose, velocities, current waypoint)."""
+        sim = self._require_sim()
+        return state_from_dict(sim.state(), sim.waypoint_index)
+
+    def snapshot(self) -> EnvSnapshot:
+        """Captures everything :meth:`step` changes."""
+        sim = self._require_sim()
+        return EnvSnapshot(sim.snapshot(), self._episode, self._last_action.copy())
+
+    def restore(self, snapshot: EnvSnapshot) -> None:
+        """Returns to a snapshot taken in the current episode; stepping then replays exactly."""
+        sim = self._require_sim()
+        if not isinstance(snapshot, EnvSnapshot) or snapshot.episode != self._episode:
+            raise ConfigError("snapshot must come from this environment's current episode")
+        sim.restore(snapshot.native)
+        self._last_action = snapshot.last_action.copy()
+        self._last_obs = None
+
+    def predict(self, action: Any, horizon: int) -> list[tuple[dict[str, np.ndarray], RobotState]]:
+        """Predicts ``horizon`` control steps holding ``action`` with the physics engine.
+
+        Returns one ``(obs, state)`` per predicted step (fewer if the episode would end);
+        the environment is unchanged afterwards.
+        """
+        sim = self._require_sim()
+        if isinstance(horizon, bool) or not isinstance(horizon, int | np.integer) or not 1 <= horizon <= 1000:
+            raise ConfigError(f"horizon must be an integer in [1, 1000], got {horizon!r}")
+        steps = sim.predict(check_action(action), int(horizon))
+        return [(obs, state_from_dict(st, wp)) for obs, st, _event, wp in steps]
+
+    def _info(self, event: str) -> dict[str, Any]:
+        sim = self._require_sim()
+        s = sim.state()
+        pose = np.concatenate([s["position"], s["rpy"]]).astype(np.float32)
+        twist = np.concatenate([s["lin_vel_body"], s["ang_vel_body"]]).astype(np.float32)
+        return {
+            "event": event,
+            "pose": pose,
+            "twist": twist,
+            "waypoint_index": sim.waypoint_index,
+            "route_completion": float(sim.route_completion),
+            "step": int(s["step"]),
+        }
+
+    def _require_sim(self) -> _native.Sim:
+        if self._sim is None:
+            raise gym.error.ResetNeeded("call reset() before using the environment")
+        return self._sim
+
+
+def check_action(action: Any) -> np.ndarray:
+    """An action as float32 (2,), or :class:`ActionError` naming what is wrong."""
+    try:
+        a = np.asarray(action, dtype=np.float32)
+    except (TypeError, ValueError) as exc:
+        raise ActionError(f"action must be 2 numbers (v, omega), got {action!r}") from exc
+    if a.shape != (2,):
+        raise ActionError(f"action must have shape (2,) = (v, omega), got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ActionError(f"action must be finite, got {a.tolist()}")
+    return a

@@ -1,0 +1,41 @@
+"""The scppl exception hierarchy. The Rust core's errors are mapped onto these
+classes in one place (crates/scppl_py/src/errors.rs)."""
+
+
+class ScpplError(Exception):
+    """Base class of every error scppl raises on purpose."""
+
+
+class ConfigError(ScpplError, ValueError):
+    """A configuration value or argument is outside its allowed range."""
+
+
+class TerrainError(ScpplError, ValueError):
+    """A heightfield is malformed, or a point lies off the terrain."""
+
+
+class ActionError(ScpplError, ValueError):
+    """An action has the wrong shape or dtype, or is not finite."""
+
+
+class SimulationError(ScpplError, RuntimeError):
+    """The simulation could not go on (diverged physics, an internal panic)."""
+
+
+class PlanningError(ScpplError, RuntimeError):
+    """The expert's planner cannot connect the route."""
+
+
+class CheckpointError(ScpplError, RuntimeError):
+    """A checkpoint or run directory is missing, corrupt or unsafe to load."""
+
+
+__all__ = [
+    "ActionError",
+    "CheckpointError",
+    "ConfigError",
+    "PlanningError",
+    "ScpplError",
+    "SimulationError",
+    "TerrainError",
+]

@@ -1,0 +1,436 @@
+"""``scppl reproduce``: train every method × seed, evaluate, and write the study's outputs.
+
+Layout under ``--out`` (default ``results/``)::
+
+    runs/<method>-s<seed>[-L<l>]-<hash>/   one training run each (summary.json, eval.json, …)
+    runs/expert-<hash>/                   the expert on the same routes (reference row)
+    table1.md/.csv  table2.md/.csv        Table I and Table II, mean ± std over seeds
+    fig2_terrain_<seed>.png               elevation map of each evaluation terrain
+    fig3_success.png fig4_cte.png fig5_jitter.png fig6_radar.png
+    recordings/<method>.rrd               one rerun recording per method, same route
+    horizon.md/.csv fig_horizon.png       with --study horizon
+    results.json                          everything above as data, plus the setting
+
+A run directory's name ends in a hash of its training configuration, so a rerun
+finds finished runs and does only what is missing (an interrupted run resumes;
+evaluation is redone only when the route set changed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import hashlib
+import json
+import platform
+import subprocess
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from scppl import figures, metrics
+from scppl.evaluate import EVAL_CTE, EVAL_JSON, AgentSpec, Backend, evaluate_run
+from scppl.heldout import EvalRoute, check_training_config, heldout_routes, quick_routes
+
+METHODS = ("bc", "ensemble-dagger", "moe", "ppl", "sc-ppl")
+"""Training methods, as ``scppl train --method`` names them."""
+DISPLAY = {"bc": "BC", "ensemble-dagger": "Ensemble DAgger", "moe": "MoE", "ppl": "PPL",
+           "sc-ppl": "SC-PPL", "expert": "Expert (oracle)"}
+HUMAN_IN_LOOP = {"bc": False, "ensemble-dagger": True, "moe": True, "ppl": True, "sc-ppl": True}
+HORIZONS = (1, 2, 4, 8)
+DEFAULT_HORIZON = 2
+"""The learners' default preference horizon L; the L = 2 sweep point reuses the main runs."""
+HORIZON_FLAGS = ("--horizon", "--pref-horizon", "--label-horizon", "--preference-horizon", "-L")
+QUICK_STEPS = 300
+QUICK_ROUTES = 2
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run: method, seed, step budget and (PPL/SC-PPL) horizon L."""
+
+    method: str
+    seed: int
+    steps: int
+    horizon: int | None = None
+
+    @property
+    def label(self) -> str:
+        """``ppl-s0-L4``-style prefix of the run directory."""
+        return f"{self.method}-s{self.seed}" + (f"-L{self.horizon}" if self.horizon else "")
+
+
+@dataclass
+class Setting:
+    """What ``scppl reproduce`` does (see :func:`add_arguments`)."""
+
+    out: Path = Path("results")
+    seeds: int = 3
+    steps: int = 20_000
+    quick: bool = False
+    study: str | None = None
+    methods: Sequence[str] = METHODS
+    routes: list[EvalRoute] = field(default_factory=heldout_routes)
+    workers: int = 2
+    max_steps: int | None = None
+    record: bool = True
+    expert_row: bool = True
+
+
+TrainFn = Callable[[Any, bool], dict]
+
+
+def _default_train(config: Any, resume: bool) -> dict:
+    from scppl import train
+
+    return train.train(config, resume=resume)
+
+
+def _train_parser() -> argparse.ArgumentParser:
+    from scppl import train
+
+    parser = argparse.ArgumentParser(prog="scppl train", add_help=False)
+    train.add_train_arguments(parser)
+    return parser
+
+
+def _argv(spec: RunSpec, parser: argparse.ArgumentParser) -> list[str]:
+    argv = ["--method", spec.method, "--steps", str(spec.steps), "--seed", str(spec.seed)]
+    if spec.horizon is not None:
+        flag = next((f for f in HORIZON_FLAGS if f in parser._option_string_actions), None)
+        if flag is None:
+            raise RuntimeError(f"scppl train has none of {HORIZON_FLAGS}: cannot sweep L")
+        argv += [flag, str(spec.horizon)]
+    return argv
+
+
+def build_config(spec: RunSpec, runs_dir: Path) -> tuple[Any, Path, str]:
+    """``(TrainConfig, run_dir, config_hash)`` for a run, via ``scppl train``'s own parser."""
+    from scppl import train
+
+    parser = _train_parser()
+    argv = _argv(spec, parser)
+    probe = train.config_from_args(parser.parse_args(argv + ["--out", "@OUT@"]))
+    digest = config_hash(argv, probe)
+    run_dir = runs_dir / f"{spec.label}-{digest}"
+    config = train.config_from_args(parser.parse_args(argv + ["--out", str(run_dir)]))
+    check_training_config(config)
+    return config, run_dir, digest
+
+
+def config_hash(argv: Sequence[str], config: Any = None) -> str:
+    """First 10 hex digits of the SHA-256 of the argv and the config's fields."""
+    fields: Any = None
+    if dataclasses.is_dataclass(config) and not isinstance(config, type):
+        fields = {k: v for k, v in dataclasses.asdict(config).items() if "@OUT@" not in str(v)}
+    blob = json.dumps({"argv": list(argv), "config": fields}, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:10]
+
+
+def ensure_trained(config: Any, run_dir: Path, train_fn: TrainFn) -> dict:
+    """Train unless ``run_dir/summary.json`` exists; resume a run that was interrupted."""
+    summary = run_dir / "summary.json"
+    if not summary.exists():
+        partial = run_dir.exists() and any(run_dir.iterdir())
+        try:
+            train_fn(config, partial)
+        except FileNotFoundError:
+            if not partial:
+                raise
+            train_fn(config, False)  # nothing resumable was left: start over
+    if not summary.exists():
+        raise RuntimeError(f"training finished without writing {summary}")
+    return json.loads(summary.read_text())
+
+
+def ensure_evaluated(run_dir: Path, setting: Setting, backend: Backend | None,
+                     spec: AgentSpec | None = None) -> dict:
+    """Evaluate unless ``eval.json`` already covers exactly ``setting.routes``."""
+    path = run_dir / EVAL_JSON
+    names = [r.name for r in setting.routes]
+    if path.exists():
+        cached = json.loads(path.read_text())
+        if cached.get("routes") == names:
+            return cached
+    return evaluate_run(run_dir, routes=setting.routes, workers=setting.workers, backend=backend,
+                        max_steps=setting.max_steps, spec=spec)
+
+
+def _per_seed(run_dir: Path, evaluation: dict, summary: dict) -> dict[str, Any]:
+    row: dict[str, Any] = dict(evaluation["summary"])
+    row["expert_data_percentage"] = summary.get("expert_data_percentage", np.nan)
+    row["total_data_usage"] = summary.get("total_data_usage", summary.get("total_steps", np.nan))
+    row["interventions"] = summary.get("interventions", np.nan)
+    label_err = summary.get("label_error_by_horizon")
+    row["label_error"] = float(np.mean(label_err)) if label_err else np.nan
+    row["run"] = run_dir.name
+    return row
+
+
+def _cte(run_dir: Path) -> np.ndarray:
+    path = run_dir / EVAL_CTE
+    if not path.exists():
+        return np.zeros(0, np.float32)
+    with np.load(path) as data:
+        return np.concatenate([data[k] for k in data.files] or [np.zeros(0, np.float32)])
+
+
+# ------------------------------------------------------------------------------ tables
+TABLE2 = (("mean_cte", "Mean CTE (m)"), ("distance", "Avg distance (m)"),
+          ("attitude_rms", "Attitude RMS (rad)"), ("v_jitter", "V-jitter (m/s²)"),
+          ("w_jitter", "W-jitter (rad/s²)"), ("max_roll", "Max roll (rad)"),
+          ("max_pitch", "Max pitch (rad)"))
+
+
+def _fmt(ms: tuple[float, float], digits: int = 3) -> str:
+    return metrics.format_mean_std(ms[0], ms[1], digits)
+
+
+def write_tables(out: Path, agg: dict[str, dict], methods: Sequence[str]) -> None:
+    """Write ``table1.md/.csv`` and ``table2.md/.csv`` from ``{method: aggregate}``."""
+    nan = (np.nan, np.nan)
+    t1_head = ["Method", "Human-in-the-loop", "Expert data (%)", "Total data usage",
+               "Success rate", "Route completion"]
+    t1_md, t1_csv = [], []
+    t2_md, t2_csv = [], []
+    for m in methods:
+        a = agg[m]
+        hil = {True: "yes", False: "no"}.get(HUMAN_IN_LOOP.get(m), "—")
+        usage = a.get("total_data_usage", nan)
+        t1_md.append([DISPLAY.get(m, m), hil, _fmt(a.get("expert_data_percentage", nan), 1),
+                      "—" if np.isnan(usage[0]) else f"{usage[0]:,.0f}",
+                      _fmt(a.get("success", nan), 2), _fmt(a.get("route_completion", nan), 2)])
+        t1_csv.append([m, hil, *a.get("expert_data_percentage", nan), usage[0],
+                       *a.get("success", nan), *a.get("route_completion", nan)])
+        t2_md.append([DISPLAY.get(m, m)] + [_fmt(a.get(k, nan)) for k, _ in TABLE2])
+        t2_csv.append([m] + [v for k, _ in TABLE2 for v in a.get(k, nan)])
+    _md(out / "table1.md", "Table I — held-out success (mean ± std over seeds)", t1_head, t1_md)
+    _csv(out / "table1.csv", ["method", "human_in_the_loop", "expert_data_pct_mean",
+                              "expert_data_pct_std", "total_data_usage", "success_mean",
+                              "success_std", "route_completion_mean", "route_completion_std"],
+         t1_csv)
+    _md(out / "table2.md", "Table II — driving quality (mean ± std over seeds)",
+        ["Method"] + [h for _, h in TABLE2], t2_md)
+    _csv(out / "table2.csv", ["method"] + [f"{k}_{s}" for k, _ in TABLE2 for s in ("mean", "std")],
+         t2_csv)
+
+
+def _md(path: Path, title: str, head: list[str], rows: list[list[str]]) -> None:
+    lines = [f"**{title}**", "", "| " + " | ".join(head) + " |",
+             "|" + "|".join("---" for _ in head) + "|"]
+    lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _csv(path: Path, head: list[str], rows: list[list[Any]]) -> None:
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(head)
+        w.writerows([[("" if isinstance(v, float) and np.isnan(v) else v) for v in r]
+                     for r in rows])
+
+
+# ------------------------------------------------------------------------- side outputs
+def terrain_maps(out: Path, routes: Sequence[EvalRoute], backend: Backend | None) -> list[Path]:
+    """Fig. 2 for every evaluation terrain: elevation, routes and the expert's paths."""
+    backend = backend or Backend()
+    by_seed: dict[int, list[EvalRoute]] = {}
+    for r in routes:
+        by_seed.setdefault(r.terrain_seed, []).append(r)
+    written = []
+    for seed, rs in sorted(by_seed.items()):
+        path = out / f"fig2_terrain_{seed}.png"
+        if path.exists():
+            written.append(path)
+            continue
+        infos, hf, cell = [], None, 1.0
+        for r in rs:
+            env = backend.make_env(r)
+            try:
+                env.reset(seed=r.route_seed)
+                u = env.unwrapped
+                hf, cell = np.asarray(u.heightfield), float(u.cell_size)
+                try:
+                    expert_path = np.asarray(backend.make_expert(env).path)
+                except (ValueError, RuntimeError):
+                    expert_path = None
+                infos.append({"name": r.name, "start_pose": u.route.start_pose,
+                              "goalpoints": u.route.goalpoints, "expert_path": expert_path})
+            finally:
+                env.close()
+        written.append(figures.elevation_map(hf, cell, infos, path, f"terrain seed {seed}"))
+    return written
+
+
+def record_methods(out: Path, runs: dict[str, Path], route: EvalRoute,
+                   backend: Backend | None) -> dict[str, str]:
+    """One rerun recording per method (its first seed) on ``route``; cached by run name."""
+    from scppl import viz
+
+    rec_dir = out / "recordings"
+    manifest_path = rec_dir / "manifest.json"
+    manifest = json.loads(manifest_path.read_text()) if manifest_path.exists() else {}
+    for method, run_dir in runs.items():
+        target = rec_dir / f"{method}.rrd"
+        key = f"{run_dir.name}:{route.name}"
+        if target.exists() and manifest.get(method) == key:
+            continue
+        spec = AgentSpec(kind="expert") if method == "expert" else AgentSpec.parse(str(run_dir))
+        monitor = viz.PredictiveMonitor(DEFAULT_HORIZON) if method in ("ppl", "sc-ppl") else None
+        viz.record_episode(spec.build(), route, target, backend=backend, monitor=monitor,
+                           name=f"{DISPLAY.get(method, method)} on {route.name}")
+        manifest[method] = key
+        rec_dir.mkdir(parents=True, exist_ok=True)
+        manifest_path.write_text(json.dumps(manifest, indent=2))
+    return manifest
+
+
+def _git_commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                              check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+# --------------------------------------------------------------------------------- main
+def run_specs(setting: Setting) -> list[RunSpec]:
+    """The training runs a setting needs, in execution order."""
+    seeds = range(setting.seeds)
+    if setting.study == "horizon":
+        return [RunSpec(m, s, setting.steps, None if h == DEFAULT_HORIZON else h)
+                for m in ("ppl", "sc-ppl") for h in HORIZONS for s in seeds]
+    return [RunSpec(m, s, setting.steps) for m in setting.methods for s in seeds]
+
+
+def reproduce(setting: Setting, *, train_fn: TrainFn = _default_train,
+              backend: Backend | None = None,
+              build: Callable[[RunSpec, Path], tuple[Any, Path, str]] = build_config) -> dict:
+    """Train, evaluate and tabulate everything ``setting`` asks for; returns ``results.json``."""
+    from tqdm.auto import tqdm
+
+    out = Path(setting.out)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    specs = run_specs(setting)
+    done: dict[RunSpec, tuple[Path, dict]] = {}
+    overall = tqdm(specs, desc="reproduce", unit="run")
+    for spec in overall:
+        overall.set_postfix_str(spec.label)
+        config, run_dir, _ = build(spec, out / "runs")
+        t0 = time.perf_counter()
+        summary = ensure_trained(config, run_dir, train_fn)
+        evaluation = ensure_evaluated(run_dir, setting, backend)
+        done[spec] = (run_dir, _per_seed(run_dir, evaluation, summary))
+        overall.write(f"[{len(done)}/{len(specs)}] {spec.label}: "
+                      f"success {evaluation['summary'].get('success', np.nan):.2f} "
+                      f"({time.perf_counter() - t0:.1f}s)")
+    result: dict[str, Any] = {
+        "setting": {"seeds": setting.seeds, "steps": setting.steps, "quick": setting.quick,
+                    "study": setting.study, "routes": [r.name for r in setting.routes],
+                    "git_commit": _git_commit(), "machine": platform.platform(),
+                    "processor": platform.processor() or platform.machine()},
+        "runs": {s.label: {"dir": str(d.relative_to(out)), **row} for s, (d, row) in done.items()},
+    }
+    if setting.study == "horizon":
+        result["horizon"] = horizon_outputs(out, done)
+    else:
+        result["aggregate"] = main_outputs(out, setting, done, backend)
+    result["setting"]["wall_time_s"] = round(time.perf_counter() - start, 1)
+    (out / "results.json").write_text(json.dumps(result, indent=2, default=_json_default))
+    return result
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return str(obj)
+
+
+def main_outputs(out: Path, setting: Setting, done: dict[RunSpec, tuple[Path, dict]],
+                 backend: Backend | None) -> dict:
+    """Tables, figures, terrain maps and recordings of the five-method comparison."""
+    methods = [m for m in setting.methods if any(s.method == m for s in done)]
+    rows = {m: [row for s, (_, row) in done.items() if s.method == m] for m in methods}
+    agg = {m: metrics.aggregate(rows[m]) for m in methods}
+    cte = {DISPLAY[m]: np.concatenate([_cte(d) for s, (d, _) in done.items() if s.method == m])
+           for m in methods}
+    first_runs = {m: next(d for s, (d, _) in done.items() if s.method == m) for m in methods}
+    table_methods = list(methods)
+    if setting.expert_row:
+        expert_dir = out / "runs" / f"expert-{config_hash([r.name for r in setting.routes])}"
+        ev = ensure_evaluated(expert_dir, setting, backend, AgentSpec(kind="expert"))
+        agg["expert"] = metrics.aggregate([ev["summary"]])
+        cte[DISPLAY["expert"]] = _cte(expert_dir)
+        table_methods.append("expert")
+    write_tables(out, agg, table_methods)
+    named = {DISPLAY[m]: agg[m] for m in table_methods}
+    figures.success_bars(named, out / "fig3_success.png")
+    figures.cte_distribution(cte, out / "fig4_cte.png")
+    figures.jitter_bars(named, out / "fig5_jitter.png")
+    figures.radar(named, out / "fig6_radar.png")
+    terrain_maps(out, setting.routes, backend)
+    if setting.record and setting.routes:
+        if setting.expert_row:
+            first_runs["expert"] = expert_dir
+        record_methods(out, first_runs, setting.routes[0], backend)
+    return {m: {k: list(v) for k, v in a.items()} for m, a in agg.items()}
+
+
+def horizon_outputs(out: Path, done: dict[RunSpec, tuple[Path, dict]]) -> list[dict]:
+    """``horizon.md/.csv`` and ``fig_horizon.png``: success and label error against L."""
+    rows = []
+    for method in ("ppl", "sc-ppl"):
+        for h in HORIZONS:
+            per_seed = [row for s, (_, row) in done.items()
+                        if s.method == method and (s.horizon or DEFAULT_HORIZON) == h]
+            if not per_seed:
+                continue
+            a = metrics.aggregate(per_seed)
+            rows.append({"method": DISPLAY[method], "L": h, "success": a["success"],
+                         "label_error": a.get("label_error", (np.nan, np.nan)),
+                         "mean_cte": a.get("mean_cte", (np.nan, np.nan))})
+    _md(out / "horizon.md", "Horizon study — PPL vs SC-PPL against the preference horizon L",
+        ["Method", "L", "Success rate", "Label error", "Mean CTE (m)"],
+        [[r["method"], r["L"], _fmt(r["success"], 2), _fmt(r["label_error"]),
+          _fmt(r["mean_cte"])] for r in rows])
+    _csv(out / "horizon.csv", ["method", "L", "success_mean", "success_std", "label_error_mean",
+                               "label_error_std", "mean_cte_mean", "mean_cte_std"],
+         [[r["method"], r["L"], *r["success"], *r["label_error"], *r["mean_cte"]] for r in rows])
+    figures.horizon_study(rows, out / "fig_horizon.png")
+    return rows
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``scppl reproduce``."""
+    parser.add_argument("--quick", action="store_true",
+                        help=f"smoke size: {QUICK_STEPS} steps, 1 seed, {QUICK_ROUTES} routes")
+    parser.add_argument("--seeds", type=int, default=None, help="training seeds 0…N-1 (3)")
+    parser.add_argument("--steps", type=int, default=None, help="env steps per run (20000)")
+    parser.add_argument("--out", type=Path, default=Path("results"), help="output directory")
+    parser.add_argument("--study", choices=["horizon"], default=None,
+                        help="horizon: sweep L ∈ {1,2,4,8} for PPL and SC-PPL")
+    parser.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
+    parser.add_argument("--routes", type=int, default=None,
+                        help="evaluate on the first N held-out routes (all 50)")
+    parser.add_argument("--workers", type=int, default=2, help="parallel evaluation processes")
+    parser.add_argument("--max-steps", type=int, default=None, help="episode step limit")
+    parser.add_argument("--no-record", action="store_true", help="skip the rerun recordings")
+    parser.add_argument("--no-expert", action="store_true", help="skip the expert reference row")
+
+
+def setting_from_args(ns: argparse.Namespace) -> Setting:
+    """A :class:`Setting` from parsed ``scppl reproduce`` options (``--quick`` defaults)."""
+    routes = quick_routes(QUICK_ROUTES) if ns.quick else heldout_routes()
+    if ns.routes is not None:
+        routes = heldout_routes()[: ns.routes]
+    return Setting(out=ns.out, seeds=ns.seeds or (1 if ns.quick else 3),
+                   steps=ns.steps or (QUICK_STEPS if ns.quick else 20_000), quick=ns.quick,
+                   study=ns.study, methods=tuple(ns.methods), routes=routes,
+                   workers=ns.workers, max_steps=ns.max_steps, record=not ns.no_record,
+                   expert_row=not ns.no_expert)
