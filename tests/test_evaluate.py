@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scppl import evaluate, heldout
+from scppl import evaluate, heldout, metrics
 from scppl.evaluate import AgentSpec, Backend, EvalRoute, run_episode
 from scppl.types import RobotState, Route
 
@@ -84,13 +84,18 @@ class FakeEnv:
                 "route_completion": self.wp / len(self.route.goalpoints)}
         return self._obs(), 0.0, event == "success", event == "timeout", info
 
+    def snapshot(self) -> tuple:
+        return (self.x, self.y, self.yaw, self.t, self.wp)
+
+    def restore(self, snap: tuple) -> None:
+        self.x, self.y, self.yaw, self.t, self.wp = snap
+
     def predict(self, action, horizon: int = 2):
-        saved = (self.x, self.y, self.yaw, self.t, self.wp)
-        out = []
+        saved, out = self.snapshot(), []
         for _ in range(horizon):
             self._advance(action)
             out.append((self._obs(), self.state()))
-        self.x, self.y, self.yaw, self.t, self.wp = saved
+        self.restore(saved)
         return out
 
     def close(self) -> None:
@@ -104,6 +109,10 @@ class FakeExpert:
         self.env = env
         pts = np.vstack([np.array(env.route.start_pose[:2])[None], env.route.goalpoints])
         self.path = np.c_[pts, 0.02 * pts[:, 0]]
+
+    def cross_track_error(self, xyz: np.ndarray) -> float:
+        p = np.array([xyz[0], xyz[1], 0.02 * xyz[0]])
+        return float(metrics.point_to_polyline_distance(p[None], self.path)[0])
 
     def act(self, state: RobotState) -> np.ndarray:
         goals = self.env.route.goalpoints

@@ -58,8 +58,10 @@ def test_recording_reads_back_with_every_entity(tmp_path: Path):
 
 
 def test_monitor_marks_interventions_and_predicted_rollouts(tmp_path: Path):
+    from scppl.algorithms.intervention import TakeoverConfig
+
     out = tmp_path / "ppl.rrd"
-    monitor = viz.PredictiveMonitor(horizon=3, corridor=0.05)  # tight corridor: it fires
+    monitor = viz.PredictiveMonitor(TakeoverConfig(lookahead=3, corridor_m=0.05))  # it fires
     trace = viz.record_episode(AgentSpec(kind="expert").build(), ROUTE, out,
                                backend=FakeBackend(), monitor=monitor)
     entities = viz.read_entities(out)
@@ -69,13 +71,26 @@ def test_monitor_marks_interventions_and_predicted_rollouts(tmp_path: Path):
     assert entities.get("/world/interventions", 0) > 0
 
 
-def test_monitor_does_not_fire_on_a_safe_straight_drive():
-    env = FakeEnv()
+def test_monitor_judges_the_closed_loop_rollout():
+    from scppl.algorithms.intervention import TakeoverConfig
+
+    backend = FakeBackend()
+    env = backend.make_env(ROUTE)
     env.reset()
-    path = np.array([[0.0, 0.0, 0.0], [20.0, 0.0, 0.4]])
-    pos, fires = viz.PredictiveMonitor(horizon=2).check(env, np.array([1.0, 0.0]), path)
-    assert pos.shape == (2, 3) and not fires
-    assert env.x == 0.0  # predict left the env unchanged
+    expert = backend.make_expert(env)
+    monitor = viz.PredictiveMonitor(TakeoverConfig(lookahead=4, corridor_m=1.5, latch_steps=3))
+    straight = lambda obs: np.array([1.0, 0.0], np.float32)  # noqa: E731
+    pos, reason = monitor.check(env, np.array([1.0, 0.0]), expert, straight)
+    assert pos.shape == (4, 3) and reason == ""
+    assert env.x == 0.0 and env.t == 0  # the world is unchanged
+    # spinning away from the path leaves the corridor within the look-ahead
+    away = lambda obs: np.array([2.0, 2.0], np.float32)  # noqa: E731
+    monitor = viz.PredictiveMonitor(TakeoverConfig(lookahead=10, corridor_m=0.3, latch_steps=3))
+    _, reason = monitor.check(env, np.array([2.0, 2.0]), expert, away)
+    assert reason == "corridor"
+    assert [monitor.check(env, np.zeros(2), expert, straight)[1] for _ in range(2)] == [
+        "latched", "latched"]
+    assert monitor.check(env, np.zeros(2), expert, straight)[1] == ""
 
 
 def test_record_cli_on_the_real_env(tmp_path: Path):

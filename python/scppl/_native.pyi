@@ -1,3 +1,148 @@
-"""Type stubs for the compiled core ``scppl._native`` (crates/scppl_py)."""
+"""Type stubs for the compiled core ``scppl._native`` (crates/scppl_py).
+
+Errors raise the classes of :mod:`scppl.errors` (``ConfigError``, ``TerrainError``,
+``ActionError``, ``SimulationError``); a Rust panic becomes ``SimulationError``.
+Frames: world ENU (z up), body x forward / y left / z up; SI units.
+"""
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
 
 __version__: str
+
+class Terrain:
+    """An immutable heightfield in metres (``heights[row, col]``, row ↔ y, col ↔ x,
+    origin at the grid centre) with its surface-class map."""
+
+    @staticmethod
+    def generate(
+        seed: int, *, size: float = 100.0, cell_size: float = 0.25, difficulty: float = 0.5
+    ) -> Terrain:
+        """Procedural terrain: ``size`` and ``cell_size`` in metres, ``difficulty`` in [0, 1]."""
+    @staticmethod
+    def from_array(heights: npt.NDArray[np.float32], cell_size: float) -> Terrain:
+        """Terrain from a float32 (rows, cols) array of heights in metres; ``cell_size`` in metres."""
+    @property
+    def heights(self) -> npt.NDArray[np.float32]:
+        """Heights (rows, cols) in metres (a copy)."""
+    @property
+    def surface(self) -> npt.NDArray[np.uint8]:
+        """Surface classes (rows, cols): 0 grass, 1 dirt, 2 gravel, 3 rock."""
+    @property
+    def cell_size(self) -> float:
+        """Grid spacing in metres."""
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(rows, cols)."""
+    def slope_map(self) -> npt.NDArray[np.float32]:
+        """Slope of every sample in radians."""
+    def roughness_map(self) -> npt.NDArray[np.float32]:
+        """Roughness of every sample in metres."""
+    def height_at(self, x: float, y: float) -> float:
+        """Bilinear surface height at world (x, y) in metres."""
+    def contains(self, x: float, y: float) -> bool:
+        """Whether world (x, y) lies on the grid."""
+
+class SimSnapshot:
+    """The whole mutable state of a :class:`Sim` (the terrain is shared, not copied)."""
+
+    @property
+    def step(self) -> int:
+        """Control step at which the snapshot was taken."""
+
+class Sim:
+    """One Jackal on one terrain driving a route of goalpoints.
+
+    ``start_pose`` is ``(x, y, yaw)`` in metres/radians; ``goalpoints`` are world ``(x, y)``.
+    """
+
+    def __init__(
+        self,
+        terrain: Terrain,
+        start_pose: tuple[float, float, float],
+        goalpoints: list[tuple[float, float]],
+        *,
+        friction: float = 0.5,
+        imu_noise: float = 0.005,
+        lidar_noise: float = 0.0,
+        sensor_seed: int = 0,
+        reach_radius: float = 1.0,
+        max_steps: int = 2000,
+        camera_height: int = 64,
+        camera_width: int = 64,
+    ) -> None: ...
+    def step(self, action: npt.ArrayLike) -> str:
+        """One 0.1 s control step holding ``(v, omega)``; returns the event name."""
+    def step_observe(self, action: npt.ArrayLike) -> tuple[dict[str, np.ndarray], str]:
+        """Steps, then observes: ``(obs, event)``."""
+    def observe(self) -> dict[str, np.ndarray]:
+        """The observation of the current state (camera (3, H, W) uint8, lidar, imu, goal)."""
+    def state(self) -> dict[str, Any]:
+        """The privileged robot state as a dict of numpy arrays."""
+    def predict(
+        self, action: npt.ArrayLike, horizon: int
+    ) -> list[tuple[dict[str, np.ndarray], dict[str, Any], str, int]]:
+        """``horizon`` steps ahead holding ``action``: ``(obs, state, event, waypoint_index)``
+        per step; the simulation is unchanged afterwards."""
+    def snapshot(self) -> SimSnapshot:
+        """Captures the whole mutable state."""
+    def restore(self, snapshot: SimSnapshot) -> None:
+        """Returns to a snapshot of this simulation."""
+    @property
+    def waypoint_index(self) -> int:
+        """Index of the goalpoint being driven to."""
+    @property
+    def route_completion(self) -> float:
+        """Fraction of goalpoints reached."""
+    def goal_vector(self) -> tuple[float, float]:
+        """(distance m, heading rad in [-pi, pi]) to the current goalpoint."""
+    def wheel_poses(self) -> list[list[float]]:
+        """World poses of the four wheels as (x, y, z, qx, qy, qz, qw)."""
+
+class VecSim:
+    """n simulations stepped together, in parallel across cores."""
+
+    def __init__(
+        self,
+        n: int,
+        *,
+        friction: float = 0.5,
+        imu_noise: float = 0.005,
+        lidar_noise: float = 0.0,
+        reach_radius: float = 1.0,
+        max_steps: int = 2000,
+        camera_height: int = 64,
+        camera_width: int = 64,
+    ) -> None: ...
+    def set(
+        self,
+        i: int,
+        terrain: Terrain,
+        start_pose: tuple[float, float, float],
+        goalpoints: list[tuple[float, float]],
+        sensor_seed: int,
+    ) -> None:
+        """(Re)builds simulation ``i``."""
+    def step(
+        self, actions: npt.NDArray[np.float32], active: list[bool] | None = None
+    ) -> tuple[dict[str, np.ndarray], list[str]]:
+        """Steps every active simulation with ``actions`` (n, 2); observes all."""
+    def observe(self) -> dict[str, np.ndarray]:
+        """Batched observations without stepping."""
+    def state(self, i: int) -> dict[str, Any]:
+        """State of simulation ``i``."""
+    def waypoint_index(self, i: int) -> int:
+        """Goalpoints reached by simulation ``i``."""
+    def route_completion(self, i: int) -> float:
+        """Route completion of simulation ``i``."""
+    def snapshot(self, i: int) -> SimSnapshot:
+        """Snapshot of simulation ``i``."""
+    def __len__(self) -> int: ...
+
+def plan_grid_path(
+    costs: npt.NDArray[np.float32], start: tuple[int, int], goals: list[tuple[int, int]]
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+    """Optimal 8-connected A* over a float32 (rows, cols) cost grid (inf = untraversable)
+    from ``start`` through every goal cell in order: ``(cells (N, 2), leg_ends, leg_costs)``."""

@@ -50,7 +50,7 @@ def _record(ns: argparse.Namespace) -> int:
     from scppl.viz import PredictiveMonitor, record_episode
 
     spec = AgentSpec.parse(ns.policy)
-    monitor = PredictiveMonitor(ns.horizon) if ns.predict else None
+    monitor = PredictiveMonitor.from_run(spec.run_dir) if ns.predict else None
     trace = record_episode(spec.build(), EvalRoute(ns.terrain_seed, ns.route_seed), ns.out,
                            monitor=monitor, takeover=ns.takeover, max_steps=ns.max_steps)
     print(f"wrote {ns.out}: {len(trace.actions)} steps, {trace.final_event}, "
@@ -101,7 +101,6 @@ def build_parser(with_train: bool = True) -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("episode.rrd"))
     p.add_argument("--predict", action="store_true",
                    help="log predicted rollouts and mark where the takeover rule fires")
-    p.add_argument("--horizon", type=int, default=2, help="prediction horizon for --predict")
     p.add_argument("--takeover", action="store_true",
                    help="with --predict: the expert drives whenever the rule fires")
     p.add_argument("--max-steps", type=int, default=None)

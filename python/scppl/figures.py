@@ -146,9 +146,15 @@ def radar(agg: Mapping[str, MeanStd], path: str | Path) -> Path:
                 label=name)
         ax.fill(np.r_[angles, angles[:1]], np.r_[v, v[:1]], color=_color(name, i), alpha=0.08)
     ax.set_xticks(angles, [label for label, _, _ in RADAR_AXES])
+    ax.tick_params(axis="x", pad=6)
+    for label, angle in zip(ax.get_xticklabels(), angles, strict=True):
+        c = np.cos(angle)
+        label.set_horizontalalignment("center" if abs(c) < 0.3 else "left" if c > 0 else "right")
+    ax.set_rlabel_position(180 / len(RADAR_AXES))  # radial labels between two axes
+    ax.set_yticks([0.25, 0.5, 0.75, 1.0], ["0.25", "0.5", "0.75", "1"], fontsize=8, color="0.4")
     ax.set_ylim(0, 1.05)
     ax.set_title("Normalised metrics (÷ worst method; smaller is better)", pad=20)
-    ax.legend(loc="upper right", bbox_to_anchor=(1.3, 1.1), fontsize=9)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=3, fontsize=9)
     return _save(fig, path)
 
 

@@ -188,13 +188,19 @@ def mean_over_episodes(episodes: Sequence[Mapping[str, float]]) -> dict[str, flo
 def aggregate(per_seed: Sequence[Mapping[str, float]]) -> dict[str, tuple[float, float]]:
     """Aggregate per-seed summaries into ``{metric: (mean, std)}`` over seeds.
 
+    Non-numeric entries (names, None) are skipped.
+
     Args:
         per_seed: one mapping per training seed (e.g. :func:`mean_over_episodes`).
     """
     keys: list[str] = []
     for summary in per_seed:
-        keys += [k for k in summary if k not in keys]
-    return {k: mean_std(s[k] for s in per_seed if k in s) for k in keys}
+        keys += [k for k, v in summary.items() if _is_number(v) and k not in keys]
+    return {k: mean_std(s[k] for s in per_seed if _is_number(s.get(k))) for k in keys}
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float | np.number) and not isinstance(value, bool)
 
 
 def format_mean_std(mean: float, std: float, digits: int = 3) -> str:

@@ -8,7 +8,7 @@ Layout under ``--out`` (default ``results/``)::
     fig2_terrain_<seed>.png               elevation map of each evaluation terrain
     fig3_success.png fig4_cte.png fig5_jitter.png fig6_radar.png
     recordings/<method>.rrd               one rerun recording per method, same route
-    horizon.md/.csv fig_horizon.png       with --study horizon
+    horizon.md/.csv fig_horizon.png       with --study horizon (results_horizon.json)
     results.json                          everything above as data, plus the setting
 
 A run directory's name ends in a hash of its training configuration, so a rerun
@@ -45,7 +45,7 @@ HUMAN_IN_LOOP = {"bc": False, "ensemble-dagger": True, "moe": True, "ppl": True,
 HORIZONS = (1, 2, 4, 8)
 DEFAULT_HORIZON = 2
 """The learners' default preference horizon L; the L = 2 sweep point reuses the main runs."""
-HORIZON_FLAGS = ("--horizon", "--pref-horizon", "--label-horizon", "--preference-horizon", "-L")
+HORIZON_FLAGS = ("--L", "--pref-horizon", "--horizon", "--label-horizon", "-L")
 QUICK_STEPS = 300
 QUICK_ROUTES = 2
 
@@ -281,7 +281,7 @@ def record_methods(out: Path, runs: dict[str, Path], route: EvalRoute,
         if target.exists() and manifest.get(method) == key:
             continue
         spec = AgentSpec(kind="expert") if method == "expert" else AgentSpec.parse(str(run_dir))
-        monitor = viz.PredictiveMonitor(DEFAULT_HORIZON) if method in ("ppl", "sc-ppl") else None
+        monitor = viz.PredictiveMonitor.from_run(run_dir) if method in ("ppl", "sc-ppl") else None
         viz.record_episode(spec.build(), route, target, backend=backend, monitor=monitor,
                            name=f"{DISPLAY.get(method, method)} on {route.name}")
         manifest[method] = key
@@ -342,7 +342,8 @@ def reproduce(setting: Setting, *, train_fn: TrainFn = _default_train,
     else:
         result["aggregate"] = main_outputs(out, setting, done, backend)
     result["setting"]["wall_time_s"] = round(time.perf_counter() - start, 1)
-    (out / "results.json").write_text(json.dumps(result, indent=2, default=_json_default))
+    name = "results.json" if setting.study is None else f"results_{setting.study}.json"
+    (out / name).write_text(json.dumps(result, indent=2, default=_json_default))
     return result
 
 

@@ -11,9 +11,9 @@
 * ``world/trajectory`` — the driven path so far;
 * ``camera`` — the 64×64 RGB observation;
 * ``world/predicted`` and ``world/interventions`` — with a :class:`PredictiveMonitor`,
-  the predicted rollout of the chosen action at every step and a marker wherever the
-  predictive takeover rule fires (also a ``plots/intervention`` scalar and a
-  warning in ``events``);
+  the novice's predicted closed-loop rollout at every step (red when it violates the
+  PPL/SC-PPL takeover rule) and a marker wherever the rule fires (also a
+  ``plots/intervention`` scalar and a warning with the reason in ``events``);
 * ``plots/*`` — commanded v and ω, roll, pitch, route completion; ``events`` — the
   episode's events as a text log.
 
@@ -33,7 +33,7 @@ import rerun as rr
 
 from scppl.evaluate import Agent, Backend, EpisodeTrace, run_episode, surface_height
 from scppl.heldout import EvalRoute
-from scppl.metrics import CONTROL_DT, point_to_polyline_distance
+from scppl.metrics import CONTROL_DT
 
 SURFACE_COLORS = np.array(
     [[86, 140, 58], [135, 98, 62], [150, 148, 138], [104, 100, 98]], dtype=np.uint8
@@ -104,30 +104,66 @@ def lidar_points(lidar: np.ndarray) -> np.ndarray:
 
 
 class PredictiveMonitor:
-    """The predictive takeover rule in shadow: flags steps where the expert would intervene.
+    """The PPL/SC-PPL predictive takeover rule, run alongside an episode for the recording.
 
-    At each step the chosen action is rolled forward ``horizon`` control steps in the
-    physics engine (``env.unwrapped.predict``); the rule fires when a predicted state
-    tilts beyond ``max_tilt`` (roll or pitch, rad) or leaves a corridor of
-    ``corridor`` metres around the expert's path.
+    At each step the novice is rolled forward closed-loop for ``config.lookahead``
+    control steps (``snapshot`` → ``step`` … → ``restore``; the world is unchanged) and
+    every predicted state is judged by :func:`scppl.algorithms.intervention.violation`
+    (tilt, corridor around the expert path, rollover, stuck) with the same thresholds
+    as training (:class:`~scppl.algorithms.intervention.TakeoverConfig`); a takeover
+    latches for ``config.latch_steps`` steps.
+
+    Args:
+        config: the run's ``TakeoverConfig`` (default: the training defaults).
     """
 
-    def __init__(self, horizon: int = 2, max_tilt: float = 0.5, corridor: float = 2.0) -> None:
-        self.horizon, self.max_tilt, self.corridor = horizon, max_tilt, corridor
+    def __init__(self, config: Any = None) -> None:
+        from scppl.algorithms.intervention import TakeoverConfig
 
-    def check(self, env: Any, action: np.ndarray, path: np.ndarray | None) -> tuple[np.ndarray, bool]:
-        """``(predicted positions (H, 3), fires)`` for ``action`` from the current state."""
-        future = env.unwrapped.predict(np.asarray(action, np.float32), horizon=self.horizon)
-        states = [s for _, s in future]
-        pos = np.array([np.asarray(s.position, np.float64) for s in states]).reshape(-1, 3)
-        rpy = np.array([np.asarray(s.rpy, np.float64) for s in states]).reshape(-1, 3)
-        fires = bool(len(rpy) and np.abs(rpy[:, :2]).max() > self.max_tilt)
-        if path is not None and len(pos):
-            u = env.unwrapped
-            ground = pos.copy()
-            ground[:, 2] = surface_height(u.heightfield, float(u.cell_size), pos[:, :2])
-            fires |= bool(point_to_polyline_distance(ground, path).max() > self.corridor)
-        return pos, fires
+        self.config = config if config is not None else TakeoverConfig()
+        self.latch_left = 0
+
+    @classmethod
+    def from_run(cls, run_dir: str | Path | None) -> PredictiveMonitor:
+        """The rule with the thresholds stored in ``run_dir/config.json`` (if any)."""
+        from scppl.algorithms.intervention import TakeoverConfig
+
+        path = Path(run_dir or "") / "config.json"
+        if run_dir is None or not path.exists():
+            return cls()
+        import json
+
+        cfg = json.loads(path.read_text())
+        names = ("lookahead", "max_tilt_deg", "corridor_m", "latch_steps")
+        return cls(TakeoverConfig(**{k: cfg[k] for k in names if k in cfg}))
+
+    def check(
+        self, env: Any, action: np.ndarray, expert: Any, policy: Any
+    ) -> tuple[np.ndarray, str]:
+        """``(predicted positions (≤ H, 3), reason)``; reason ``""`` when the novice may drive."""
+        from scppl.algorithms.intervention import violation
+
+        u = env.unwrapped
+        snap, positions, reason = u.snapshot(), [], ""
+        try:
+            a = np.asarray(action, np.float32)
+            for _ in range(self.config.lookahead):
+                obs, _, terminated, truncated, info = u.step(a)
+                state = u.state()
+                positions.append(np.asarray(state.position, np.float64))
+                if expert is not None:
+                    reason = violation(state, str(info.get("event", "")), expert, self.config)
+                if reason or terminated or truncated:
+                    break
+                a = np.asarray(policy(obs), np.float32)
+        finally:
+            u.restore(snap)
+        if self.latch_left > 0:
+            self.latch_left -= 1
+            return np.array(positions).reshape(-1, 3), reason or "latched"
+        if reason:
+            self.latch_left = self.config.latch_steps - 1
+        return np.array(positions).reshape(-1, 3), reason
 
 
 class Recorder:
@@ -137,6 +173,7 @@ class Recorder:
         path: output ``.rrd`` file.
         name: recording name shown in the viewer.
         monitor: log predicted rollouts and intervention markers with this rule.
+        agent: the driver, rolled forward closed-loop by the monitor.
         takeover: when the monitor fires, execute the expert's action (as in PPL
             training) instead of only marking the step.
         mesh_side: terrain mesh vertices per side.
@@ -150,6 +187,7 @@ class Recorder:
         monitor: PredictiveMonitor | None = None,
         takeover: bool = False,
         mesh_side: int = 100,
+        agent: Agent | None = None,
     ) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -157,6 +195,7 @@ class Recorder:
         self.rec.save(str(self.path))
         self.rec.send_recording_name(name)
         self.monitor, self.takeover, self.mesh_side = monitor, takeover, mesh_side
+        self.agent = agent
         self.expert: Any = None
         self.expert_path: np.ndarray | None = None
         self.positions: list[np.ndarray] = []
@@ -233,11 +272,12 @@ class Recorder:
         if self.monitor is None:
             return action
         self._time(t)
-        pos, fires = self.monitor.check(env, action, self.expert_path)
-        color = [255, 40, 40] if fires else [80, 200, 255]
+        policy = self.agent.act if self.agent is not None else (lambda obs: action)
+        pos, reason = self.monitor.check(env, action, self.expert, policy)
+        color = [255, 40, 40] if reason else [80, 200, 255]
         self.rec.log("world/predicted", rr.LineStrips3D([pos], radii=0.05, colors=[color]))
-        self.rec.log("plots/intervention", rr.Scalars(float(fires)))
-        if not fires:
+        self.rec.log("plots/intervention", rr.Scalars(float(bool(reason))))
+        if not reason:
             return action
         self.intervened = True
         s = env.unwrapped.state()
@@ -246,7 +286,7 @@ class Recorder:
             "world/interventions",
             rr.Points3D(np.array(self.interventions), radii=0.25, colors=[255, 0, 0]),
         )
-        self.rec.log("events", rr.TextLog(f"intervention at step {t}", level="WARN"))
+        self.rec.log("events", rr.TextLog(f"intervention ({reason}) at step {t}", level="WARN"))
         if self.takeover and self.expert is not None:
             return np.asarray(self.expert.act(s), dtype=np.float32)
         return action
@@ -293,7 +333,7 @@ def record_episode(
 ) -> EpisodeTrace:
     """Drive ``agent`` over ``route`` and write the episode to the rerun file ``out``."""
     recorder = Recorder(
-        out, name=name or f"{route.name}", monitor=monitor, takeover=takeover
+        out, name=name or f"{route.name}", monitor=monitor, takeover=takeover, agent=agent
     )
     try:
         trace = run_episode(agent, route, backend=backend, max_steps=max_steps, observer=recorder)

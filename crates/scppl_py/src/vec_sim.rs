@@ -49,7 +49,7 @@ impl PyVecSim {
     }
 
     /// Steps (when `actions` is given) and observes every simulation in parallel.
-    fn run(&mut self, actions: Option<Vec<[f32; 2]>>) -> Result<(Batch, Vec<&'static str>), SimError> {
+    fn run(&mut self, actions: Option<Vec<Option<[f32; 2]>>>) -> Result<(Batch, Vec<&'static str>), SimError> {
         let n = self.sims.len();
         let (h, w, rays) = (self.kwargs.camera_height, self.kwargs.camera_width, self.rays());
         let mut b = Batch {
@@ -72,8 +72,8 @@ impl PyVecSim {
                     field: "index",
                     message: format!("simulation {i} was never set"),
                 })?;
-                if let Some(a) = &actions {
-                    *ev = sim.step(a[i])?.as_str();
+                if let Some(Some(a)) = actions.as_ref().map(|a| a[i]) {
+                    *ev = sim.step(a)?.as_str();
                 }
                 let mut imu6 = [0.0; 6];
                 let mut goal2 = [0.0; 2];
@@ -147,12 +147,15 @@ impl PyVecSim {
     }
 
     /// Steps every simulation with `actions` (n, 2) float32 in parallel; returns the batched
-    /// observation dict and the list of event names. On an error nothing is reported
-    /// half-done: non-finite actions are rejected before any simulation steps.
+    /// observation dict and the list of event names. Where `active` is given, simulations
+    /// marked False are only observed (their event reads "running"). Non-finite actions are
+    /// rejected before any simulation steps.
+    #[pyo3(signature = (actions, active=None))]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         actions: PyReadonlyArray2<'py, f32>,
+        active: Option<Vec<bool>>,
     ) -> PyResult<(Bound<'py, PyDict>, Vec<&'static str>)> {
         let view = actions.as_array();
         if view.dim() != (self.sims.len(), 2) {
@@ -165,6 +168,11 @@ impl PyVecSim {
         if let Some(i) = acts.iter().position(|a| !(a[0].is_finite() && a[1].is_finite())) {
             return Err(raise(Kind::Action, format!("actions[{i}] is not finite: {:?}", acts[i])));
         }
+        let active = active.unwrap_or_else(|| vec![true; acts.len()]);
+        if active.len() != acts.len() {
+            return Err(raise(Kind::Config, format!("active must have {} entries, got {}", acts.len(), active.len())));
+        }
+        let acts = acts.into_iter().zip(active).map(|(a, on)| on.then_some(a)).collect();
         let (b, events) = py.detach(|| guard(|| self.run(Some(acts))))?;
         Ok((self.batch_to_py(py, b)?, events))
     }

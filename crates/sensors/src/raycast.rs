@@ -156,33 +156,33 @@ pub(crate) fn march(hf: &Heightfield, o: Vector, d: Vector, max_t: f32) -> Optio
     if !ok {
         return None; // also catches NaN
     }
-    let (inv_du, inv_dv) = (1.0 / ray.du, 1.0 / ray.dv);
+    // A zero component becomes a tiny positive one: its exit parameter is then
+    // huge instead of NaN, and the loop needs no special case.
+    let (du, dv) = (nonzero(ray.du), nonzero(ray.dv));
+    let (inv_du, inv_dv) = (1.0 / du, 1.0 / dv);
+    let (pu, pv) = ((du > 0.0) as usize, (dv > 0.0) as usize);
     let levels = &hf.pyramid().levels;
     let top = levels.len() - 1;
-    let (mut k, mut i, mut j) = (top, 0usize, 0usize);
     let mut t = t0;
+    // Start low, where the ray begins: near the sensor the ground is close, so
+    // coarse nodes rarely clear; skipping climbs the pyramid from there.
+    let mut k = START_LEVEL.min(top);
+    let (mut i, mut j) = {
+        let size = (1u32 << k) as f32;
+        let (u, v) = ((ray.u0 + du * t) / size, (ray.v0 + dv * t) / size);
+        (node_index(u, du, levels[k].cols), node_index(v, dv, levels[k].rows))
+    };
     loop {
         let lvl = &levels[k];
         let size = (1u32 << k) as f32;
         // Parameters where the ray leaves node (i, j) through its u and v sides.
-        let tu = if ray.du > 0.0 {
-            ((i + 1) as f32 * size - ray.u0) * inv_du
-        } else if ray.du < 0.0 {
-            (i as f32 * size - ray.u0) * inv_du
-        } else {
-            f32::INFINITY
-        };
-        let tv = if ray.dv > 0.0 {
-            ((j + 1) as f32 * size - ray.v0) * inv_dv
-        } else if ray.dv < 0.0 {
-            (j as f32 * size - ray.v0) * inv_dv
-        } else {
-            f32::INFINITY
-        };
+        let tu = ((i + pu) as f32 * size - ray.u0) * inv_du;
+        let tv = ((j + pv) as f32 * size - ray.v0) * inv_dv;
         let t_exit = tu.min(tv).min(t1).max(t);
         let [lo, hi] = lvl.bounds[j * lvl.cols + i];
         let (za, zb) = (ray.z0 + ray.dz * t, ray.z0 + ray.dz * t_exit);
-        if za.min(zb) <= hi + EPS && za.max(zb) >= lo - EPS {
+        let skip = za.min(zb) > hi + EPS || za.max(zb) < lo - EPS;
+        if !skip {
             if k == 0 {
                 if let Some(hit) = cell_hit(hf, &ray, j, i, t, t_exit) {
                     return Some(hit);
@@ -191,10 +191,10 @@ pub(crate) fn march(hf: &Heightfield, o: Vector, d: Vector, max_t: f32) -> Optio
                 // Descend into the child holding the ray at t; on a tie, the one ahead.
                 k -= 1;
                 let half = (1u32 << k) as f32;
-                let (u, v) = (ray.u0 + ray.du * t, ray.v0 + ray.dv * t);
+                let (u, v) = (ray.u0 + du * t, ray.v0 + dv * t);
                 let (mu, mv) = ((2 * i + 1) as f32 * half, (2 * j + 1) as f32 * half);
-                let right = if ray.du < 0.0 { u > mu } else { u >= mu };
-                let up = if ray.dv < 0.0 { v > mv } else { v >= mv };
+                let right = if du < 0.0 { u > mu } else { u >= mu };
+                let up = if dv < 0.0 { v > mv } else { v >= mv };
                 i = (2 * i + right as usize).min(levels[k].cols - 1);
                 j = (2 * j + up as usize).min(levels[k].rows - 1);
                 continue;
@@ -206,33 +206,44 @@ pub(crate) fn march(hf: &Heightfield, o: Vector, d: Vector, max_t: f32) -> Optio
         t = t_exit;
         let (pi, pj) = (i >> 1, j >> 1);
         if tu <= tv {
-            if ray.du > 0.0 {
-                i += 1;
-                if i >= lvl.cols {
-                    return None;
-                }
-            } else if i == 0 {
-                return None;
-            } else {
-                i -= 1;
+            i = i.wrapping_add(2 * pu).wrapping_sub(1);
+            if i >= lvl.cols {
+                return None; // also catches stepping below 0
             }
-        } else if ray.dv > 0.0 {
-            j += 1;
+        } else {
+            j = j.wrapping_add(2 * pv).wrapping_sub(1);
             if j >= lvl.rows {
                 return None;
             }
-        } else if j == 0 {
-            return None;
-        } else {
-            j -= 1;
         }
-        // Crossing into a new parent: try skipping at the coarser level again.
-        if k < top && ((i >> 1) != pi || (j >> 1) != pj) {
+        // In open space, crossing into a new parent: try skipping at the coarser level.
+        if skip && k < top && ((i >> 1) != pi || (j >> 1) != pj) {
             k += 1;
             i >>= 1;
             j >>= 1;
         }
     }
+}
+
+/// Level the marcher starts at (nodes of 2^START_LEVEL cells).
+const START_LEVEL: usize = 2;
+
+/// `d`, or a tiny positive number in its place when it is zero.
+#[inline(always)]
+fn nonzero(d: f32) -> f32 {
+    if d == 0.0 {
+        1e-30
+    } else {
+        d
+    }
+}
+
+/// Index of the node holding continuous coordinate `x` (in node units) when moving
+/// with sign `d`: on a boundary, the node ahead. Clamped to `0..n`.
+#[inline(always)]
+fn node_index(x: f32, d: f32, n: usize) -> usize {
+    let f = if d < 0.0 { x.ceil() - 1.0 } else { x.floor() };
+    (f.max(0.0) as usize).min(n - 1)
 }
 
 /// First zero of the gap `g` on the ray piece `[ta, tb]` inside cell (r, c).

@@ -30,12 +30,14 @@ pub const GRAVITY: f32 = 9.81;
 /// How the wheels are attached to the chassis.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum JointModel {
-    /// One reduced-coordinate multibody (chassis root + four revolute links): the axles
-    /// cannot drift. The default.
+    /// Four impulse revolute joints (maximal coordinates, solved with the contacts). The
+    /// default: its skid-steer turning matches the Jackal (see the crate's physics tests).
     #[default]
-    Multibody,
-    /// Four impulse revolute joints (maximal coordinates, solved like contacts).
     Impulse,
+    /// One reduced-coordinate multibody (chassis root + four revolute links): the axles
+    /// cannot drift, but rapier solves multibody contact friction so loosely that the robot
+    /// barely turns (v = 1, ω = 0.5 gives an 11 m radius instead of 2–4 m).
+    Multibody,
 }
 
 /// Physical and detector parameters of a [`World`]. Build with `WorldConfig::default()`
@@ -64,7 +66,7 @@ pub struct WorldConfig {
     /// Progress (m of chassis path length) that must be made over the stuck window while
     /// motion is commanded (see [`crate::events`]). Default 0.15 m; range [0, 100].
     pub stuck_min_progress: f32,
-    /// How the wheels are jointed. Default [`JointModel::Multibody`].
+    /// How the wheels are jointed. Default [`JointModel::Impulse`].
     pub joints: JointModel,
 }
 
@@ -82,7 +84,7 @@ impl Default for WorldConfig {
             rollover_limit: 1.0,
             stuck_window_s: 3.0,
             stuck_min_progress: 0.15,
-            joints: JointModel::Multibody,
+            joints: JointModel::Impulse,
         }
     }
 }
@@ -176,6 +178,16 @@ impl World {
         let mut params = IntegrationParameters::default();
         params.dt = CONTROL_DT / config.substeps as f32;
         params.num_solver_iterations = config.solver_iterations as usize;
+        // EXPLORE-BEGIN
+        let env = |k: &str| std::env::var(k).ok();
+        if env("X_WARMJ").is_some() { params.warmstart_joints = true; }
+        if env("X_FBIAS").is_some() { params.friction_in_bias_pass = true; }
+        if env("X_COULOMB").is_some() { params.friction_model = FrictionModel::Coulomb; }
+        if let Some(v) = env("X_PGS") { params.num_internal_pgs_iterations = v.parse().unwrap(); }
+        if let Some(v) = env("X_STAB") { params.num_internal_stabilization_iterations = v.parse().unwrap(); }
+        if env("X_NORECYCLE").is_some() { params.contact_recycling = false; }
+        if env("X_NOCLUSTER").is_some() { params.contact_clustering = false; }
+        // EXPLORE-END
 
         let mut bodies = RigidBodySet::new();
         let mut colliders = ColliderSet::new();
@@ -235,8 +247,8 @@ impl World {
                 .local_anchor1(local)
                 .local_anchor2(Vector::ZERO)
                 .contacts_enabled(false)
-                .motor_model(MotorModel::ForceBased)
-                .motor_velocity(0.0, MOTOR_GAIN)
+                .motor_model(if std::env::var("X_ACC").is_ok() { MotorModel::AccelerationBased } else { MotorModel::ForceBased })
+                .motor_velocity(0.0, MOTOR_GAIN_F())
                 .motor_max_force(config.motor_max_torque);
             match config.joints {
                 JointModel::Multibody => {
@@ -252,6 +264,13 @@ impl World {
             wheels[i] = wheel;
         }
 
+        if std::env::var("X_MBDAMP0").is_ok() {
+            if let Some(h) = multibody[0] {
+                if let Some((mb, _)) = multibody_joints.get_mut(h) {
+                    mb.damping_mut().fill(0.0);
+                }
+            }
+        }
         let handles = Handles {
             chassis,
             wheels,
@@ -354,13 +373,13 @@ impl World {
                     if let Some(link) = mb.link_mut(link) {
                         link.joint
                             .data
-                            .set_motor_velocity(JointAxis::AngX, speeds[i], MOTOR_GAIN);
+                            .set_motor_velocity(JointAxis::AngX, speeds[i], MOTOR_GAIN_F());
                     }
                 }
             }
             if let Some(j) = h.impulse[i] {
                 if let Some(joint) = self.physics.impulse_joints.get_mut(j, true) {
-                    joint.data.set_motor_velocity(JointAxis::AngX, speeds[i], MOTOR_GAIN);
+                    joint.data.set_motor_velocity(JointAxis::AngX, speeds[i], MOTOR_GAIN_F());
                 }
             }
         }
@@ -464,7 +483,9 @@ impl World {
 
 /// Velocity-motor gain (N·m per rad/s of error): high enough that the motor tracks its
 /// target like a rigid constraint until the torque limit clips it.
-const MOTOR_GAIN: f32 = 1.0e4;
+static MOTOR_GAIN_CELL: std::sync::OnceLock<f32> = std::sync::OnceLock::new();
+#[allow(non_snake_case)]
+fn MOTOR_GAIN_F() -> f32 { *MOTOR_GAIN_CELL.get_or_init(|| std::env::var("X_GAIN").map(|v| v.parse().unwrap()).unwrap_or(1.0e4)) }
 
 /// ZYX Euler angles `[roll, pitch, yaw]` of a unit quaternion.
 pub fn rpy_of(q: Rotation) -> [f32; 3] {

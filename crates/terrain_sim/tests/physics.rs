@@ -405,3 +405,45 @@ fn bad_config_and_start_are_typed_errors() {
     ));
     assert!(World::new(flat(), WorldConfig::default(), [f32::NAN, 0.0, 0.0]).is_err());
 }
+
+/// Exploration: `cargo test --release --test physics explore -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn explore() {
+    use terrain_sim::JointModel;
+    let joints = if std::env::var("X_MB").is_ok() { JointModel::Multibody } else { JointModel::Impulse };
+    let iters: u32 = std::env::var("X_IT").map(|v| v.parse().unwrap()).unwrap_or(4);
+    let list: Vec<u32> = std::env::var("X_N").map(|v| v.split(',').map(|x| x.parse().unwrap()).collect()).unwrap_or(vec![4, 5, 10]);
+    for substeps in list {
+        let cfg = WorldConfig { joints, substeps, solver_iterations: iters, ..WorldConfig::default() };
+        let mut w = world(flat(), cfg, [0.0, 0.0, 0.0]);
+        drive(&mut w, [0.0, 1.0], 2.0);
+        let spin = w.state().ang_vel_body[2];
+        let mut w = world(flat(), cfg, [0.0, -3.0, 0.0]);
+        drive(&mut w, [1.0, 0.5], 2.0);
+        let s = w.state();
+        eprintln!("arc wheel speeds {:?} (cmd {:?})", s.wheel_speeds, robot::wheel_speeds(1.0, 0.5));
+        let mut w = world(flat(), cfg, [-5.0, 0.0, 0.0]);
+        let t0 = std::time::Instant::now();
+        drive(&mut w, [1.0, 0.0], 5.0);
+        let us = t0.elapsed().as_secs_f64() * 1e6 / 50.0;
+        let d = w.state().position[0] + 5.0;
+        let drift = w.state().rpy[2].to_degrees();
+        let mut w = world(flat(), cfg, [0.0, 0.0, 0.7]);
+        let p0 = w.state().position;
+        drive(&mut w, [0.0, 0.0], 10.0);
+        let hold = dist([p0[0], p0[1]], xy(&w));
+        let mut w = world(slope(15.0), cfg, [0.0, 0.0, PI / 2.0]);
+        let p0 = xy(&w);
+        drive(&mut w, [0.0, 0.0], 5.0);
+        let across = dist(p0, xy(&w));
+        let mut w = world(slope(15.0), cfg, [0.0, 0.0, 0.0]);
+        let p0 = xy(&w);
+        drive(&mut w, [0.0, 0.0], 5.0);
+        let up = dist(p0, xy(&w));
+        let (g, a) = w.imu_mean();
+        eprintln!("{joints:?} n={substeps} it={iters}: {us:.0}us/step imu g {:.4} a {:.3}; spin", g[1], a[2]);
+        eprint!("   spin {spin:.3}, arc R {:.2}, straight {d:.3} drift {drift:.2}, hold {hold:.4}, 15 across {across:.3} up {up:.3}",
+            s.lin_vel_body[0] / s.ang_vel_body[2]);
+    }
+}

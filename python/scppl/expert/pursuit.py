@@ -1,0 +1,218 @@
+"""Terrain-aware pure pursuit along a planned path.
+
+Frames (DESIGN.md §2): world ENU, z up; body x forward, y left; SI units. Everything
+here is a pure function of the robot state and the precomputed :class:`Track`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from scppl.types import ACTION_HIGH, ACTION_LOW, RobotState
+
+
+@dataclass(frozen=True)
+class PursuitConfig:
+    """Parameters of :func:`pursuit_action` (SI units; angles in degrees).
+
+    Attributes:
+        v_max: cruise speed (m/s), at most the action bound 2.
+        v_min: slowest forward speed while tracking (m/s), except when turning in place.
+        lookahead_min: shortest lookahead distance (m).
+        lookahead_max: longest lookahead distance (m).
+        lookahead_time: lookahead grows by this many seconds of the measured speed.
+        max_lateral_accel: ``v ≤ √(a_lat / |κ|)`` for the pursuit arc and for the path
+            curvature ahead (m/s²).
+        curvature_horizon: path curvature is checked this far ahead (m).
+        curvature_window: path curvature is the heading change over ±this arc (m).
+        slope_horizon: terrain slope along the path is checked this far ahead (m).
+        slope_slowdown: speed factor loss at the critical slope: ``1 − k·s/s_c``.
+        tilt_ref_deg: reference tilt for the roll/pitch slowdown.
+        tilt_slowdown: speed factor loss at the reference tilt: ``1 − k·tilt/tilt_ref``,
+            with tilt = max(|roll|, |pitch|) of the current state.
+        goal_decel: near the final goal ``v ≤ v_min + √(2·a·d)`` (m/s²), ``d`` the arc
+            length left.
+        turn_in_place_deg: beyond this heading error to the lookahead point the robot
+            stops and turns on the spot.
+        turn_gain: ``ω = k·α`` while turning on the spot (1/s).
+        omega_max: yaw-rate limit (rad/s), at most the action bound 2.
+        dv_max: largest change of ``v`` per control step relative to the measured forward
+            speed (m/s).
+        dw_max: largest change of ``ω`` per control step relative to the measured yaw
+            rate (rad/s).
+    """
+
+    v_max: float = 1.5
+    v_min: float = 0.3
+    lookahead_min: float = 0.6
+    lookahead_max: float = 2.0
+    lookahead_time: float = 0.7
+    max_lateral_accel: float = 1.0
+    curvature_horizon: float = 2.0
+    curvature_window: float = 0.5
+    slope_horizon: float = 2.0
+    slope_slowdown: float = 0.6
+    tilt_ref_deg: float = 25.0
+    tilt_slowdown: float = 0.6
+    goal_decel: float = 0.4
+    turn_in_place_deg: float = 70.0
+    turn_gain: float = 2.0
+    omega_max: float = 1.8
+    dv_max: float = 0.5
+    dw_max: float = 1.0
+
+
+@dataclass(frozen=True)
+class Track:
+    """A planned path with what pursuit needs, precomputed (arrays over its N vertices).
+
+    Attributes:
+        xy: (N, 2) world positions (m).
+        s: (N,) arc length along the path (m).
+        kappa: (N,) unsigned path curvature (1/m).
+        slope: (N,) terrain slope under each vertex over the cost map's critical slope.
+        leg_starts: (M,) first vertex of each leg.
+        leg_ends: (M,) last vertex of each leg (at its goalpoint).
+    """
+
+    xy: np.ndarray
+    s: np.ndarray
+    kappa: np.ndarray
+    slope: np.ndarray
+    leg_starts: np.ndarray
+    leg_ends: np.ndarray
+
+    @classmethod
+    def build(
+        cls, path: np.ndarray, leg_ends: np.ndarray, slope: np.ndarray, window: float
+    ) -> Track:
+        """From a path (N, ≥2), its leg ends and the slope ratio under each vertex."""
+        xy = np.asarray(path, dtype=np.float64)[:, :2]
+        seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        kappa = path_curvature(xy, s, window)
+        ends = np.asarray(leg_ends, dtype=np.int64)
+        starts = np.concatenate([[0], ends[:-1]]).astype(np.int64)
+        return cls(xy, s, kappa, np.asarray(slope, dtype=np.float64), starts, ends)
+
+
+def path_curvature(xy: np.ndarray, s: np.ndarray, window: float) -> np.ndarray:
+    """Unsigned curvature at each vertex: heading change between the chords over
+    ``[s − w, s]`` and ``[s, s + w]``, divided by ``w`` (1/m)."""
+    n = len(xy)
+    if n < 3 or s[-1] <= 0:
+        return np.zeros(n)
+    x_b = np.interp(np.maximum(s - window, 0.0), s, xy[:, 0])
+    y_b = np.interp(np.maximum(s - window, 0.0), s, xy[:, 1])
+    x_f = np.interp(np.minimum(s + window, s[-1]), s, xy[:, 0])
+    y_f = np.interp(np.minimum(s + window, s[-1]), s, xy[:, 1])
+    h_in = np.arctan2(xy[:, 1] - y_b, xy[:, 0] - x_b)
+    h_out = np.arctan2(y_f - xy[:, 1], x_f - xy[:, 0])
+    d = np.abs(np.angle(np.exp(1j * (h_out - h_in))))
+    valid = (np.hypot(xy[:, 0] - x_b, xy[:, 1] - y_b) > 1e-6) & (
+        np.hypot(x_f - xy[:, 0], y_f - xy[:, 1]) > 1e-6
+    )
+    return np.where(valid, d / window, 0.0)
+
+
+def project(track: Track, leg: int, p: np.ndarray) -> tuple[float, float]:
+    """Nearest point to ``p`` (x, y) on leg ``leg``: ``(arc length s, distance)``."""
+    lo, hi = int(track.leg_starts[leg]), int(track.leg_ends[leg])
+    if hi <= lo:
+        return float(track.s[lo]), float(np.linalg.norm(p - track.xy[lo]))
+    a = track.xy[lo:hi]
+    ab = track.xy[lo + 1 : hi + 1] - a
+    den = np.einsum("ij,ij->i", ab, ab)
+    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(den > 0, den, 1.0), 0.0, 1.0)
+    d = np.linalg.norm(a + t[:, None] * ab - p, axis=1)
+    i = int(np.argmin(d))
+    return float(track.s[lo + i] + t[i] * math.sqrt(den[i])), float(d[i])
+
+
+def _window_max(track: Track, values: np.ndarray, s0: float, s1: float) -> float:
+    i0, i1 = np.searchsorted(track.s, [s0, s1])
+    i1 = max(int(i1), int(i0) + 1)
+    return float(values[int(i0) : i1].max()) if i0 < len(values) else float(values[-1])
+
+
+def pursuit_action(track: Track, state: RobotState, cfg: PursuitConfig) -> np.ndarray:
+    """``(v, ω)`` that follows leg ``state.waypoint_index`` of ``track``.
+
+    1. Project the robot onto the current leg (never another leg, so a self-crossing
+       route cannot capture it); lookahead ``L = clip(L_min + t_L·|v|, L_min, L_max)``
+       along the leg, clamped at its goalpoint.
+    2. Pure pursuit: with the lookahead point at ``(x_r, y_r)`` in the yaw frame,
+       ``κ = 2·y_r / (x_r² + y_r²)`` and heading error ``α = atan2(y_r, x_r)``.
+    3. Speed = the least of: ``v_max``; ``√(a_lat/|κ|)`` and ``ω_max/|κ|``; ``√(a_lat/κ_path)``
+       for the path curvature ahead; ``v_max·(1 − k_s·s/s_c)`` for the slope ahead;
+       ``v_max·(1 − k_t·tilt/tilt_ref)`` for the current roll/pitch; ``v_max·cos α``;
+       ``v_min + √(2·a·d)`` on the final leg; never below ``v_min``. Past
+       ``turn_in_place_deg`` of heading error: ``v = 0``, ``ω = k·α``.
+    4. ``ω = v·κ``; both are limited to ``±dv_max``/``±dw_max`` around the measured body
+       velocities and to the action bounds.
+
+    Returns float32 (2,); zeros once every goalpoint is reached.
+    """
+    m = int(state.waypoint_index)
+    n_legs = len(track.leg_ends)
+    if m >= n_legs or m < 0:
+        return np.zeros(2, dtype=np.float32)
+    p = np.asarray(state.position, dtype=np.float64)[:2]
+    yaw = float(state.rpy[2])
+    v_meas = float(state.lin_vel_body[0])
+    w_meas = float(state.ang_vel_body[2])
+    s_p, _ = project(track, m, p)
+    s_end = float(track.s[track.leg_ends[m]])
+    look = float(
+        np.clip(
+            cfg.lookahead_min + cfg.lookahead_time * abs(v_meas),
+            cfg.lookahead_min,
+            cfg.lookahead_max,
+        )
+    )
+    s_t = min(s_p + look, s_end)
+    target = np.array(
+        [np.interp(s_t, track.s, track.xy[:, 0]), np.interp(s_t, track.s, track.xy[:, 1])]
+    )
+    dx, dy = target - p
+    c, sn = math.cos(yaw), math.sin(yaw)
+    xr, yr = c * dx + sn * dy, -sn * dx + c * dy
+    d2 = xr * xr + yr * yr
+    if d2 < 1e-8:
+        return _limit(0.0, 0.0, v_meas, w_meas, cfg)
+    alpha = math.atan2(yr, xr)
+    kappa = 2.0 * yr / d2
+    if abs(alpha) > math.radians(cfg.turn_in_place_deg):
+        w = math.copysign(min(cfg.omega_max, cfg.turn_gain * abs(alpha)), alpha)
+        return _limit(0.0, w, v_meas, w_meas, cfg)
+
+    v = cfg.v_max
+    ak = abs(kappa)
+    if ak > 1e-9:
+        v = min(v, math.sqrt(cfg.max_lateral_accel / ak), cfg.omega_max / ak)
+    kp = _window_max(track, track.kappa, s_p, s_p + cfg.curvature_horizon)
+    if kp > 1e-9:
+        v = min(v, math.sqrt(cfg.max_lateral_accel / kp))
+    slope = _window_max(track, track.slope, s_p, s_p + cfg.slope_horizon)
+    v = min(v, cfg.v_max * (1.0 - cfg.slope_slowdown * min(slope, 1.0)))
+    tilt = max(abs(float(state.rpy[0])), abs(float(state.rpy[1])))
+    t_ref = math.radians(cfg.tilt_ref_deg)
+    v = min(v, cfg.v_max * max(0.0, 1.0 - cfg.tilt_slowdown * min(tilt / t_ref, 1.0)))
+    v = min(v, cfg.v_max * math.cos(alpha))
+    if m == n_legs - 1:
+        v = min(v, cfg.v_min + math.sqrt(2.0 * cfg.goal_decel * max(s_end - s_p, 0.0)))
+    v = max(v, cfg.v_min)
+    return _limit(v, v * kappa, v_meas, w_meas, cfg)
+
+
+def _limit(v: float, w: float, v_meas: float, w_meas: float, cfg: PursuitConfig) -> np.ndarray:
+    """Rate limits around the measured velocities, then the yaw-rate and action bounds."""
+    # Sliding backwards (v_meas < 0) must not forbid a forward command.
+    v = min(max(v, v_meas - cfg.dv_max), max(v_meas, 0.0) + cfg.dv_max)
+    w = min(max(w, w_meas - cfg.dw_max), w_meas + cfg.dw_max)
+    w = min(max(w, -cfg.omega_max), cfg.omega_max)
+    out = np.array([v, w], dtype=np.float32)
+    return np.clip(out, ACTION_LOW, ACTION_HIGH)

@@ -1,0 +1,514 @@
+"""Interactive training loop shared by the five learners (``scppl train``).
+
+``train(TrainConfig(method="sc-ppl", steps=20000, seed=0, out="runs/NAME"))`` runs one
+learner for ``steps`` environment steps on the training routes, with a tqdm bar (steps/s,
+expert share, interventions, losses, episode outcomes), ``metrics.csv``, checkpoints every
+``checkpoint_every`` steps and on exit/Ctrl-C, and ``summary.json``. ``resume=True`` continues
+from the last checkpoint with buffers, optimiser and RNG state; the interrupted episode is
+rebuilt by replaying its actions (the env is deterministic given its reset seed), so a
+resumed run ends bit-identical to one run straight through (CPU, same thread count).
+
+Episodes cycle through the product of ``train_terrain_seeds`` × ``train_route_seeds`` (terrain
+fastest); episode ``j`` resets with seed ``seed · 1_000_003 + j``. Evaluation must use other
+terrain seeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import importlib
+import json
+import signal
+import sys
+import threading
+import time
+import typing
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from scppl import checkpoint
+from scppl.algorithms import (
+    METHODS,
+    Algorithm,
+    BehaviorCloning,
+    EnsembleDAgger,
+    MixtureOfExperts,
+    PredictivePreferenceLearning,
+    StepContext,
+    Stopwatch,
+    TakeoverConfig,
+)
+from scppl.policy import PolicyConfig, parameter_count
+
+Method = Literal["bc", "ensemble-dagger", "moe", "ppl", "sc-ppl"]
+CHECKPOINT_NAME = "checkpoint"
+OUTCOMES = ("success", "rollover", "stuck", "timeout")
+
+
+def _f(default: Any, help: str, **kw: Any) -> Any:
+    if isinstance(default, tuple):
+        return field(default_factory=lambda: default, metadata={"help": help, **kw})
+    return field(default=default, metadata={"help": help, **kw})
+
+
+@dataclass
+class TrainConfig:
+    """Everything a training run depends on (stored in ``config.json`` and every checkpoint)."""
+
+    method: Method = _f("sc-ppl", "learner: bc | ensemble-dagger | moe | ppl | sc-ppl")
+    steps: int = _f(20000, "environment steps (the data budget, equal for all methods)")
+    seed: int = _f(0, "seed of weights, sampling, bootstrap and episode resets")
+    out: str | None = _f(None, "run directory (default runs/METHOD-seedSEED)")
+    L: int = _f(2, "PPL/SC-PPL preference horizon: predicted states per takeover step",
+                flags=("--L", "--pref-horizon"))  # fmt: skip
+    beta: float = _f(0.1, "PPL/SC-PPL preference temperature β")
+    pref_weight: float = _f(1.0, "PPL/SC-PPL weight λ of L_pref relative to L_BC")
+    batch_size: int = _f(64, "minibatch size (per buffer: PPL samples this many from D_h and D_pref)")
+    lr: float = _f(3e-4, "Adam learning rate")
+    update_every: int = _f(50, "environment steps between updates")
+    grad_steps: int = _f(8, "gradient steps per update")
+    checkpoint_every: int = _f(5000, "environment steps between checkpoints (also on exit)")
+    log_every: int = _f(100, "environment steps between metrics.csv rows")
+    ensemble_size: int = _f(3, "K: Ensemble DAgger members / MoE heads")
+    tau: float = _f(0.3, "Ensemble DAgger/MoE: max ‖novice − expert‖ (normalised actions)")
+    chi: float = _f(0.1, "Ensemble DAgger/MoE: max ensemble/head spread (normalised actions)")
+    lookahead: int = _f(5, "PPL/SC-PPL takeover: H, control steps the novice is predicted ahead")
+    max_tilt_deg: float = _f(30.0, "PPL/SC-PPL takeover: predicted |roll| or |pitch| limit (deg)")
+    corridor_m: float = _f(1.5, "PPL/SC-PPL takeover: predicted cross-track error limit (m)")
+    latch_steps: int = _f(5, "PPL/SC-PPL takeover: steps a takeover lasts before re-checking")
+    train_terrain_seeds: tuple[int, ...] = _f(tuple(range(8)), "terrain seeds of training routes")
+    train_route_seeds: tuple[int, ...] = _f((0, 1, 2, 3), "route seeds of training routes")
+    difficulty: float | None = _f(None, "terrain difficulty override (None: env default)")
+    max_episode_steps: int | None = _f(None, "episode step limit override (None: env default)")
+    lidar_encoder: Literal["conv", "mlp"] = _f("conv", "LiDAR encoder of the policy")
+    device: str = _f("cpu", "torch device (determinism is guaranteed on cpu)")
+    num_threads: int = _f(2, "torch intra-op threads")
+    progress: bool = _f(True, "show the tqdm progress bar")
+    tensorboard: bool = _f(False, "also log to TensorBoard (if installed)")
+    env_entry_point: str = _f("scppl:TerrainNavEnv", "MODULE:CALLABLE building the env")
+    expert_entry_point: str = _f("scppl.expert:Expert", "MODULE:CALLABLE(env.unwrapped) → expert")
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        for name in ("steps", "L", "batch_size", "update_every", "grad_steps",
+                     "checkpoint_every", "log_every", "ensemble_size", "num_threads"):  # fmt: skip
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not self.train_terrain_seeds or not self.train_route_seeds:
+            raise ValueError("train_terrain_seeds and train_route_seeds must be non-empty")
+        self.train_terrain_seeds = tuple(int(s) for s in self.train_terrain_seeds)
+        self.train_route_seeds = tuple(int(s) for s in self.train_route_seeds)
+
+    @property
+    def run_dir(self) -> Path:
+        """``out`` or ``runs/METHOD-seedSEED``."""
+        return Path(self.out) if self.out else Path("runs") / f"{self.method}-seed{self.seed}"
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON data."""
+        d = dataclasses.asdict(self)
+        d["train_terrain_seeds"], d["train_route_seeds"] = list(d["train_terrain_seeds"]), list(
+            d["train_route_seeds"]
+        )
+        return d
+
+
+RESUME_MUTABLE = frozenset({"steps", "out", "checkpoint_every", "log_every", "progress",
+                            "tensorboard"})  # fmt: skip
+"""Config fields a resumed run may change; all others must match the checkpoint."""
+
+
+def add_train_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add one ``--flag`` per :class:`TrainConfig` field (help from its docs) and ``--resume``."""
+    hints = typing.get_type_hints(TrainConfig)
+    for f in dataclasses.fields(TrainConfig):
+        flags = f.metadata.get("flags", ("--" + f.name.replace("_", "-"),))
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        kw: dict[str, Any] = {"dest": f.name, "default": default,
+                              "help": f"{f.metadata['help']} (default: {default})"}  # fmt: skip
+        hint, args = hints[f.name], typing.get_args(hints[f.name])
+        if hint is bool:
+            kw["action"] = argparse.BooleanOptionalAction
+        elif typing.get_origin(hint) is Literal:
+            kw["choices"] = args
+        elif typing.get_origin(hint) is tuple:
+            kw.update(nargs="+", type=args[0])
+        else:
+            base = next((a for a in args if a is not type(None)), hint) if args else hint
+            kw["type"] = base
+        parser.add_argument(*flags, **kw)
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the run in --out from its last checkpoint")  # fmt: skip
+
+
+def config_from_args(ns: argparse.Namespace) -> TrainConfig:
+    """Build a :class:`TrainConfig` from arguments added by :func:`add_train_arguments`."""
+    values = {f.name: getattr(ns, f.name) for f in dataclasses.fields(TrainConfig) if hasattr(ns, f.name)}
+    for key in ("train_terrain_seeds", "train_route_seeds"):
+        if key in values:
+            values[key] = tuple(values[key])
+    return TrainConfig(**values)
+
+
+def resolve(entry_point: str) -> Callable[..., Any]:
+    """Import ``MODULE:ATTR`` (dotted attribute allowed)."""
+    module, _, attr = entry_point.partition(":")
+    if not attr:
+        raise ValueError(f"entry point must look like MODULE:CALLABLE, got {entry_point!r}")
+    obj: Any = importlib.import_module(module)
+    for part in attr.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def make_algorithm(config: TrainConfig, rng: np.random.Generator) -> Algorithm:
+    """The learner named by ``config.method`` (configs stay out of the algorithm classes)."""
+    common = dict(policy_config=PolicyConfig(lidar_encoder=config.lidar_encoder),
+                  capacity=config.steps, batch_size=config.batch_size,
+                  grad_steps=config.grad_steps, lr=config.lr, rng=rng,
+                  device=torch.device(config.device))  # fmt: skip
+    gated = dict(tau=config.tau, chi=config.chi)
+    if config.method == "bc":
+        return BehaviorCloning(**common)
+    if config.method == "ensemble-dagger":
+        return EnsembleDAgger(members=config.ensemble_size, **gated, **common)
+    if config.method == "moe":
+        return MixtureOfExperts(heads=config.ensemble_size, **gated, **common)
+    takeover = TakeoverConfig(lookahead=config.lookahead, max_tilt_deg=config.max_tilt_deg,
+                              corridor_m=config.corridor_m, latch_steps=config.latch_steps)  # fmt: skip
+    strategy = "broadcast" if config.method == "ppl" else "state_corrected"
+    return PredictivePreferenceLearning(label_strategy=strategy, horizon=config.L, beta=config.beta,
+                                        takeover=takeover, pref_weight=config.pref_weight,
+                                        **common)  # fmt: skip
+
+
+class Trainer:
+    """One run's mutable state; :func:`train` is the public entry point."""
+
+    def __init__(self, config: TrainConfig) -> None:
+        self.config = config
+        self.run_dir = config.run_dir
+        torch.set_num_threads(config.num_threads)
+        torch.use_deterministic_algorithms(True)
+        torch.manual_seed(config.seed)
+        self.rng = np.random.default_rng(config.seed)
+        self.algo = make_algorithm(config, self.rng)
+        self.make_env, self.make_expert = resolve(config.env_entry_point), resolve(
+            config.expert_entry_point
+        )
+        self.pairs = [(t, r) for r in config.train_route_seeds for t in config.train_terrain_seeds]
+        self.env: Any = None
+        self.env_key: tuple[int, int] | None = None
+        self.expert: Any = None
+        self.obs: Any = None
+        self.sw = Stopwatch()
+        self.stop_requested = False
+        self.step = 0
+        self.episode = 0
+        self.episode_active = False
+        self.episode_actions: list[np.ndarray] = []
+        self.c: dict[str, Any] = {"expert_steps": 0, "interventions": 0, "ep_steps": 0,
+                                  "ep_expert": 0, "prev_expert": False, "grad_updates": 0,
+                                  "outcomes": dict.fromkeys(OUTCOMES, 0), "episodes": []}  # fmt: skip
+        self.last_losses: dict[str, float] = {}
+        self.wall_before = 0.0
+        self.t_start = time.perf_counter()
+        self.window = (0, self.t_start, 0)  # (step, time, expert steps) at last log row
+        self.tb: Any = None
+
+    # -- episodes --------------------------------------------------------------------------
+    def _open_episode(self) -> None:
+        """Build (or reuse) the env of the current episode, reset it and build its expert."""
+        key = self.pairs[self.episode % len(self.pairs)]
+        if key != self.env_key:
+            if self.env is not None:
+                self.env.close()
+            overrides: dict[str, Any] = {"terrain_seed": key[0], "route_seed": key[1]}
+            if self.config.difficulty is not None:
+                overrides["difficulty"] = self.config.difficulty
+            if self.config.max_episode_steps is not None:
+                overrides["max_steps"] = self.config.max_episode_steps
+            self.env, self.env_key = self.make_env(**overrides), key
+        self.obs, _ = self.env.reset(seed=self.config.seed * 1_000_003 + self.episode)
+        self.expert = self.make_expert(self.env.unwrapped)
+
+    def _start_episode(self) -> None:
+        with self.sw("sim"):
+            self._open_episode()
+        self.algo.reset_episode()
+        self.episode_active, self.episode_actions = True, []
+        self.c.update(ep_steps=0, ep_expert=0, prev_expert=False)
+
+    def _end_episode(self, info: dict[str, Any]) -> None:
+        event = str(info.get("event", "timeout"))
+        self.c["outcomes"][event] = self.c["outcomes"].get(event, 0) + 1
+        t, r = self.pairs[self.episode % len(self.pairs)]
+        self.c["episodes"].append({
+            "episode": self.episode, "terrain_seed": t, "route_seed": r, "event": event,
+            "steps": self.c["ep_steps"], "expert_share": self.c["ep_expert"] / self.c["ep_steps"],
+            "route_completion": float(info.get("route_completion", float("nan"))),
+        })  # fmt: skip
+        self.episode += 1
+        self.episode_active = False
+
+    # -- one environment step --------------------------------------------------------------
+    def train_step(self) -> None:
+        """Act, record, step the env, and update when due."""
+        if not self.episode_active:
+            self._start_episode()
+        sim = self.env.unwrapped
+        with self.sw("sim"):
+            state = sim.state()
+        with self.sw("expert"):
+            a_h = np.asarray(self.expert.act(state), np.float32)
+        ctx = StepContext(self.obs, state, a_h, sim, self.expert, self.sw)
+        decision = self.algo.act(ctx)
+        self.algo.record(ctx, decision)
+        action = np.asarray(decision.action, np.float32)
+        with self.sw("sim"):
+            self.obs, _, terminated, truncated, info = self.env.step(action)
+        self.episode_actions.append(action)
+        expert = bool(decision.expert_in_control)
+        if expert and not self.c["prev_expert"] and self.algo.name != "bc":
+            self.c["interventions"] += 1
+        self.c["prev_expert"] = expert
+        self.c["expert_steps"] += expert
+        self.c["ep_expert"] += expert
+        self.c["ep_steps"] += 1
+        self.step += 1
+        if terminated or truncated:
+            self._end_episode(info)
+        if self.step % self.config.update_every == 0:
+            with self.sw("update"):
+                losses = self.algo.update()
+            if losses:
+                self.last_losses = losses
+                self.c["grad_updates"] += 1
+
+    # -- checkpoints -----------------------------------------------------------------------
+    def wall_time(self) -> float:
+        """Seconds of training wall time, summed over resumed segments."""
+        return self.wall_before + time.perf_counter() - self.t_start
+
+    def save(self) -> None:
+        """Write the resumable checkpoint and the deployable policy."""
+        tensors, algo_meta = self.algo.state_dict()
+        tensors = {f"algo.{k}": v for k, v in tensors.items()}
+        tensors["trainer.torch_rng"] = torch.get_rng_state()
+        acts = np.asarray(self.episode_actions, np.float32).reshape(-1, 2)
+        tensors["trainer.episode_actions"] = torch.from_numpy(acts)
+        pose = (self.env.unwrapped.state().position.tolist() if self.episode_active else None)
+        meta = {"config": self.config.to_dict(), "step": self.step, "episode": self.episode,
+                "episode_active": self.episode_active, "episode_position": pose,
+                "counters": self.c, "timers": dict(self.sw.totals), "wall_time_s": self.wall_time(),
+                "numpy_rng": self.rng.bit_generator.state, "last_losses": self.last_losses,
+                "algo": algo_meta}  # fmt: skip
+        checkpoint.save(self.run_dir, CHECKPOINT_NAME, tensors, meta)
+        checkpoint.save_policy(self.run_dir, self.algo.policy,
+                               {"method": self.config.method, "seed": self.config.seed,
+                                "step": self.step})  # fmt: skip
+
+    def load(self) -> None:
+        """Restore everything :meth:`save` wrote; replays the interrupted episode."""
+        tensors, meta = checkpoint.load(self.run_dir, CHECKPOINT_NAME)
+        saved, now = meta["config"], self.config.to_dict()
+        diff = sorted(k for k in now if k not in RESUME_MUTABLE and saved.get(k) != now[k])
+        if diff:
+            raise ValueError(f"cannot resume {self.run_dir}: config differs in {diff}")
+        self.step, self.episode = int(meta["step"]), int(meta["episode"])
+        self.episode_active = bool(meta["episode_active"])
+        self.c = meta["counters"]
+        if self.episode_active:
+            with self.sw("sim"):
+                self._open_episode()
+                acts = tensors["trainer.episode_actions"].numpy()
+                for a in acts:
+                    self.obs = self.env.step(a)[0]
+            self.episode_actions = list(acts)
+            pos = self.env.unwrapped.state().position.tolist()
+            if pos != meta["episode_position"]:
+                raise checkpoint.CheckpointError(
+                    "replaying the interrupted episode did not reproduce its state "
+                    f"({pos} != {meta['episode_position']}): the env is not deterministic")
+        self.algo.load_state_dict({k[5:]: v for k, v in tensors.items() if k.startswith("algo.")},
+                                  meta["algo"])  # fmt: skip
+        torch.set_rng_state(tensors["trainer.torch_rng"])
+        self.rng.bit_generator.state = meta["numpy_rng"]
+        self.sw.totals.update(meta["timers"])
+        self.last_losses = meta["last_losses"]
+        self.wall_before, self.t_start = float(meta["wall_time_s"]), time.perf_counter()
+        self.window = (self.step, self.t_start, self.c["expert_steps"])
+
+    # -- logging ---------------------------------------------------------------------------
+    def csv_columns(self) -> list[str]:
+        """Columns of ``metrics.csv``."""
+        return ["step", "episode", "wall_time_s", "steps_per_s", "expert_share",
+                "window_expert_share", "interventions", *OUTCOMES, "grad_updates",
+                *self.algo.loss_keys]  # fmt: skip
+
+    def open_csv(self, resumed: bool) -> None:
+        """Create ``metrics.csv`` (or, when resuming, drop rows after the checkpoint)."""
+        path = self.run_dir / "metrics.csv"
+        rows: list[dict[str, str]] = []
+        if resumed and path.exists():
+            with path.open(newline="") as fh:
+                rows = [r for r in csv.DictReader(fh) if int(r["step"]) <= self.step]
+        with path.open("w", newline="") as fh:
+            w = csv.DictWriter(fh, self.csv_columns())
+            w.writeheader()
+            w.writerows(rows)
+
+    def log_row(self) -> dict[str, Any]:
+        """Append one row to ``metrics.csv`` (and TensorBoard); returns it."""
+        now = time.perf_counter()
+        s0, t0, e0 = self.window
+        steps = max(self.step - s0, 1)
+        row = {"step": self.step, "episode": self.episode, "wall_time_s": round(self.wall_time(), 3),
+               "steps_per_s": round((self.step - s0) / max(now - t0, 1e-9), 2),
+               "expert_share": round(self.c["expert_steps"] / max(self.step, 1), 4),
+               "window_expert_share": round((self.c["expert_steps"] - e0) / steps, 4),
+               "interventions": self.c["interventions"], **self.c["outcomes"],
+               "grad_updates": self.c["grad_updates"],
+               **{k: self.last_losses.get(k, "") for k in self.algo.loss_keys}}  # fmt: skip
+        row = {k: row.get(k, "") for k in self.csv_columns()}
+        with (self.run_dir / "metrics.csv").open("a", newline="") as fh:
+            csv.DictWriter(fh, self.csv_columns()).writerow(row)
+        if self.tb is not None:
+            for k, v in row.items():
+                if k != "step" and isinstance(v, int | float):
+                    self.tb.add_scalar(k, v, self.step)
+        self.window = (self.step, now, self.c["expert_steps"])
+        return row
+
+    def summary(self) -> dict[str, Any]:
+        """The ``summary.json`` document."""
+        wall = self.wall_time()
+        split = {k: round(v, 3) for k, v in sorted(self.sw.totals.items())}
+        split["other"] = round(max(wall - sum(self.sw.totals.values()), 0.0), 3)
+        return {
+            "method": self.config.method, "seed": self.config.seed,
+            "total_steps": self.step, "requested_steps": self.config.steps,
+            "completed": self.step >= self.config.steps,
+            "expert_data_percentage": 100.0 * self.c["expert_steps"] / max(self.step, 1),
+            "expert_steps": self.c["expert_steps"], "interventions": self.c["interventions"],
+            "episodes": self.episode, "outcomes": self.c["outcomes"],
+            "wall_time_s": round(wall, 3), "steps_per_s": round(self.step / max(wall, 1e-9), 2),
+            "time_split_s": split, "grad_updates": self.c["grad_updates"],
+            "grad_steps": self.algo.learner.grad_steps, "final_losses": self.last_losses,
+            "parameter_count": parameter_count(self.algo.policy),
+            **self.algo.stats(),
+            "episode_log": self.c["episodes"], "config": self.config.to_dict(),
+        }  # fmt: skip
+
+    # -- driver ----------------------------------------------------------------------------
+    @contextmanager
+    def stop_on_signals(self) -> Iterator[None]:
+        """First SIGINT/SIGTERM: stop at the next step boundary; a second one: raise."""
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+
+        def handler(signum: int, frame: Any) -> None:
+            if self.stop_requested:
+                raise KeyboardInterrupt
+            self.stop_requested = True
+
+        old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+
+    def run(self) -> None:
+        """Step until ``config.steps`` or a stop request; checkpoint on the way and at exit."""
+        cfg = self.config
+        bar = tqdm(total=cfg.steps, initial=self.step, disable=not cfg.progress, unit="step",
+                   desc=f"{cfg.method} s{cfg.seed}", dynamic_ncols=True, smoothing=0.05)  # fmt: skip
+        try:
+            while self.step < cfg.steps and not self.stop_requested:
+                self.train_step()
+                bar.update(1)
+                if self.step % cfg.log_every == 0:
+                    row = self.log_row()
+                    o = self.c["outcomes"]
+                    loss = " ".join(f"{k}={self.last_losses[k]:.4f}" for k in self.algo.loss_keys
+                                    if k in self.last_losses)  # fmt: skip
+                    bar.set_postfix_str(
+                        f"expert={row['window_expert_share']:.0%} int={row['interventions']} "
+                        f"{loss} ep(S/R/St/T)={o['success']}/{o['rollover']}/{o['stuck']}/"
+                        f"{o['timeout']}", refresh=False)  # fmt: skip
+                if self.step % cfg.checkpoint_every == 0:
+                    self.save()
+        finally:
+            bar.close()
+
+
+def train(config: TrainConfig, resume: bool = False) -> dict[str, Any]:
+    """Run (or, with ``resume``, continue) one training run; returns the summary.
+
+    Writes ``config.json``, ``metrics.csv``, ``checkpoint.*``, ``policy.*`` and
+    ``summary.json`` into ``config.run_dir``. Ctrl-C/SIGTERM stops at the next step boundary,
+    checkpoints and returns a summary with ``"interrupted": True`` (resume it later with
+    ``resume=True``). ``resume`` on a run without a checkpoint starts it; a finished run
+    just rewrites its summary. Without ``resume``, a directory holding a checkpoint is an
+    error (never silently overwritten). Exceptions other than stop requests propagate
+    without checkpointing a half-done step; the last periodic checkpoint stays valid.
+    """
+    trainer = Trainer(config)
+    run_dir = trainer.run_dir
+    has_ckpt = checkpoint.exists(run_dir, CHECKPOINT_NAME)
+    if has_ckpt and not resume:
+        raise FileExistsError(f"{run_dir} already holds a run; pass resume=True or another out")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    resumed = resume and has_ckpt
+    if resumed:
+        trainer.load()
+    (run_dir / "config.json").write_text(json.dumps(config.to_dict(), indent=1))
+    trainer.open_csv(resumed)
+    if config.tensorboard:
+        try:
+            from torch.utils.tensorboard import SummaryWriter
+
+            trainer.tb = SummaryWriter(str(run_dir / "tensorboard"))
+        except ImportError:
+            print("tensorboard is not installed; logging to metrics.csv only", file=sys.stderr)
+    try:
+        with trainer.stop_on_signals():
+            trainer.run()
+            trainer.save()
+    finally:
+        if trainer.tb is not None:
+            trainer.tb.close()
+        if trainer.env is not None:
+            trainer.env.close()
+    summary = trainer.summary()
+    summary["interrupted"] = trainer.stop_requested and not summary["completed"]
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
+    if summary["interrupted"]:
+        print(f"interrupted at step {trainer.step}; continue with --resume --out {run_dir}",
+              file=sys.stderr)  # fmt: skip
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m scppl.train`` (the same flags as ``scppl train``)."""
+    parser = argparse.ArgumentParser(prog="scppl train", description=__doc__.split("\n\n")[0])
+    add_train_arguments(parser)
+    ns = parser.parse_args(argv)
+    summary = train(config_from_args(ns), resume=ns.resume)
+    return 130 if summary["interrupted"] else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

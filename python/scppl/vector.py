@@ -1,0 +1,138 @@
+"""``VecTerrainNavEnv``: n simulations stepped by the Rust core in one call, in parallel.
+
+A gymnasium 1.x :class:`gymnasium.vector.VectorEnv` with ``AutoresetMode.NEXT_STEP``:
+the step after a sub-environment ends resets it (its action is ignored) and returns its
+first observation. A reset sub-environment starts its route again from the start pose.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from scppl import _native
+from scppl.config import EnvConfig
+from scppl.env import TERMINAL_EVENTS, TerrainNavEnv
+from scppl.errors import ActionError, ConfigError
+
+
+class VecTerrainNavEnv(VectorEnv):
+    """n :class:`TerrainNavEnv` episodes stepped together in Rust (rayon across cores).
+
+    Args:
+        num_envs: number of sub-environments.
+        config: base :class:`EnvConfig` (``overrides`` replace fields by name).
+        route_seeds: one route seed per sub-environment (default ``route_seed + i``).
+        terrain_seeds: one terrain seed per sub-environment (default all ``terrain_seed``).
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(
+        self,
+        num_envs: int,
+        config: EnvConfig | None = None,
+        *,
+        route_seeds: list[int] | None = None,
+        terrain_seeds: list[int] | None = None,
+        **overrides: Any,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or not 1 <= num_envs <= 4096:
+            raise ConfigError(f"num_envs must be an integer in [1, 4096], got {num_envs!r}")
+        base = EnvConfig.from_overrides(config, **overrides)
+        route_seeds = list(route_seeds) if route_seeds is not None else [
+            base.route_seed + i for i in range(num_envs)
+        ]
+        terrain_seeds = list(terrain_seeds) if terrain_seeds is not None else [base.terrain_seed] * num_envs
+        if len(route_seeds) != num_envs or len(terrain_seeds) != num_envs:
+            raise ConfigError(f"route_seeds and terrain_seeds need {num_envs} entries each")
+        self.envs = [
+            TerrainNavEnv(base, terrain_seed=t, route_seed=r) for t, r in zip(terrain_seeds, route_seeds, strict=True)
+        ]
+        self.num_envs = num_envs
+        self.single_observation_space = self.envs[0].observation_space
+        self.single_action_space = self.envs[0].action_space
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        h, w = base.camera_size
+        self._vec = _native.VecSim(
+            num_envs,
+            friction=base.friction,
+            imu_noise=base.imu_noise,
+            lidar_noise=base.lidar_noise,
+            reach_radius=base.reach_radius,
+            camera_height=h,
+            camera_width=w,
+            max_steps=max(env.max_steps for env in self.envs),
+        )
+        self._max_steps = np.array([env.max_steps for env in self.envs])
+        self._sensor_seeds = [base.sensor_seed + i for i in range(num_envs)]
+        self._needs_reset = np.zeros(num_envs, bool)
+        self._steps = np.zeros(num_envs, np.int64)
+
+    def _set(self, i: int) -> None:
+        env = self.envs[i]
+        route = env.route
+        self._vec.set(
+            i,
+            env.terrain,
+            tuple(float(v) for v in route.start_pose),
+            [tuple(float(v) for v in g) for g in route.goalpoints],
+            self._sensor_seeds[i],
+        )
+        self._steps[i] = 0
+
+    def reset(
+        self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Resets every sub-environment; ``seed`` (int or list) reseeds the sensor noise."""
+        if options:
+            raise ConfigError(f"VecTerrainNavEnv.reset takes no options, got {sorted(options)}")
+        if seed is not None:
+            seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, int) else list(seed)
+            if len(seeds) != self.num_envs:
+                raise ConfigError(f"seed list needs {self.num_envs} entries, got {len(seeds)}")
+            self._sensor_seeds = [int(s) for s in seeds]
+        for i in range(self.num_envs):
+            self._set(i)
+        self._needs_reset[:] = False
+        obs = self._vec.observe()
+        return obs, self._infos(["running"] * self.num_envs)
+
+    def step(
+        self, actions: Any
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        acts = np.asarray(actions, dtype=np.float32)
+        if acts.shape != (self.num_envs, 2):
+            raise ActionError(f"actions must have shape ({self.num_envs}, 2), got {acts.shape}")
+        resetting = self._needs_reset.copy()
+        for i in np.flatnonzero(resetting):
+            self._set(int(i))
+        obs, events = self._vec.step(acts, active=[not r for r in resetting])
+        self._steps[~resetting] += 1
+        events = list(events)
+        for i in np.flatnonzero(~resetting):
+            if events[i] == "running" and self._steps[i] >= self._max_steps[i]:
+                events[i] = "timeout"
+        terminated = np.array([e in TERMINAL_EVENTS for e in events])
+        truncated = np.array([e == "timeout" for e in events])
+        self._needs_reset = terminated | truncated
+        rewards = np.zeros(self.num_envs, np.float32)
+        return obs, rewards, terminated, truncated, self._infos(events)
+
+    def _infos(self, events: list[str]) -> dict[str, Any]:
+        states = [self._vec.state(i) for i in range(self.num_envs)]
+        return {
+            "event": np.array(events, dtype=object),
+            "pose": np.stack([np.concatenate([s["position"], s["rpy"]]) for s in states]).astype(np.float32),
+            "waypoint_index": np.array([self._vec.waypoint_index(i) for i in range(self.num_envs)]),
+            "route_completion": np.array(
+                [self._vec.route_completion(i) for i in range(self.num_envs)], np.float32
+            ),
+        }
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self.envs = []

@@ -1,0 +1,226 @@
+"""The ``scppl`` CLI and ``scppl reproduce`` at smoke size.
+
+``test_reproduce_smoke_with_stand_ins`` runs the whole pipeline (train → evaluate →
+tables, figures, terrain maps, recordings, cache) on the stand-in env of
+``test_evaluate`` with a stand-in trainer; ``test_reproduce_quick_real`` runs
+``scppl reproduce --quick`` end to end on the real simulator and learners in a
+subprocess, once both exist.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_evaluate import FakeBackend
+
+from scppl import cli, evaluate, reproduce
+from scppl.heldout import HELDOUT_TERRAIN_SEEDS, EvalRoute
+
+REPO = Path(__file__).resolve().parents[1]
+ROUTES = [EvalRoute(1000, 0), EvalRoute(1001, 0)]
+OUTPUTS = ["table1.md", "table1.csv", "table2.md", "table2.csv", "fig3_success.png",
+           "fig4_cte.png", "fig5_jitter.png", "fig6_radar.png", "results.json"]
+
+
+class GoalSeeker:
+    """A stand-in 'trained policy': steers at the goal from the observation alone."""
+
+    def __init__(self, gain: float) -> None:
+        self.gain = gain
+
+    def act(self, obs):
+        dist, heading = obs["goal"]
+        return np.array([0.8, np.clip(self.gain * heading, -2, 2)], np.float32)
+
+
+def fake_build(spec: reproduce.RunSpec, runs_dir: Path):
+    argv = ["--method", spec.method, "--seed", str(spec.seed), "--steps", str(spec.steps)]
+    if spec.horizon:
+        argv += ["--horizon", str(spec.horizon)]
+    digest = reproduce.config_hash(argv)
+    run_dir = runs_dir / f"{spec.label}-{digest}"
+    return {"spec": spec, "out": run_dir}, run_dir, digest
+
+
+class FakeTrainer:
+    """Writes ``summary.json`` like ``scppl.train.train`` and counts its calls."""
+
+    def __init__(self) -> None:
+        self.calls: list[str] = []
+
+    def __call__(self, config, resume):
+        spec, out = config["spec"], Path(config["out"])
+        out.mkdir(parents=True, exist_ok=True)
+        self.calls.append(spec.label)
+        ppl = spec.method in ("ppl", "sc-ppl")
+        horizon = spec.horizon or 2
+        label_err = [0.0] * horizon if spec.method == "sc-ppl" else [0.1 * i for i in
+                                                                       range(1, horizon + 1)]
+        summary = {"method": spec.method, "seed": spec.seed, "total_steps": spec.steps,
+                   "expert_data_percentage": 100.0 if spec.method == "bc" else 20.0,
+                   "interventions": 3, "wall_time_s": 0.1,
+                   "label_error_by_horizon": label_err if ppl else None}
+        (out / "summary.json").write_text(json.dumps(summary))
+        return summary
+
+
+@pytest.fixture
+def fake_policies(monkeypatch):
+    gains = {"bc": 0.3, "ensemble-dagger": 1.0, "moe": 1.5, "ppl": 2.0, "sc-ppl": 3.0}
+
+    def load(run_dir):
+        method = json.loads((Path(run_dir) / "summary.json").read_text())["method"]
+        return GoalSeeker(gains[method])
+
+    monkeypatch.setattr(evaluate, "load_policy", load)
+
+
+def _setting(tmp_path: Path, **kw) -> reproduce.Setting:
+    return reproduce.Setting(out=tmp_path / "res", seeds=1, steps=50, routes=ROUTES, workers=1,
+                             max_steps=200, **kw)
+
+
+def test_reproduce_smoke_with_stand_ins(tmp_path: Path, fake_policies):
+    trainer = FakeTrainer()
+    setting = _setting(tmp_path)
+    result = reproduce.reproduce(setting, train_fn=trainer, backend=FakeBackend(),
+                                 build=fake_build)
+    out = setting.out
+    for name in OUTPUTS:
+        assert (out / name).stat().st_size > 0, name
+    for seed in {r.terrain_seed for r in ROUTES}:
+        assert (out / f"fig2_terrain_{seed}.png").exists()
+    for method in [*reproduce.METHODS, "expert"]:
+        assert (out / "recordings" / f"{method}.rrd").stat().st_size > 0, method
+    table1 = (out / "table1.md").read_text()
+    for name in ["BC", "Ensemble DAgger", "MoE", "PPL", "SC-PPL", "Expert (oracle)"]:
+        assert f"| {name} |" in table1
+    assert "| BC | no | 100.0 ± 0.0 |" in table1
+    assert len(trainer.calls) == 5
+    assert result["aggregate"]["expert"]["success"][0] == 1.0
+    # the predicted rollouts are in the PPL/SC-PPL recordings only
+    from scppl.viz import read_entities
+
+    assert "/world/predicted" in read_entities(out / "recordings" / "sc-ppl.rrd")
+    assert "/world/predicted" not in read_entities(out / "recordings" / "bc.rrd")
+
+    # a rerun trains nothing and evaluates nothing new
+    stamps = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/eval.json")}
+    reproduce.reproduce(setting, train_fn=trainer, backend=FakeBackend(), build=fake_build)
+    assert len(trainer.calls) == 5
+    assert stamps == {p: p.stat().st_mtime_ns for p in out.glob("runs/*/eval.json")}
+
+    # a new route set re-evaluates but does not retrain
+    setting.routes = ROUTES[:1]
+    reproduce.reproduce(setting, train_fn=trainer, backend=FakeBackend(), build=fake_build)
+    assert len(trainer.calls) == 5
+    data = json.loads(next(out.glob("runs/bc-*/eval.json")).read_text())
+    assert data["routes"] == [ROUTES[0].name]
+
+
+def test_interrupted_run_is_resumed(tmp_path: Path, fake_policies):
+    setting = _setting(tmp_path, methods=("bc",), record=False, expert_row=False)
+    _, run_dir, _ = fake_build(reproduce.RunSpec("bc", 0, 50), setting.out / "runs")
+    run_dir.mkdir(parents=True)
+    (run_dir / "checkpoint.partial").write_text("x")
+    seen = []
+
+    def trainer(config, resume):
+        seen.append(resume)
+        return FakeTrainer()(config, resume)
+
+    reproduce.reproduce(setting, train_fn=trainer, backend=FakeBackend(), build=fake_build)
+    assert seen == [True]
+
+
+def test_horizon_study_outputs(tmp_path: Path, fake_policies):
+    trainer = FakeTrainer()
+    setting = _setting(tmp_path, study="horizon")
+    result = reproduce.reproduce(setting, train_fn=trainer, backend=FakeBackend(),
+                                 build=fake_build)
+    out = setting.out
+    for name in ["horizon.md", "horizon.csv", "fig_horizon.png"]:
+        assert (out / name).exists()
+    rows = {(r["method"], r["L"]): r for r in result["horizon"]}
+    assert set(rows) == {(m, h) for m in ("PPL", "SC-PPL") for h in reproduce.HORIZONS}
+    assert rows[("SC-PPL", 8)]["label_error"][0] == 0.0
+    assert rows[("PPL", 8)]["label_error"][0] == pytest.approx(0.45)
+    assert sorted(trainer.calls) == sorted(
+        f"{m}-s0" + ("" if h == 2 else f"-L{h}") for m in ("ppl", "sc-ppl")
+        for h in reproduce.HORIZONS)
+
+
+def test_run_specs_and_hash_are_stable():
+    s = reproduce.Setting(seeds=3)
+    specs = reproduce.run_specs(s)
+    assert len(specs) == 15 and len(set(specs)) == 15
+    assert reproduce.config_hash(["a", "1"]) == reproduce.config_hash(["a", "1"])
+    assert reproduce.config_hash(["a", "1"]) != reproduce.config_hash(["a", "2"])
+
+
+def test_build_config_uses_train_parser_and_checks_split(tmp_path: Path):
+    pytest.importorskip("scppl.train")
+    config, run_dir, digest = reproduce.build_config(reproduce.RunSpec("sc-ppl", 1, 300),
+                                                     tmp_path)
+    assert run_dir.name == f"sc-ppl-s1-{digest}" and run_dir.parent == tmp_path
+    again = reproduce.build_config(reproduce.RunSpec("sc-ppl", 1, 300), tmp_path / "elsewhere")
+    assert again[2] == digest  # the output path is not part of the hash
+    assert reproduce.build_config(reproduce.RunSpec("sc-ppl", 2, 300), tmp_path)[2] != digest
+
+
+def test_cli_parses_every_subcommand():
+    parser = cli.build_parser(with_train=False)
+    ns = parser.parse_args(["evaluate", "--run", "runs/x", "--episodes", "4",
+                            "--terrain-seeds", "5", "6", "--routes-per-seed", "2"])
+    assert ns.episodes == 4 and ns.terrain_seeds == [5, 6] and ns.routes_per_seed == 2
+    ns = parser.parse_args(["reproduce", "--quick", "--out", "results/quick"])
+    setting = reproduce.setting_from_args(ns)
+    assert setting.quick and setting.seeds == 1 and setting.steps == reproduce.QUICK_STEPS
+    assert len(setting.routes) == reproduce.QUICK_ROUTES
+    assert all(r.terrain_seed in HELDOUT_TERRAIN_SEEDS for r in setting.routes)
+    setting = reproduce.setting_from_args(parser.parse_args(["reproduce", "--study", "horizon"]))
+    assert setting.seeds == 3 and setting.steps == 20_000 and setting.study == "horizon"
+    assert len(setting.routes) == 50
+    ns = parser.parse_args(["record", "--terrain-seed", "3", "--policy", "random", "--out", "e"])
+    assert ns.terrain_seed == 3 and ns.route_seed == 0 and ns.policy == "random"
+    with pytest.raises(SystemExit):
+        parser.parse_args(["reproduce", "--study", "width"])
+
+
+def test_cli_evaluate_expert_on_stand_in(tmp_path: Path, monkeypatch):
+    monkeypatch.setattr(evaluate, "Backend", FakeBackend)
+    assert cli.main(["evaluate", "--policy", "expert", "--terrain-seeds", "1000", "1001",
+                     "--routes-per-seed", "1", "--workers", "1", "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "eval.json").read_text())
+    assert data["num_episodes"] == 2 and data["summary"]["success"] == 1.0
+
+
+def test_help_runs_without_torch():
+    code = "import sys, scppl.cli as c\ntry:\n    c.main(['--help'])\nexcept SystemExit:\n    pass\n" \
+           "print('torch' in sys.modules)"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO / "python"), *sys.path]))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                         check=True).stdout
+    assert "reproduce" in out and out.strip().endswith("False")
+
+
+def test_reproduce_quick_real(tmp_path: Path):
+    scppl = pytest.importorskip("scppl")
+    pytest.importorskip("scppl.train")
+    if not hasattr(scppl, "TerrainNavEnv"):
+        pytest.skip("scppl.TerrainNavEnv is not built yet")
+    out = tmp_path / "quick"
+    cmd = [sys.executable, "-m", "scppl.cli", "reproduce", "--quick", "--steps", "200",
+           "--max-steps", "300", "--out", str(out)]
+    subprocess.run(cmd, check=True, cwd=tmp_path, timeout=1200)
+    for name in OUTPUTS:
+        assert (out / name).exists(), name
+    for method in reproduce.METHODS:
+        assert (out / "recordings" / f"{method}.rrd").exists(), method
+    assert list(out.glob("fig2_terrain_*.png"))

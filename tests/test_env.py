@@ -1,0 +1,193 @@
+"""The gymnasium environment over the Rust core: API, determinism, snapshot/predict, errors."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import scppl
+from scppl import ActionError, ConfigError, TerrainError
+
+FLAT = np.zeros((121, 121), np.float32)  # 30 m × 30 m at 0.25 m
+ROUTE = {"start_pose": (0.0, 0.0, 0.0), "goalpoints": [(4.0, 0.0), (8.0, 0.0)]}
+
+
+def flat_env(**kw):
+    kw = {"heightfield": FLAT, "cell_size": 0.25, "imu_noise": 0.0, **ROUTE, **kw}
+    return scppl.TerrainNavEnv(**kw)
+
+
+def rollout(env, actions):
+    obs, _ = env.reset(seed=1)
+    out = [obs]
+    for a in actions:
+        obs, *_ = env.step(a)
+        out.append(obs)
+    return out
+
+
+def same(a, b):
+    return all(np.array_equal(x[k], y[k]) for x, y in zip(a, b, strict=True) for k in x)
+
+
+def test_gym_make_spaces_and_reward_free_steps():
+    env = gym.make("scppl/UnevenTerrain-v0", terrain_seed=3, **ROUTE)
+    obs, info = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    assert obs["camera"].shape == (3, 64, 64) and obs["camera"].dtype == np.uint8
+    assert obs["lidar"].shape == (675,) and obs["lidar"].dtype == np.float32
+    assert info["event"] == "running"
+    for _ in range(5):
+        obs, reward, terminated, truncated, info = env.step(np.array([0.5, 0.0], np.float32))
+        assert reward == 0.0
+        assert env.observation_space.contains(obs)
+    assert set(info) >= {"event", "pose", "twist", "waypoint_index", "route_completion"}
+    assert info["pose"].shape == (6,)
+
+
+def test_driving_the_route_on_flat_ground_succeeds():
+    env = flat_env()
+    env.reset(seed=0)
+    events = []
+    for _ in range(120):
+        _, _, terminated, truncated, info = env.step([1.0, 0.0])
+        events.append(info["event"])
+        if terminated or truncated:
+            break
+    assert events[-1] == "success"
+    assert "waypoint" in events
+    assert info["route_completion"] == 1.0
+
+
+def test_goal_observation_is_distance_and_heading():
+    env = flat_env()
+    obs, _ = env.reset(seed=0)
+    assert obs["goal"][0] == pytest.approx(4.0, abs=0.05)
+    assert obs["goal"][1] == pytest.approx(0.0, abs=0.02)
+
+
+def test_same_seeds_same_episode_bit_for_bit():
+    actions = [np.array([1.0, 0.3 * np.sin(i)], np.float32) for i in range(25)]
+    a = rollout(scppl.TerrainNavEnv(terrain_seed=5, route_seed=0, **ROUTE), actions)
+    b = rollout(scppl.TerrainNavEnv(terrain_seed=5, route_seed=0, **ROUTE), actions)
+    assert same(a, b)
+
+
+def test_restore_then_step_replays_exactly():
+    env = scppl.TerrainNavEnv(terrain_seed=2, lidar_noise=0.01, **ROUTE)
+    env.reset(seed=3)
+    for _ in range(10):
+        env.step([1.0, 0.2])
+    snap = env.unwrapped.snapshot()
+    first = [env.step([1.2, -0.3])[0] for _ in range(15)]
+    env.unwrapped.restore(snap)
+    second = [env.step([1.2, -0.3])[0] for _ in range(15)]
+    assert same(first, second)
+
+
+def test_predict_leaves_env_unchanged_and_matches_step():
+    env = scppl.TerrainNavEnv(terrain_seed=2, **ROUTE)
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step([1.0, 0.0])
+    before = env.unwrapped.state()
+    future = env.unwrapped.predict(np.array([1.5, 0.5], np.float32), horizon=2)
+    after = env.unwrapped.state()
+    assert np.array_equal(before.position, after.position)
+    assert len(future) == 2
+    obs1, state1 = future[0]
+    obs, *_ = env.step([1.5, 0.5])
+    assert np.array_equal(obs["lidar"], obs1["lidar"])
+    assert np.array_equal(obs["camera"], obs1["camera"])
+    assert np.array_equal(env.unwrapped.state().position, state1.position)
+    assert isinstance(state1, scppl.RobotState)
+
+
+def test_bad_actions_raise_action_error_and_leave_env_unchanged():
+    env = flat_env()
+    env.reset()
+    env.step([0.5, 0.0])
+    before = env.unwrapped.state().position.copy()
+    for bad in ([np.nan, 0.0], [0.0, np.inf], [1.0], [[1.0, 0.0]], "fast"):
+        with pytest.raises(ActionError):
+            env.step(bad)
+    assert np.array_equal(env.unwrapped.state().position, before)
+
+
+def test_bad_config_names_the_field():
+    with pytest.raises(ConfigError, match="difficulty"):
+        scppl.TerrainNavEnv(difficulty=2.0)
+    with pytest.raises(ConfigError, match="reach_radius"):
+        scppl.TerrainNavEnv(reach_radius=-1.0, **ROUTE)
+    with pytest.raises(ConfigError, match="unknown EnvConfig option"):
+        scppl.TerrainNavEnv(terrian_seed=1)
+    with pytest.raises(ConfigError, match="heightfield"):
+        scppl.TerrainNavEnv(heightfield=np.full((10, 10), np.nan), **ROUTE)
+    with pytest.raises(ConfigError, match="heightfield"):
+        scppl.TerrainNavEnv(heightfield=np.zeros((1, 10)), **ROUTE)
+    with pytest.raises(ConfigError, match="horizon"):
+        env = flat_env()
+        env.reset()
+        env.predict([1.0, 0.0], horizon=0)
+
+
+def test_off_terrain_goal_is_a_terrain_error():
+    env = scppl.TerrainNavEnv(
+        heightfield=FLAT, start_pose=(0.0, 0.0, 0.0), goalpoints=[(100.0, 0.0)]
+    )
+    with pytest.raises(TerrainError, match="off the terrain"):
+        env.reset()
+
+
+def test_user_heightfield_index_maps_to_world_xy():
+    # A 2 m tall block at row 80..90 (y = 5..7.5 m), col 60..70 (x = 0..2.5 m) on a
+    # 121×121 grid: the surface height the env reports there must be the block's.
+    heights = np.zeros((121, 121), np.float32)
+    heights[80:91, 60:71] = 2.0
+    env = scppl.TerrainNavEnv(heightfield=heights, **ROUTE)
+    assert env.terrain.height_at(1.25, 6.25) == pytest.approx(2.0)
+    assert env.terrain.height_at(6.25, 1.25) == pytest.approx(0.0)
+
+
+def test_sync_and_async_vector_envs_agree_with_a_single_env():
+    make = lambda: flat_env()  # noqa: E731
+    actions = np.array([[1.0, 0.1], [0.5, -0.2]], np.float32)
+    sync = gym.vector.SyncVectorEnv([make, make])
+    asyn = gym.vector.AsyncVectorEnv([make, make])
+    try:
+        o1, _ = sync.reset(seed=[1, 1])
+        o2, _ = asyn.reset(seed=[1, 1])
+        for _ in range(3):
+            o1, *_ = sync.step(actions)
+            o2, *_ = asyn.step(actions)
+        assert all(np.array_equal(o1[k], o2[k]) for k in o1)
+    finally:
+        sync.close()
+        asyn.close()
+
+
+def test_rust_vector_env_matches_single_envs_bit_for_bit():
+    venv = scppl.VecTerrainNavEnv(2, heightfield=FLAT, imu_noise=0.01, **ROUTE)
+    obs, _ = venv.reset(seed=[4, 5])
+    singles = [flat_env(imu_noise=0.01) for _ in range(2)]
+    for env, s in zip(singles, (4, 5), strict=True):
+        env.reset(seed=s)
+    acts = np.array([[1.0, 0.2], [0.3, -0.5]], np.float32)
+    for _ in range(4):
+        obs, rew, term, trunc, info = venv.step(acts)
+        for i, env in enumerate(singles):
+            o, *_ = env.step(acts[i])
+            for k in o:
+                assert np.array_equal(obs[k][i], o[k]), k
+    assert obs["camera"].shape == (2, 3, 64, 64)
+    assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+
+
+def test_rust_vector_env_autoresets_on_the_next_step():
+    venv = scppl.VecTerrainNavEnv(1, heightfield=FLAT, max_steps=3, **ROUTE)
+    venv.reset(seed=0)
+    for _ in range(3):
+        _, _, term, trunc, info = venv.step(np.zeros((1, 2), np.float32))
+    assert trunc[0] and info["event"][0] == "timeout"
+    obs, _, term, trunc, info = venv.step(np.ones((1, 2), np.float32))
+    assert not (term[0] or trunc[0])
+    assert obs["goal"][0, 0] == pytest.approx(4.0, abs=0.05)  # back at the start
