@@ -1,5 +1,7 @@
 """The gymnasium environment over the Rust core: API, determinism, snapshot/predict, errors."""
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -65,11 +67,14 @@ def test_goal_observation_is_distance_and_heading():
     assert obs["goal"][1] == pytest.approx(0.0, abs=0.02)
 
 
-def test_same_seeds_same_episode_bit_for_bit():
-    actions = [np.array([1.0, 0.3 * np.sin(i)], np.float32) for i in range(25)]
-    a = rollout(scppl.TerrainNavEnv(terrain_seed=5, route_seed=0, **ROUTE), actions)
-    b = rollout(scppl.TerrainNavEnv(terrain_seed=5, route_seed=0, **ROUTE), actions)
+def test_same_seeds_same_episode_bit_for_bit_and_another_seed_differs():
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1.0, 2.0, size=(200, 2)).astype(np.float32)
+    a = rollout(scppl.TerrainNavEnv(terrain_seed=5, route_seed=0, lidar_noise=0.01), actions)
+    b = rollout(scppl.TerrainNavEnv(terrain_seed=5, route_seed=0, lidar_noise=0.01), actions)
     assert same(a, b)
+    c = rollout(scppl.TerrainNavEnv(terrain_seed=6, route_seed=0, lidar_noise=0.01), actions)
+    assert not np.array_equal(a[-1]["lidar"], c[-1]["lidar"])
 
 
 def test_restore_then_step_replays_exactly():
@@ -107,10 +112,15 @@ def test_bad_actions_raise_action_error_and_leave_env_unchanged():
     env.reset()
     env.step([0.5, 0.0])
     before = env.unwrapped.state().position.copy()
-    for bad in ([np.nan, 0.0], [0.0, np.inf], [1.0], [[1.0, 0.0]], "fast"):
+    bad_actions = (
+        [np.nan, 0.0], [0.0, np.inf], [1.0], [[1.0, 0.0]], "fast", np.array([1, 0]),
+        np.array([True, False]), [1.0, "x"],
+    )
+    for bad in bad_actions:
         with pytest.raises(ActionError):
             env.step(bad)
     assert np.array_equal(env.unwrapped.state().position, before)
+    env.step(np.array([0.5, 0.0], np.float64))  # still works, float64 accepted
 
 
 def test_bad_config_names_the_field():
@@ -124,6 +134,10 @@ def test_bad_config_names_the_field():
         scppl.TerrainNavEnv(heightfield=np.full((10, 10), np.nan), **ROUTE)
     with pytest.raises(ConfigError, match="heightfield"):
         scppl.TerrainNavEnv(heightfield=np.zeros((1, 10)), **ROUTE)
+    with pytest.raises(ConfigError, match="heightfield"):
+        scppl.TerrainNavEnv(heightfield=np.zeros((1, 1)), **ROUTE)
+    with pytest.raises(ConfigError, match="cell_size"):
+        scppl.TerrainNavEnv(heightfield=FLAT, cell_size=-0.25, **ROUTE)
     with pytest.raises(ConfigError, match="horizon"):
         env = flat_env()
         env.reset()
@@ -191,3 +205,34 @@ def test_rust_vector_env_autoresets_on_the_next_step():
     obs, _, term, trunc, info = venv.step(np.ones((1, 2), np.float32))
     assert not (term[0] or trunc[0])
     assert obs["goal"][0, 0] == pytest.approx(4.0, abs=0.05)  # back at the start
+
+
+# The one explained warning: both checkers recommend a normalised [-1, 1] action box. Ours
+# is (v m/s, omega rad/s) in [-2, 2]² in physical units by contract (DESIGN.md §3, §5);
+# the policies normalise internally.
+UNNORMALISED_BOX = ".*symmetric and normalized"
+
+
+def test_gymnasium_env_checker_passes():
+    from gymnasium.utils.env_checker import check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warnings.filterwarnings("ignore", message=UNNORMALISED_BOX)
+        check_env(flat_env(), skip_render_check=True)
+
+
+def test_stable_baselines3_check_env_and_dummy_vec_env():
+    from stable_baselines3.common.env_checker import check_env
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warnings.filterwarnings("ignore", message=UNNORMALISED_BOX)
+        check_env(flat_env(), warn=True)
+    venv = DummyVecEnv([flat_env, flat_env])
+    obs = venv.reset()
+    assert obs["camera"].shape == (2, 3, 64, 64)
+    for _ in range(3):
+        obs, rewards, dones, infos = venv.step(np.array([[1.0, 0.0], [0.5, 0.5]], np.float32))
+    assert rewards.tolist() == [0.0, 0.0]

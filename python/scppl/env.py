@@ -24,6 +24,10 @@ CONTROL_DT = 0.1
 """Seconds per control step (10 Hz)."""
 LIDAR_RAYS = 675
 TERMINAL_EVENTS = frozenset({"success", "rollover", "stuck"})
+IMU_RANGE = np.array([34.906586] * 3 + [156.9065] * 3, np.float32)
+"""IMU saturation: ±2000 °/s gyro, ±16 g accelerometer (the core clamps to it)."""
+MAX_GOAL_DISTANCE = 1500.0
+"""Bound of the goal distance (m): the diagonal of the largest allowed map."""
 
 
 @functools.lru_cache(maxsize=16)
@@ -104,9 +108,10 @@ class TerrainNavEnv(gym.Env):
             {
                 "camera": spaces.Box(0, 255, (3, h, w), np.uint8),
                 "lidar": spaces.Box(0.0, 1.0, (LIDAR_RAYS,), np.float32),
-                "imu": spaces.Box(-np.inf, np.inf, (6,), np.float32),
+                "imu": spaces.Box(-IMU_RANGE, IMU_RANGE, dtype=np.float32),
                 "goal": spaces.Box(
-                    np.array([0.0, -np.pi], np.float32), np.array([np.inf, np.pi], np.float32)
+                    np.array([0.0, -np.pi], np.float32),
+                    np.array([MAX_GOAL_DISTANCE, np.pi], np.float32),
                 ),
             }
         )
@@ -249,11 +254,17 @@ class TerrainNavEnv(gym.Env):
 
 
 def check_action(action: Any) -> np.ndarray:
-    """An action as float32 (2,), or :class:`ActionError` naming what is wrong."""
-    try:
-        a = np.asarray(action, dtype=np.float32)
-    except (TypeError, ValueError) as exc:
-        raise ActionError(f"action must be 2 numbers (v, omega), got {action!r}") from exc
+    """An action as float32 (2,), or :class:`ActionError` naming what is wrong.
+
+    Any floating dtype is accepted; integer, boolean, string or object actions are
+    rejected (an integer action is almost always a bug, such as a discrete-action agent).
+    """
+    raw = np.asarray(action)
+    if not np.issubdtype(raw.dtype, np.floating):
+        raise ActionError(
+            f"action must be floating point (float32 preferred), got dtype {raw.dtype}: {action!r}"
+        )
+    a = raw.astype(np.float32, copy=False)
     if a.shape != (2,):
         raise ActionError(f"action must have shape (2,) = (v, omega), got shape {a.shape}")
     if not np.all(np.isfinite(a)):

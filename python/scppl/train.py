@@ -91,7 +91,8 @@ class TrainConfig:
     max_episode_steps: int | None = _f(None, "episode step limit override (None: env default)")
     lidar_encoder: Literal["conv", "mlp"] = _f("conv", "LiDAR encoder of the policy")
     device: str = _f("cpu", "torch device (determinism is guaranteed on cpu)")
-    num_threads: int = _f(2, "torch intra-op threads")
+    num_threads: int = _f(2, "torch intra-op threads for gradient updates")
+    inference_threads: int = _f(1, "torch threads while acting (batch-1 nets run best on 1)")
     progress: bool = _f(True, "show the tqdm progress bar")
     tensorboard: bool = _f(False, "also log to TensorBoard (if installed)")
     env_entry_point: str = _f("scppl:TerrainNavEnv", "MODULE:CALLABLE building the env")
@@ -101,7 +102,8 @@ class TrainConfig:
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
         for name in ("steps", "L", "batch_size", "update_every", "grad_steps",
-                     "checkpoint_every", "log_every", "ensemble_size", "num_threads"):  # fmt: skip
+                     "checkpoint_every", "log_every", "ensemble_size", "num_threads",
+                     "inference_threads"):  # fmt: skip
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not self.train_terrain_seeds or not self.train_route_seeds:
@@ -198,7 +200,7 @@ class Trainer:
     def __init__(self, config: TrainConfig) -> None:
         self.config = config
         self.run_dir = config.run_dir
-        torch.set_num_threads(config.num_threads)
+        torch.set_num_threads(config.inference_threads)
         torch.use_deterministic_algorithms(True)
         torch.manual_seed(config.seed)
         self.rng = np.random.default_rng(config.seed)
@@ -290,7 +292,11 @@ class Trainer:
             self._end_episode(info)
         if self.step % self.config.update_every == 0:
             with self.sw("update"):
-                losses = self.algo.update()
+                torch.set_num_threads(self.config.num_threads)
+                try:
+                    losses = self.algo.update()
+                finally:
+                    torch.set_num_threads(self.config.inference_threads)
             if losses:
                 self.last_losses = losses
                 self.c["grad_updates"] += 1

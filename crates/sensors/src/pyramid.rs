@@ -2,28 +2,28 @@
 //! ray marcher: a ray segment that stays above a node's maximum (or below its
 //! minimum) over the node's footprint cannot cross the surface inside it.
 
-/// One level: node `(r, c)` covers cells `[r·2^k, (r+1)·2^k) × [c·2^k, (c+1)·2^k)`.
-#[derive(Clone, Debug, PartialEq)]
-pub(crate) struct Level {
-    /// Nodes along x (columns).
-    pub cols: usize,
-    /// Nodes along y (rows).
-    pub rows: usize,
-    /// `[min, max]` height of every node, row-major.
-    pub bounds: Vec<[f32; 2]>,
-}
+/// Most levels a pyramid can have (a grid of 2^31 cells a side).
+const MAX_LEVELS: usize = 32;
 
-/// Levels from the cells (level 0) up to a single node covering the whole grid.
+/// Levels from the cells (level 0) up to a single node covering the whole grid;
+/// node `(r, c)` of level `k` covers cells `[r·2^k, (r+1)·2^k) × [c·2^k, (c+1)·2^k)`.
+/// All levels live in one array so a lookup is one offset and one load.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct MinMaxPyramid {
-    pub levels: Vec<Level>,
+    /// `[min − slack, max + slack]` of every node, level by level, row-major.
+    bounds: Vec<[f32; 2]>,
+    offset: [usize; MAX_LEVELS],
+    cols: [usize; MAX_LEVELS],
+    rows: [usize; MAX_LEVELS],
+    levels: usize,
 }
 
 impl MinMaxPyramid {
-    /// Builds the pyramid of a row-major `rows × cols` sample grid.
-    pub fn new(rows: usize, cols: usize, heights: &[f32]) -> Self {
-        let (cr, cc) = (rows - 1, cols - 1);
-        let mut bounds = Vec::with_capacity(cr * cc);
+    /// Builds the pyramid of a row-major `rows × cols` sample grid. Bounds are
+    /// widened by `slack` metres so rounding never skips a node a ray touches.
+    pub fn new(rows: usize, cols: usize, heights: &[f32], slack: f32) -> Self {
+        let (mut cr, mut cc) = (rows - 1, cols - 1);
+        let mut bounds = Vec::with_capacity(cr * cc * 4 / 3 + 64);
         for r in 0..cr {
             for c in 0..cc {
                 let h = [
@@ -34,25 +34,53 @@ impl MinMaxPyramid {
                 ];
                 let lo = h.iter().copied().fold(f32::INFINITY, f32::min);
                 let hi = h.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-                bounds.push([lo, hi]);
+                bounds.push([lo - slack, hi + slack]);
             }
         }
-        let mut levels = vec![Level { cols: cc, rows: cr, bounds }];
-        while levels.last().is_some_and(|l| l.cols > 1 || l.rows > 1) {
-            let below = levels.last().unwrap();
-            let (rows, cols) = (below.rows.div_ceil(2), below.cols.div_ceil(2));
-            let mut bounds = vec![[f32::INFINITY, f32::NEG_INFINITY]; rows * cols];
-            for r in 0..below.rows {
-                for c in 0..below.cols {
-                    let [lo, hi] = below.bounds[r * below.cols + c];
-                    let b = &mut bounds[(r / 2) * cols + c / 2];
+        let mut p = Self {
+            bounds,
+            offset: [0; MAX_LEVELS],
+            cols: [0; MAX_LEVELS],
+            rows: [0; MAX_LEVELS],
+            levels: 1,
+        };
+        (p.cols[0], p.rows[0]) = (cc, cr);
+        while cc > 1 || cr > 1 {
+            let (below, bc, br) = (p.offset[p.levels - 1], cc, cr);
+            (cc, cr) = (cc.div_ceil(2), cr.div_ceil(2));
+            let start = p.bounds.len();
+            p.bounds.resize(start + cc * cr, [f32::INFINITY, f32::NEG_INFINITY]);
+            for r in 0..br {
+                for c in 0..bc {
+                    let [lo, hi] = p.bounds[below + r * bc + c];
+                    let b = &mut p.bounds[start + (r / 2) * cc + c / 2];
                     b[0] = b[0].min(lo);
                     b[1] = b[1].max(hi);
                 }
             }
-            levels.push(Level { cols, rows, bounds });
+            let k = p.levels;
+            (p.offset[k], p.cols[k], p.rows[k]) = (start, cc, cr);
+            p.levels += 1;
         }
-        Self { levels }
+        p
+    }
+
+    /// Number of levels (the top one has a single node).
+    #[inline(always)]
+    pub fn levels(&self) -> usize {
+        self.levels
+    }
+
+    /// Nodes along x and y at level `k`.
+    #[inline(always)]
+    pub fn dims(&self, k: usize) -> (usize, usize) {
+        (self.cols[k], self.rows[k])
+    }
+
+    /// `[min, max]` (with slack) of node (row `j`, col `i`) at level `k`.
+    #[inline(always)]
+    pub fn node(&self, k: usize, i: usize, j: usize) -> [f32; 2] {
+        self.bounds[self.offset[k] + j * self.cols[k] + i]
     }
 }
 
@@ -64,15 +92,22 @@ mod tests {
     fn top_node_holds_global_bounds() {
         // 4×5 samples → 3×4 cells → 2×2 → 1×1.
         let h: Vec<f32> = (0..20).map(|i| (i as f32 * 1.7).sin()).collect();
-        let p = MinMaxPyramid::new(4, 5, &h);
-        assert_eq!(p.levels.len(), 3);
-        let top = p.levels[2].bounds[0];
+        let p = MinMaxPyramid::new(4, 5, &h, 0.0);
+        assert_eq!(p.levels(), 3);
+        assert_eq!(p.dims(1), (2, 2));
         let lo = h.iter().copied().fold(f32::INFINITY, f32::min);
         let hi = h.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-        assert_eq!(top, [lo, hi]);
-        // Cell (1, 2) spans samples rows 1–2, cols 2–3.
-        let cell = p.levels[0].bounds[4 + 2];
+        assert_eq!(p.node(2, 0, 0), [lo, hi]);
+        // Cell (row 1, col 2) spans samples rows 1–2, cols 2–3.
         let four = [h[7], h[8], h[12], h[13]];
-        assert_eq!(cell[1], four.iter().copied().fold(f32::NEG_INFINITY, f32::max));
+        assert_eq!(p.node(0, 2, 1)[1], four.iter().copied().fold(f32::NEG_INFINITY, f32::max));
+        // Node (row 0, col 1) of level 1 covers cells rows 0–1, cols 2–3.
+        let mut hi = f32::NEG_INFINITY;
+        for r in 0..2 {
+            for c in 2..4 {
+                hi = hi.max(p.node(0, c, r)[1]);
+            }
+        }
+        assert_eq!(p.node(1, 1, 0)[1], hi);
     }
 }

@@ -44,7 +44,7 @@ pub(crate) struct TerrainHit {
 
 /// Slack (metres) on height-bound tests, so a ray that just touches a bound is
 /// never skipped because of rounding.
-const EPS: f32 = 1e-3;
+pub(crate) const EPS: f32 = 1e-3;
 
 /// First hit of the ray `origin + t · dir`, `0 ≤ t ≤ max_t`, with the terrain surface.
 ///
@@ -115,73 +115,108 @@ struct GridRay {
     du: f32,
     dv: f32,
     dz: f32,
+    /// `1 / (du − dv)`: where the ray crosses a cell diagonal.
+    inv_diag: f32,
 }
 
-/// Narrows `[t0, t1]` to where `o + d·t ∈ [lo, hi]`; false when that is empty.
+/// `min` without NaN handling: one instruction in the hot loop.
 #[inline(always)]
-fn clip(t0: &mut f32, t1: &mut f32, o: f32, d: f32, lo: f32, hi: f32) -> bool {
-    if d != 0.0 {
-        let (a, b) = ((lo - o) / d, (hi - o) / d);
-        *t0 = t0.max(a.min(b));
-        *t1 = t1.min(a.max(b));
-    } else if !(lo..=hi).contains(&o) {
-        return false;
+fn fmin(a: f32, b: f32) -> f32 {
+    if a < b {
+        a
+    } else {
+        b
     }
-    *t0 <= *t1
 }
 
-/// The marcher behind [`cast_ray`]: walks the pyramid top-down, skipping nodes the
-/// ray clears, and tests the triangles of every cell it cannot skip.
+/// `max` without NaN handling.
+#[inline(always)]
+fn fmax(a: f32, b: f32) -> f32 {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
+/// `d`, or a tiny positive number in its place when it is zero, so exit
+/// parameters come out huge instead of NaN and the loop needs no special case.
+#[inline(always)]
+fn nonzero(d: f32) -> f32 {
+    if d == 0.0 {
+        1e-30
+    } else {
+        d
+    }
+}
+
+/// Index of the node holding coordinate `x` (in node units) when moving with
+/// sign `d`: on a boundary, the node ahead. Clamped to `0..n`.
+#[inline(always)]
+fn node_index(x: f32, d: f32, n: usize) -> usize {
+    let f = x.max(0.0) as usize; // floor, as x ≥ 0
+    let f = if d < 0.0 && f as f32 == x { f.saturating_sub(1) } else { f };
+    f.min(n - 1)
+}
+
+/// Level the marcher starts at: near the sensor the ground is close, so coarse
+/// nodes rarely clear; skipping climbs the pyramid from there.
+const START_LEVEL: usize = 2;
+
+/// The marcher behind [`cast_ray`]: walks the pyramid, skipping every node the
+/// ray clears, and tests the triangles of each cell it cannot skip.
 pub(crate) fn march(hf: &Heightfield, o: Vector, d: Vector, max_t: f32) -> Option<TerrainHit> {
     let inv_cs = 1.0 / hf.cell_size();
+    let (du, dv, dz) = (nonzero(d.x * inv_cs), nonzero(d.y * inv_cs), d.z);
+    let (iu, iv) = (1.0 / du, 1.0 / dv);
     let ray = GridRay {
         u0: (o.x - hf.min_x()) * inv_cs,
         v0: (o.y - hf.min_y()) * inv_cs,
         z0: o.z,
-        du: d.x * inv_cs,
-        dv: d.y * inv_cs,
-        dz: d.z,
+        du,
+        dv,
+        dz,
+        inv_diag: 1.0 / (du - dv),
     };
-    let (mut t0, mut t1) = (0.0f32, max_t);
-    let ok = clip(&mut t0, &mut t1, ray.u0, ray.du, 0.0, (hf.cols() - 1) as f32)
-        && clip(&mut t0, &mut t1, ray.v0, ray.dv, 0.0, (hf.rows() - 1) as f32)
-        && clip(
-            &mut t0,
-            &mut t1,
-            ray.z0,
-            ray.dz,
-            hf.min_height() - EPS,
-            hf.max_height() + EPS,
-        );
-    if !ok {
-        return None; // also catches NaN
+    // Clip [0, max_t] to the grid's box (slabs in u, v and z).
+    let (a, b) = (-ray.u0 * iu, ((hf.cols() - 1) as f32 - ray.u0) * iu);
+    let (mut t0, mut t1) = (fmax(0.0, fmin(a, b)), fmin(max_t, fmax(a, b)));
+    let (a, b) = (-ray.v0 * iv, ((hf.rows() - 1) as f32 - ray.v0) * iv);
+    (t0, t1) = (fmax(t0, fmin(a, b)), fmin(t1, fmax(a, b)));
+    let (zlo, zhi) = (hf.min_height() - EPS, hf.max_height() + EPS);
+    if dz != 0.0 {
+        let (a, b) = ((zlo - ray.z0) / dz, (zhi - ray.z0) / dz);
+        (t0, t1) = (fmax(t0, fmin(a, b)), fmin(t1, fmax(a, b)));
+    } else if !(zlo..=zhi).contains(&ray.z0) {
+        return None;
     }
-    // A zero component becomes a tiny positive one: its exit parameter is then
-    // huge instead of NaN, and the loop needs no special case.
-    let (du, dv) = (nonzero(ray.du), nonzero(ray.dv));
-    let (inv_du, inv_dv) = (1.0 / du, 1.0 / dv);
+    if !(t0 <= t1) {
+        return None; // empty, or NaN input
+    }
     let (pu, pv) = ((du > 0.0) as usize, (dv > 0.0) as usize);
-    let levels = &hf.pyramid().levels;
-    let top = levels.len() - 1;
+    let rising = dz >= 0.0;
+    let pyr = hf.pyramid();
+    let top = pyr.levels() - 1;
     let mut t = t0;
-    // Start low, where the ray begins: near the sensor the ground is close, so
-    // coarse nodes rarely clear; skipping climbs the pyramid from there.
+    let mut za = ray.z0 + dz * t;
     let mut k = START_LEVEL.min(top);
     let (mut i, mut j) = {
+        let (nc, nr) = pyr.dims(k);
         let size = (1u32 << k) as f32;
-        let (u, v) = ((ray.u0 + du * t) / size, (ray.v0 + dv * t) / size);
-        (node_index(u, du, levels[k].cols), node_index(v, dv, levels[k].rows))
+        let (u, v) = (ray.u0 + du * t, ray.v0 + dv * t);
+        (node_index(u / size, du, nc), node_index(v / size, dv, nr))
     };
     loop {
-        let lvl = &levels[k];
         let size = (1u32 << k) as f32;
         // Parameters where the ray leaves node (i, j) through its u and v sides.
-        let tu = ((i + pu) as f32 * size - ray.u0) * inv_du;
-        let tv = ((j + pv) as f32 * size - ray.v0) * inv_dv;
-        let t_exit = tu.min(tv).min(t1).max(t);
-        let [lo, hi] = lvl.bounds[j * lvl.cols + i];
-        let (za, zb) = (ray.z0 + ray.dz * t, ray.z0 + ray.dz * t_exit);
-        let skip = za.min(zb) > hi + EPS || za.max(zb) < lo - EPS;
+        let tu = ((i + pu) as f32 * size - ray.u0) * iu;
+        let tv = ((j + pv) as f32 * size - ray.v0) * iv;
+        let step_u = tu <= tv;
+        let t_exit = fmax(fmin(if step_u { tu } else { tv }, t1), t);
+        let zb = ray.z0 + dz * t_exit;
+        let (zmin, zmax) = if rising { (za, zb) } else { (zb, za) };
+        let [lo, hi] = pyr.node(k, i, j);
+        let skip = zmin > hi || zmax < lo;
         if !skip {
             if k == 0 {
                 if let Some(hit) = cell_hit(hf, &ray, j, i, t, t_exit) {
@@ -195,24 +230,26 @@ pub(crate) fn march(hf: &Heightfield, o: Vector, d: Vector, max_t: f32) -> Optio
                 let (mu, mv) = ((2 * i + 1) as f32 * half, (2 * j + 1) as f32 * half);
                 let right = if du < 0.0 { u > mu } else { u >= mu };
                 let up = if dv < 0.0 { v > mv } else { v >= mv };
-                i = (2 * i + right as usize).min(levels[k].cols - 1);
-                j = (2 * j + up as usize).min(levels[k].rows - 1);
+                let (nc, nr) = pyr.dims(k);
+                i = (2 * i + right as usize).min(nc - 1);
+                j = (2 * j + up as usize).min(nr - 1);
                 continue;
             }
         }
         if t_exit >= t1 {
             return None;
         }
-        t = t_exit;
+        (t, za) = (t_exit, zb);
         let (pi, pj) = (i >> 1, j >> 1);
-        if tu <= tv {
-            i = i.wrapping_add(2 * pu).wrapping_sub(1);
-            if i >= lvl.cols {
+        let (nc, nr) = pyr.dims(k);
+        if step_u {
+            i = (i + 2 * pu).wrapping_sub(1);
+            if i >= nc {
                 return None; // also catches stepping below 0
             }
         } else {
-            j = j.wrapping_add(2 * pv).wrapping_sub(1);
-            if j >= lvl.rows {
+            j = (j + 2 * pv).wrapping_sub(1);
+            if j >= nr {
                 return None;
             }
         }
@@ -223,27 +260,6 @@ pub(crate) fn march(hf: &Heightfield, o: Vector, d: Vector, max_t: f32) -> Optio
             j >>= 1;
         }
     }
-}
-
-/// Level the marcher starts at (nodes of 2^START_LEVEL cells).
-const START_LEVEL: usize = 2;
-
-/// `d`, or a tiny positive number in its place when it is zero.
-#[inline(always)]
-fn nonzero(d: f32) -> f32 {
-    if d == 0.0 {
-        1e-30
-    } else {
-        d
-    }
-}
-
-/// Index of the node holding continuous coordinate `x` (in node units) when moving
-/// with sign `d`: on a boundary, the node ahead. Clamped to `0..n`.
-#[inline(always)]
-fn node_index(x: f32, d: f32, n: usize) -> usize {
-    let f = if d < 0.0 { x.ceil() - 1.0 } else { x.floor() };
-    (f.max(0.0) as usize).min(n - 1)
 }
 
 /// First zero of the gap `g` on the ray piece `[ta, tb]` inside cell (r, c).
@@ -269,7 +285,7 @@ fn cell_hit(hf: &Heightfield, ray: &GridRay, r: usize, c: usize, ta: f32, tb: f3
     };
     let (ga, gb) = (gap(ta), gap(tb));
     // Where the ray crosses the diagonal fu = fv, the surface changes triangle.
-    let td = (cv - cu) / (ray.du - ray.dv);
+    let td = (cv - cu) * ray.inv_diag;
     if td > ta && td < tb {
         let gd = gap(td);
         if let Some(t) = crossing(ta, ga, td, gd) {

@@ -17,6 +17,11 @@ use crate::snapshot::Snapshot;
 use crate::state::{PhysicsEvent, RobotState};
 use crate::world::{World, WorldConfig};
 
+/// IMU gyro saturation (rad/s): ±2000 °/s.
+pub const GYRO_RANGE: f32 = 34.906_586;
+/// IMU accelerometer saturation (m/s²): ±16 g.
+pub const ACCEL_RANGE: f32 = 156.906_5;
+
 /// What a control step ended in, route progress included.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Event {
@@ -288,6 +293,12 @@ impl Sim {
         self.imu
             .set_rng(noise_stream(self.config.sensor_seed, step, 2));
         *imu = self.imu.read(gyro, force);
+        // A real IMU saturates (the Jackal's: ±2000 °/s, ±16 g); so does ours, which also
+        // keeps contact-impulse spikes inside the observation space.
+        for (i, v) in imu.iter_mut().enumerate() {
+            let limit = if i < 3 { GYRO_RANGE } else { ACCEL_RANGE };
+            *v = v.clamp(-limit, limit);
+        }
         *goal = self.goal_vector();
         Ok(())
     }

@@ -66,12 +66,20 @@ pub struct WorldConfig {
     /// Progress (m of chassis path length) that must be made over the stuck window while
     /// motion is commanded (see [`crate::events`]). Default 0.15 m; range [0, 100].
     pub stuck_min_progress: f32,
+    /// Natural frequency (Hz) of the soft contact constraints (rapier's contact softness,
+    /// mass-normalised per contact). Default 30 Hz: stiffer contacts between the heavy chassis
+    /// and the light wheels go unstable at the default substep and make a parked robot creep;
+    /// softer ones sink the wheels (≈ 2.7 mm at 30 Hz) and shrink the rolling radius. Range [1, 1000].
+    pub contact_frequency: f32,
+    /// Damping ratio of the soft contacts. Default 1 (critical); rapier's own default (10)
+    /// lets the wheel–chassis assembly vibrate and walk when parked. Range [0.05, 100].
+    pub contact_damping_ratio: f32,
     /// How the wheels are jointed. Default [`JointModel::Impulse`].
     pub joints: JointModel,
 }
 
 /// Physics substeps per control step in [`WorldConfig::default`].
-pub const DEFAULT_SUBSTEPS: u32 = 10;
+pub const DEFAULT_SUBSTEPS: u32 = 4;
 
 impl Default for WorldConfig {
     fn default() -> Self {
@@ -79,11 +87,13 @@ impl Default for WorldConfig {
             friction: 0.5,
             motor_max_torque: 10.0,
             chassis_mass: robot::CHASSIS_MASS,
-            substeps: DEFAULT_SUBSTEPS,
+            substeps: std::env::var("X_DEF_N").map(|v| v.parse().unwrap()).unwrap_or(DEFAULT_SUBSTEPS), // XXX
             solver_iterations: 4,
             rollover_limit: 1.0,
             stuck_window_s: 3.0,
             stuck_min_progress: 0.15,
+            contact_frequency: 30.0,
+            contact_damping_ratio: 1.0,
             joints: JointModel::Impulse,
         }
     }
@@ -100,6 +110,8 @@ impl WorldConfig {
         check_range("rollover_limit", self.rollover_limit, 0.1, std::f32::consts::PI)?;
         check_range("stuck_window_s", self.stuck_window_s, 0.1, 600.0)?;
         check_range("stuck_min_progress", self.stuck_min_progress, 0.0, 100.0)?;
+        check_range("contact_frequency", self.contact_frequency, 1.0, 1000.0)?;
+        check_range("contact_damping_ratio", self.contact_damping_ratio, 0.05, 100.0)?;
         Ok(())
     }
 
@@ -178,16 +190,9 @@ impl World {
         let mut params = IntegrationParameters::default();
         params.dt = CONTROL_DT / config.substeps as f32;
         params.num_solver_iterations = config.solver_iterations as usize;
-        // EXPLORE-BEGIN
-        let env = |k: &str| std::env::var(k).ok();
-        if env("X_WARMJ").is_some() { params.warmstart_joints = true; }
-        if env("X_FBIAS").is_some() { params.friction_in_bias_pass = true; }
-        if env("X_COULOMB").is_some() { params.friction_model = FrictionModel::Coulomb; }
-        if let Some(v) = env("X_PGS") { params.num_internal_pgs_iterations = v.parse().unwrap(); }
-        if let Some(v) = env("X_STAB") { params.num_internal_stabilization_iterations = v.parse().unwrap(); }
-        if env("X_NORECYCLE").is_some() { params.contact_recycling = false; }
-        if env("X_NOCLUSTER").is_some() { params.contact_clustering = false; }
-        // EXPLORE-END
+        params.contact_softness =
+            SpringCoefficients::new(config.contact_frequency, config.contact_damping_ratio);
+        params.static_contact_softness = params.contact_softness;
 
         let mut bodies = RigidBodySet::new();
         let mut colliders = ColliderSet::new();
@@ -247,8 +252,8 @@ impl World {
                 .local_anchor1(local)
                 .local_anchor2(Vector::ZERO)
                 .contacts_enabled(false)
-                .motor_model(if std::env::var("X_ACC").is_ok() { MotorModel::AccelerationBased } else { MotorModel::ForceBased })
-                .motor_velocity(0.0, MOTOR_GAIN_F())
+                .motor_model(MotorModel::ForceBased)
+                .motor_velocity(0.0, MOTOR_GAIN)
                 .motor_max_force(config.motor_max_torque);
             match config.joints {
                 JointModel::Multibody => {
@@ -264,13 +269,6 @@ impl World {
             wheels[i] = wheel;
         }
 
-        if std::env::var("X_MBDAMP0").is_ok() {
-            if let Some(h) = multibody[0] {
-                if let Some((mb, _)) = multibody_joints.get_mut(h) {
-                    mb.damping_mut().fill(0.0);
-                }
-            }
-        }
         let handles = Handles {
             chassis,
             wheels,
@@ -373,13 +371,13 @@ impl World {
                     if let Some(link) = mb.link_mut(link) {
                         link.joint
                             .data
-                            .set_motor_velocity(JointAxis::AngX, speeds[i], MOTOR_GAIN_F());
+                            .set_motor_velocity(JointAxis::AngX, speeds[i], MOTOR_GAIN);
                     }
                 }
             }
             if let Some(j) = h.impulse[i] {
                 if let Some(joint) = self.physics.impulse_joints.get_mut(j, true) {
-                    joint.data.set_motor_velocity(JointAxis::AngX, speeds[i], MOTOR_GAIN_F());
+                    joint.data.set_motor_velocity(JointAxis::AngX, speeds[i], MOTOR_GAIN);
                 }
             }
         }
@@ -483,9 +481,7 @@ impl World {
 
 /// Velocity-motor gain (N·m per rad/s of error): high enough that the motor tracks its
 /// target like a rigid constraint until the torque limit clips it.
-static MOTOR_GAIN_CELL: std::sync::OnceLock<f32> = std::sync::OnceLock::new();
-#[allow(non_snake_case)]
-fn MOTOR_GAIN_F() -> f32 { *MOTOR_GAIN_CELL.get_or_init(|| std::env::var("X_GAIN").map(|v| v.parse().unwrap()).unwrap_or(1.0e4)) }
+const MOTOR_GAIN: f32 = 1.0e4;
 
 /// ZYX Euler angles `[roll, pitch, yaw]` of a unit quaternion.
 pub fn rpy_of(q: Rotation) -> [f32; 3] {

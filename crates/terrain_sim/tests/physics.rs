@@ -424,9 +424,18 @@ fn explore() {
         let s = w.state();
         eprintln!("arc wheel speeds {:?} (cmd {:?})", s.wheel_speeds, robot::wheel_speeds(1.0, 0.5));
         let mut w = world(flat(), cfg, [-5.0, 0.0, 0.0]);
-        let t0 = std::time::Instant::now();
         drive(&mut w, [1.0, 0.0], 5.0);
-        let us = t0.elapsed().as_secs_f64() * 1e6 / 50.0;
+        let us = {
+            let cpu = || -> f64 {
+                let s = std::fs::read_to_string("/proc/thread-self/stat").unwrap();
+                let f: Vec<&str> = s.rsplit(')').next().unwrap().split_whitespace().collect();
+                (f[11].parse::<f64>().unwrap() + f[12].parse::<f64>().unwrap()) / 100.0
+            };
+            let mut w2 = world(flat(), cfg, [-15.0, 0.0, 0.0]);
+            let c0 = cpu();
+            drive(&mut w2, [1.0, 0.1], 30.0);
+            (cpu() - c0) * 1e6 / 300.0
+        };
         let d = w.state().position[0] + 5.0;
         let drift = w.state().rpy[2].to_degrees();
         let mut w = world(flat(), cfg, [0.0, 0.0, 0.7]);
@@ -445,5 +454,21 @@ fn explore() {
         eprintln!("{joints:?} n={substeps} it={iters}: {us:.0}us/step imu g {:.4} a {:.3}; spin", g[1], a[2]);
         eprint!("   spin {spin:.3}, arc R {:.2}, straight {d:.3} drift {drift:.2}, hold {hold:.4}, 15 across {across:.3} up {up:.3}",
             s.lin_vel_body[0] / s.ang_vel_body[2]);
+    }
+}
+
+#[test]
+#[ignore]
+fn diag() {
+    let n: u32 = std::env::var("X_N").map(|v| v.parse().unwrap()).unwrap_or(5);
+    let cfg = WorldConfig { substeps: n, ..WorldConfig::default() };
+    let mut w = world(flat(), cfg, [0.0, 0.0, 0.0]);
+    for k in 0..30 {
+        w.step([0.0, 0.0]).unwrap();
+        let s = w.state();
+        let wp = w.wheel_poses();
+        let cp = w.chassis_pose();
+        let rel: Vec<String> = wp.iter().map(|p| { let l = cp.inverse_transform_point(p.translation); format!("({:.4},{:.4},{:.4})", l.x, l.y, l.z) }).collect();
+        eprintln!("{k}: pos {:?} v {:?} w {:?} wheels {:?} contact {:?} rel {:?}", s.position, s.lin_vel_body, s.ang_vel_body, s.wheel_speeds, s.wheels_in_contact, rel);
     }
 }

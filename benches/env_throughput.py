@@ -1,0 +1,81 @@
+"""Environment throughput: medians of a full step, predict(horizon=2), snapshot/restore and
+the Rust-batched vector env, through Python, on the default terrain (100 m at 0.25 m,
+difficulty 0.5).
+
+    .venv/bin/python benches/env_throughput.py [--steps 2000]
+
+Prints a Markdown table. Timings are wall-clock medians over repeated calls on this
+machine; the criterion benches (``cargo bench``) measure the Rust parts without Python.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+
+import numpy as np
+
+import scppl
+from scppl import _native
+
+
+def median_us(fn, n: int) -> float:
+    times = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times) * 1e6
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--steps", type=int, default=2000, help="timed calls per row")
+    args = parser.parse_args()
+    n = args.steps
+    rng = np.random.default_rng(0)
+    actions = rng.uniform([-0.5, -1.0], [1.5, 1.0], size=(n * 4, 2)).astype(np.float32)
+
+    env = scppl.TerrainNavEnv(terrain_seed=0, route_seed=0)
+    env.reset(seed=0)
+    it = iter(actions)
+
+    def env_step():
+        _, _, term, trunc, _ = env.step(next(it))
+        if term or trunc:
+            env.reset()
+
+    rows = [("TerrainNavEnv.step (physics + LiDAR + camera + IMU + info)", median_us(env_step, n))]
+    sim = env.unwrapped._sim
+    rows.append(("Sim.step_observe (binding only)", median_us(lambda: sim.step_observe(next(it)), n)))
+    rows.append(("Sim.observe (LiDAR + camera + IMU)", median_us(sim.observe, n)))
+    env.reset()
+    a = np.array([1.0, 0.2], np.float32)
+    rows.append(("TerrainNavEnv.predict(horizon=2)", median_us(lambda: env.predict(a, 2), n // 2)))
+    rows.append(
+        ("snapshot + restore (Python)", median_us(lambda: env.restore(env.snapshot()), n))
+    )
+    t0 = time.perf_counter()
+    _native.Terrain.generate(123)
+    rows.append(("Terrain.generate (100 m at 0.25 m)", (time.perf_counter() - t0) * 1e6))
+
+    for k in (2, 8):
+        venv = scppl.VecTerrainNavEnv(k, terrain_seed=0, route_seed=0)
+        venv.reset(seed=0)
+        acts = np.tile(a, (k, 1))
+        per_call = median_us(lambda venv=venv, acts=acts: venv.step(acts), max(50, n // k))
+        rows.append((f"VecTerrainNavEnv({k}).step, per env step", per_call / k))
+
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"Python {platform.python_version()}")
+    print("| operation | median (µs) | steps/s |")
+    print("|---|---:|---:|")
+    for name, us in rows:
+        print(f"| {name} | {us:,.0f} | {1e6 / us:,.0f} |")
+
+
+if __name__ == "__main__":
+    main()
