@@ -28,6 +28,18 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
+def random_obs(batch: int | None = None, seed: int = 0) -> dict[str, np.ndarray]:
+    """A raw observation (or batch of them) with the env's shapes and dtypes."""
+    r = np.random.default_rng(seed)
+    lead = () if batch is None else (batch,)
+    return {
+        "camera": r.integers(0, 256, (*lead, 3, 64, 64), dtype=np.uint8),
+        "lidar": r.random((*lead, 675), dtype=np.float32),
+        "imu": r.standard_normal((*lead, 6)).astype(np.float32),
+        "goal": (r.random((*lead, 2)) * [10, 6] - [0, 3]).astype(np.float32),
+    }
+
+
 class FakeTerrainNavEnv(gym.Env):
     """Kinematic unicycle; terminated on success/rollover/stuck, truncated on timeout."""
 
@@ -190,3 +202,16 @@ class FakeExpert:
     def cross_track_error(self, xyz: np.ndarray) -> float:
         """3-D distance from ``xyz`` to the nearest path point (m)."""
         return float(np.min(np.linalg.norm(self.path - np.asarray(xyz)[None, :3], axis=1)))
+
+
+ENV_ENTRY_POINT = "fake_env:FakeTerrainNavEnv"
+"""``TrainConfig.env_entry_point`` selecting this stand-in."""
+EXPERT_ENTRY_POINT = "fake_env:FakeExpert"
+"""``TrainConfig.expert_entry_point`` selecting this stand-in."""
+FAST_TRAIN_ARGS: dict[str, Any] = {
+    "env_entry_point": ENV_ENTRY_POINT, "expert_entry_point": EXPERT_ENTRY_POINT,
+    "batch_size": 16, "grad_steps": 2, "update_every": 25, "log_every": 25,
+    "checkpoint_every": 100, "progress": False, "num_threads": 1,
+    "train_terrain_seeds": (0, 1), "train_route_seeds": (0,), "max_episode_steps": 120,
+}  # fmt: skip
+"""TrainConfig overrides for second-scale training runs on the fake env."""

@@ -166,7 +166,7 @@ def _per_seed(run_dir: Path, evaluation: dict, summary: dict) -> dict[str, Any]:
     row["expert_data_percentage"] = summary.get("expert_data_percentage", np.nan)
     row["total_data_usage"] = summary.get("total_data_usage", summary.get("total_steps", np.nan))
     row["interventions"] = summary.get("interventions", np.nan)
-    label_err = summary.get("label_error_by_horizon")
+    label_err = [e for e in summary.get("label_error_by_horizon") or [] if e is not None]
     row["label_error"] = float(np.mean(label_err)) if label_err else np.nan
     row["run"] = run_dir.name
     return row

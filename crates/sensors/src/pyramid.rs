@@ -12,9 +12,8 @@ const MAX_LEVELS: usize = 32;
 pub(crate) struct MinMaxPyramid {
     /// `[min − slack, max + slack]` of every node, level by level, row-major.
     bounds: Vec<[f32; 2]>,
-    offset: [usize; MAX_LEVELS],
-    cols: [usize; MAX_LEVELS],
-    rows: [usize; MAX_LEVELS],
+    /// Per level: offset into `bounds`, nodes along x, nodes along y.
+    info: [[usize; 3]; MAX_LEVELS],
     levels: usize,
 }
 
@@ -39,14 +38,12 @@ impl MinMaxPyramid {
         }
         let mut p = Self {
             bounds,
-            offset: [0; MAX_LEVELS],
-            cols: [0; MAX_LEVELS],
-            rows: [0; MAX_LEVELS],
+            info: [[0; 3]; MAX_LEVELS],
             levels: 1,
         };
-        (p.cols[0], p.rows[0]) = (cc, cr);
+        p.info[0] = [0, cc, cr];
         while cc > 1 || cr > 1 {
-            let (below, bc, br) = (p.offset[p.levels - 1], cc, cr);
+            let (below, bc, br) = (p.info[p.levels - 1][0], cc, cr);
             (cc, cr) = (cc.div_ceil(2), cr.div_ceil(2));
             let start = p.bounds.len();
             p.bounds.resize(start + cc * cr, [f32::INFINITY, f32::NEG_INFINITY]);
@@ -58,8 +55,7 @@ impl MinMaxPyramid {
                     b[1] = b[1].max(hi);
                 }
             }
-            let k = p.levels;
-            (p.offset[k], p.cols[k], p.rows[k]) = (start, cc, cr);
+            p.info[p.levels] = [start, cc, cr];
             p.levels += 1;
         }
         p
@@ -74,13 +70,14 @@ impl MinMaxPyramid {
     /// Nodes along x and y at level `k`.
     #[inline(always)]
     pub fn dims(&self, k: usize) -> (usize, usize) {
-        (self.cols[k], self.rows[k])
+        (self.info[k][1], self.info[k][2])
     }
 
     /// `[min, max]` (with slack) of node (row `j`, col `i`) at level `k`.
     #[inline(always)]
     pub fn node(&self, k: usize, i: usize, j: usize) -> [f32; 2] {
-        self.bounds[self.offset[k] + j * self.cols[k] + i]
+        let [offset, cols, _] = self.info[k];
+        self.bounds[offset + j * cols + i]
     }
 }
 

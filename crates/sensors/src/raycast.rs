@@ -194,6 +194,10 @@ pub(crate) fn march(hf: &Heightfield, o: Vector, d: Vector, max_t: f32) -> Optio
         return None; // empty, or NaN input
     }
     let (pu, pv) = ((du > 0.0) as usize, (dv > 0.0) as usize);
+    // Index steps: +1 or −1 (as a wrapping usize) along each axis.
+    let (su, sv) = ((2 * pu).wrapping_sub(1), (2 * pv).wrapping_sub(1));
+    // Node exits as `index · size · iu + cu`.
+    let (cu, cv) = (-ray.u0 * iu, -ray.v0 * iv);
     let rising = dz >= 0.0;
     let pyr = hf.pyramid();
     let top = pyr.levels() - 1;
@@ -202,64 +206,63 @@ pub(crate) fn march(hf: &Heightfield, o: Vector, d: Vector, max_t: f32) -> Optio
     let mut k = START_LEVEL.min(top);
     let (mut i, mut j) = {
         let (nc, nr) = pyr.dims(k);
-        let size = (1u32 << k) as f32;
+        let size = node_size(k);
         let (u, v) = (ray.u0 + du * t, ray.v0 + dv * t);
         (node_index(u / size, du, nc), node_index(v / size, dv, nr))
     };
     loop {
-        let size = (1u32 << k) as f32;
+        let size = node_size(k);
         // Parameters where the ray leaves node (i, j) through its u and v sides.
-        let tu = ((i + pu) as f32 * size - ray.u0) * iu;
-        let tv = ((j + pv) as f32 * size - ray.v0) * iv;
+        let tu = (i + pu) as f32 * size * iu + cu;
+        let tv = (j + pv) as f32 * size * iv + cv;
         let step_u = tu <= tv;
         let t_exit = fmax(fmin(if step_u { tu } else { tv }, t1), t);
         let zb = ray.z0 + dz * t_exit;
         let (zmin, zmax) = if rising { (za, zb) } else { (zb, za) };
         let [lo, hi] = pyr.node(k, i, j);
-        let skip = zmin > hi || zmax < lo;
-        if !skip {
-            if k == 0 {
-                if let Some(hit) = cell_hit(hf, &ray, j, i, t, t_exit) {
-                    return Some(hit);
-                }
-            } else {
+        let overlap = zmin <= hi && zmax >= lo;
+        if overlap {
+            if k > 0 {
                 // Descend into the child holding the ray at t; on a tie, the one ahead.
                 k -= 1;
-                let half = (1u32 << k) as f32;
+                let half = 0.5 * size;
                 let (u, v) = (ray.u0 + du * t, ray.v0 + dv * t);
                 let (mu, mv) = ((2 * i + 1) as f32 * half, (2 * j + 1) as f32 * half);
-                let right = if du < 0.0 { u > mu } else { u >= mu };
-                let up = if dv < 0.0 { v > mv } else { v >= mv };
+                let right = (u > mu) | ((u == mu) & (pu == 1));
+                let up = (v > mv) | ((v == mv) & (pv == 1));
                 let (nc, nr) = pyr.dims(k);
                 i = (2 * i + right as usize).min(nc - 1);
                 j = (2 * j + up as usize).min(nr - 1);
                 continue;
+            }
+            if let Some(hit) = cell_hit(hf, &ray, j, i, t, t_exit) {
+                return Some(hit);
             }
         }
         if t_exit >= t1 {
             return None;
         }
         (t, za) = (t_exit, zb);
-        let (pi, pj) = (i >> 1, j >> 1);
+        let (di, dj) = if step_u { (su, 0) } else { (0, sv) };
+        (i, j) = (i.wrapping_add(di), j.wrapping_add(dj));
         let (nc, nr) = pyr.dims(k);
-        if step_u {
-            i = (i + 2 * pu).wrapping_sub(1);
-            if i >= nc {
-                return None; // also catches stepping below 0
-            }
-        } else {
-            j = (j + 2 * pv).wrapping_sub(1);
-            if j >= nr {
-                return None;
-            }
+        if i >= nc || j >= nr {
+            return None; // also catches stepping below 0
         }
-        // In open space, crossing into a new parent: try skipping at the coarser level.
-        if skip && k < top && ((i >> 1) != pi || (j >> 1) != pj) {
-            k += 1;
-            i >>= 1;
-            j >>= 1;
-        }
+        // In open space, entering a new parent: try skipping at the coarser level.
+        // Moving up an axis that happens when the new index is even, moving down when odd.
+        let crossed = if step_u { (i & 1) != pu } else { (j & 1) != pv };
+        let climb = (!overlap & crossed & (k < top)) as usize;
+        k += climb;
+        i >>= climb;
+        j >>= climb;
     }
+}
+
+/// Side of a level-`k` node in cells: 2^k.
+#[inline(always)]
+fn node_size(k: usize) -> f32 {
+    f32::from_bits((127 + k as u32) << 23)
 }
 
 /// First zero of the gap `g` on the ray piece `[ta, tb]` inside cell (r, c).
@@ -270,11 +273,10 @@ fn cell_hit(hf: &Heightfield, ray: &GridRay, r: usize, c: usize, ta: f32, tb: f3
     let (cu, cv) = (ray.u0 - c as f32, ray.v0 - r as f32);
     let gap = |t: f32| {
         let (fu, fv) = (cu + ray.du * t, cv + ray.dv * t);
-        let s = if fu >= fv {
-            h00 + (h01 - h00) * fu + (h11 - h01) * fv
-        } else {
-            h00 + (h11 - h10) * fu + (h10 - h00) * fv
-        };
+        // Both triangles' planes, then the one this point lies over.
+        let lower = h00 + (h01 - h00) * fu + (h11 - h01) * fv;
+        let upper = h00 + (h11 - h10) * fu + (h10 - h00) * fv;
+        let s = if fu >= fv { lower } else { upper };
         ray.z0 + ray.dz * t - s
     };
     let hit = |t: f32, tm: f32| TerrainHit {

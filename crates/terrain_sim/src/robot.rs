@@ -127,7 +127,8 @@ mod tests {
     fn limiter_ramps_at_the_documented_rates() {
         let mut l = CommandLimiter::default();
         // 0.01 s at 20 m/s² → 0.2 m/s; at 25 rad/s² → 0.25 rad/s.
-        assert_eq!(l.advance([2.0, 2.0], 0.01), [0.2, 0.25]);
+        let first = l.advance([2.0, 2.0], 0.01);
+        assert!((first[0] - 0.2).abs() < 1e-6 && (first[1] - 0.25).abs() < 1e-6, "{first:?}");
         let mut last = [0.0; 2];
         for _ in 0..20 {
             last = l.advance([2.0, 2.0], 0.01);

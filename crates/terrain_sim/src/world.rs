@@ -47,7 +47,10 @@ pub struct WorldConfig {
     /// Coulomb friction of wheels, chassis and terrain (the pair uses the average, so this is
     /// the wheel–ground coefficient). Default 0.5; range [0, 10].
     pub friction: f32,
-    /// Torque limit of each wheel motor (N·m). Default 10; range [0.01, 1000].
+    /// Torque limit of each wheel motor (N·m). Default 4: enough for the Jackal's 45° climb
+    /// grade (m·g·sin 45°·r_w / 4 = 3.1 N·m) and well above what friction 0.5 can transmit
+    /// (≈ 2.2 N·m), yet below the 6.5 N·m per wheel whose reaction would wheelie the chassis
+    /// when the wheels are blocked (e.g. against a step). Range [0.01, 1000].
     pub motor_max_torque: f32,
     /// Chassis mass (kg); the inertia scales with it. Default 16.523; range [1, 1000].
     pub chassis_mass: f32,
@@ -85,7 +88,7 @@ impl Default for WorldConfig {
     fn default() -> Self {
         Self {
             friction: 0.5,
-            motor_max_torque: 10.0,
+            motor_max_torque: 4.0,
             chassis_mass: robot::CHASSIS_MASS,
             substeps: std::env::var("X_DEF_N").map(|v| v.parse().unwrap()).unwrap_or(DEFAULT_SUBSTEPS), // XXX
             solver_iterations: 4,
@@ -202,14 +205,16 @@ impl World {
         let terrain_handle = colliders.insert(collider::terrain_collider(&terrain, config.friction));
         let robot_groups = InteractionGroups::new(ROBOT_GROUP, TERRAIN_GROUP, InteractionTestMode::And);
 
-        let pose = start_pose(&terrain, &colliders[terrain_handle], x, y, yaw);
+        let pose = start_pose(&terrain, x, y, yaw);
 
         // Chassis: URDF box collider, URDF mass properties (inertia scaled with the mass).
         let chassis = bodies.insert(RigidBodyBuilder::dynamic().pose(pose).can_sleep(false));
         let [sx, sy, sz] = robot::CHASSIS_SIZE;
         let mass_scale = config.chassis_mass / robot::CHASSIS_MASS;
+        // Collider mass properties are expressed in the collider's frame, which sits at the
+        // box centre (0, 0, sz/2) of base_link.
         let chassis_mprops = MassProperties::new(
-            Vector::from_array(robot::CHASSIS_COM),
+            Vector::from_array(robot::CHASSIS_COM) - Vector::new(0.0, 0.0, sz / 2.0),
             config.chassis_mass,
             Vector::from_array(robot::CHASSIS_INERTIA) * mass_scale,
         );
@@ -463,12 +468,16 @@ impl World {
     /// Height (m) of the physics surface (the heightfield's two triangles per cell) at world
     /// `(x, y)`; `None` off the grid.
     pub fn surface_height(&self, x: f32, y: f32) -> Option<f32> {
-        collider::surface_height(
-            &self.physics.colliders[self.handles.terrain],
-            &self.terrain,
-            x,
-            y,
-        )
+        collider::surface_height(&self.terrain, x, y)
+    }
+
+    /// The chassis body's centre of mass in `base_link` (m): the URDF's (0.012, 0.002, 0.067).
+    pub fn chassis_com_body(&self) -> [f32; 3] {
+        self.physics.bodies[self.handles.chassis]
+            .mass_properties()
+            .local_mprops
+            .local_com
+            .to_array()
     }
 
     /// World poses of the four wheel centres, in [`robot::WHEEL_NAMES`] order.
@@ -495,11 +504,11 @@ pub fn rpy_of(q: Rotation) -> [f32; 3] {
 /// The resting pose for a start `(x, y, yaw)`: yaw about world z, then tilted so the body z
 /// axis is the terrain normal at `(x, y)`, then raised until every wheel ball and chassis
 /// corner clears the physics surface by 2 mm.
-fn start_pose(hf: &Heightfield, terrain: &Collider, x: f32, y: f32, yaw: f32) -> Pose {
+fn start_pose(hf: &Heightfield, x: f32, y: f32, yaw: f32) -> Pose {
     let n = hf.normal_at(x, y);
     let rotation = Rotation::from_rotation_arc(Vector::Z, n) * Rotation::from_rotation_z(yaw);
     let ground = |px: f32, py: f32| {
-        collider::surface_height(terrain, hf, px, py).unwrap_or_else(|| hf.height_at(px, py))
+        collider::surface_height(hf, px, py).unwrap_or_else(|| hf.height_at(px, py))
     };
     let mut pose = Pose::from_parts(Vector::new(x, y, ground(x, y)), rotation);
     pose.translation += n * robot::BASE_HEIGHT;

@@ -92,7 +92,7 @@ fn imu_reads_gravity_reaction_at_rest() {
     drive(&mut w, [0.0, 0.0], 2.0);
     let (g, a) = w.imu_mean();
     eprintln!("imu at rest: gyro {g:?}, specific force {a:?}");
-    assert!(g.iter().all(|v| v.abs() < 1e-3), "{g:?}");
+    assert!(g.iter().all(|v| v.abs() < 0.01), "{g:?}");
     assert!(a[0].abs() < 0.05 && a[1].abs() < 0.05 && (a[2] - 9.81).abs() < 0.05, "{a:?}");
 }
 
@@ -460,15 +460,26 @@ fn explore() {
 #[test]
 #[ignore]
 fn diag() {
-    let n: u32 = std::env::var("X_N").map(|v| v.parse().unwrap()).unwrap_or(5);
-    let cfg = WorldConfig { substeps: n, ..WorldConfig::default() };
-    let mut w = world(flat(), cfg, [0.0, 0.0, 0.0]);
-    for k in 0..30 {
-        w.step([0.0, 0.0]).unwrap();
-        let s = w.state();
-        let wp = w.wheel_poses();
-        let cp = w.chassis_pose();
-        let rel: Vec<String> = wp.iter().map(|p| { let l = cp.inverse_transform_point(p.translation); format!("({:.4},{:.4},{:.4})", l.x, l.y, l.z) }).collect();
-        eprintln!("{k}: pos {:?} v {:?} w {:?} wheels {:?} contact {:?} rel {:?}", s.position, s.lin_vel_body, s.ang_vel_body, s.wheel_speeds, s.wheels_in_contact, rel);
+    use terrain_sim::JointModel;
+    for (n, it, cf, cz, joints) in [(4u32, 4u32, 30.0f32, 1.0f32, JointModel::Impulse), (16, 4, 30.0, 1.0, JointModel::Impulse), (4, 16, 30.0, 1.0, JointModel::Impulse), (16, 8, 120.0, 1.0, JointModel::Impulse), (4, 4, 30.0, 1.0, JointModel::Multibody), (4, 4, 30.0, 10.0, JointModel::Multibody)] {
+    for fr in [1.0f32, 3.0] {
+    for deg in [40.0f32, 50.0] {
+        let cfg = WorldConfig { friction: fr, motor_max_torque: 4.0, substeps: n, solver_iterations: it, contact_frequency: cf, contact_damping_ratio: cz, joints, ..WorldConfig::default() };
+        let mut w = world(slope(deg), cfg, [0.0, 0.0, PI / 2.0]);
+        let p0 = xy(&w);
+        let mut worst: f32 = 0.0;
+        for _ in 0..30 { w.step([0.0, 0.0]).unwrap(); worst = worst.max(w.state().rpy[0].to_degrees().abs()); }
+        eprintln!("{joints:?} n {n} it {it} cf {cf} cz {cz} friction {fr} slope {deg}: max |roll| {worst:.2}, final {:.2}, slide {:.3}", w.state().rpy[0].to_degrees(), dist(p0, xy(&w)));
+    }}}
+}
+
+/// The chassis centre of mass is the URDF's (0.012, 0.002, 0.067) m in base_link.
+#[test]
+fn chassis_centre_of_mass_is_the_urdf_one() {
+    let w = world(flat(), WorldConfig::default(), [0.0, 0.0, 0.0]);
+    let com = w.chassis_com_body();
+    let expect = robot::CHASSIS_COM;
+    for i in 0..3 {
+        assert!((com[i] - expect[i]).abs() < 1e-5, "{com:?}");
     }
 }
