@@ -16,7 +16,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-
 from scppl.types import ACTION_HIGH, ACTION_LOW, RobotState, Route
 
 DT = 0.1
@@ -45,14 +44,23 @@ class FakeTerrainNavEnv(gym.Env):
 
     metadata: dict[str, Any] = {"render_modes": []}
 
-    def __init__(self, config: Any = None, *, terrain_seed: int = 0, route_seed: int = 0,
-                 difficulty: float = 0.5, max_steps: int = 200) -> None:  # fmt: skip
-        self.observation_space = spaces.Dict({
-            "camera": spaces.Box(0, 255, (3, 64, 64), np.uint8),
-            "lidar": spaces.Box(0.0, 1.0, (675,), np.float32),
-            "imu": spaces.Box(-np.inf, np.inf, (6,), np.float32),
-            "goal": spaces.Box(-np.inf, np.inf, (2,), np.float32),
-        })  # fmt: skip
+    def __init__(
+        self,
+        config: Any = None,
+        *,
+        terrain_seed: int = 0,
+        route_seed: int = 0,
+        difficulty: float = 0.5,
+        max_steps: int = 200,
+    ) -> None:
+        self.observation_space = spaces.Dict(
+            {
+                "camera": spaces.Box(0, 255, (3, 64, 64), np.uint8),
+                "lidar": spaces.Box(0.0, 1.0, (675,), np.float32),
+                "imu": spaces.Box(-np.inf, np.inf, (6,), np.float32),
+                "goal": spaces.Box(-np.inf, np.inf, (2,), np.float32),
+            }
+        )
         self.action_space = spaces.Box(ACTION_LOW, ACTION_HIGH, dtype=np.float32)
         self.difficulty, self.max_steps, self.cell_size = difficulty, max_steps, 0.25
         rng = np.random.default_rng([terrain_seed, route_seed])
@@ -92,23 +100,37 @@ class FakeTerrainNavEnv(gym.Env):
             "camera": r.integers(0, 256, (3, 64, 64), dtype=np.uint8),
             "lidar": np.clip(lidar, 0.0, 1.0).astype(np.float32),
             "imu": (imu + 0.005 * r.standard_normal(6)).astype(np.float32),
-            "goal": np.array([math.hypot(dx, dy), _wrap(math.atan2(dy, dx) - s["yaw"])],
-                             np.float32),  # fmt: skip
+            "goal": np.array(
+                [math.hypot(dx, dy), _wrap(math.atan2(dy, dx) - s["yaw"])], np.float32
+            ),
         }
 
     def _info(self, event: str) -> dict[str, Any]:
         s = self._s
         pose = np.array([s["x"], s["y"], float(self._height(s["x"], s["y"])), *self._rpy()])
         n = len(self.route.goalpoints)
-        return {"event": event, "pose": pose, "waypoint_index": s["wp"],
-                "route_completion": s["wp"] / n}  # fmt: skip
+        return {
+            "event": event,
+            "pose": pose,
+            "waypoint_index": s["wp"],
+            "route_completion": s["wp"] / n,
+        }
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Back to the route's start; ``seed`` seeds the sensor noise."""
         super().reset(seed=seed)
         x, y, yaw = self.route.start_pose
-        self._s = {"x": x, "y": y, "yaw": yaw, "v": 0.0, "w": 0.0, "v_prev": 0.0, "wp": 0,
-                   "step": 0, "trail": [(x, y)]}  # fmt: skip
+        self._s = {
+            "x": x,
+            "y": y,
+            "yaw": yaw,
+            "v": 0.0,
+            "w": 0.0,
+            "v_prev": 0.0,
+            "wp": 0,
+            "step": 0,
+            "trail": [(x, y)],
+        }
         return self._obs(), self._info("running")
 
     def step(self, action: np.ndarray):
@@ -125,7 +147,7 @@ class FakeTerrainNavEnv(gym.Env):
         s["x"] += s["v"] * math.cos(s["yaw"]) * DT
         s["y"] += s["v"] * math.sin(s["yaw"]) * DT
         s["step"] += 1
-        s["trail"] = [*s["trail"][-(STUCK_WINDOW - 1):], (s["x"], s["y"])]
+        s["trail"] = [*s["trail"][-(STUCK_WINDOW - 1) :], (s["x"], s["y"])]
         goals = self.route.goalpoints
         event, terminated = "running", False
         if math.hypot(goals[s["wp"]][0] - s["x"], goals[s["wp"]][1] - s["y"]) < 1.0:
@@ -133,7 +155,10 @@ class FakeTerrainNavEnv(gym.Env):
             event, terminated = ("success", True) if s["wp"] == len(goals) else ("waypoint", False)
         elif max(abs(t) for t in self._rpy()[:2]) > 1.0:
             event, terminated = "rollover", True
-        elif len(s["trail"]) == STUCK_WINDOW and math.dist(s["trail"][0], s["trail"][-1]) < STUCK_DISTANCE:
+        elif (
+            len(s["trail"]) == STUCK_WINDOW
+            and math.dist(s["trail"][0], s["trail"][-1]) < STUCK_DISTANCE
+        ):
             event, terminated = "stuck", True
         truncated = not terminated and s["step"] >= self.max_steps
         if truncated:
@@ -144,20 +169,37 @@ class FakeTerrainNavEnv(gym.Env):
         """Privileged state now."""
         s = self._s
         roll, pitch, yaw = self._rpy()
-        cr, sr, cp, sp, cy, sy = (math.cos(roll / 2), math.sin(roll / 2), math.cos(pitch / 2),
-                                  math.sin(pitch / 2), math.cos(yaw / 2), math.sin(yaw / 2))  # fmt: skip
-        quat = [sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-                cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy]  # fmt: skip
+        cr, sr, cp, sp, cy, sy = (
+            math.cos(roll / 2),
+            math.sin(roll / 2),
+            math.cos(pitch / 2),
+            math.sin(pitch / 2),
+            math.cos(yaw / 2),
+            math.sin(yaw / 2),
+        )
+        quat = [
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+            cr * cp * cy + sr * sp * sy,
+        ]
         return RobotState(
             position=np.array([s["x"], s["y"], float(self._height(s["x"], s["y"]))]),
-            quaternion=np.array(quat), rpy=np.array([roll, pitch, yaw]),
-            lin_vel_body=np.array([s["v"], 0.0, 0.0]), ang_vel_body=np.array([0.0, 0.0, s["w"]]),
-            wheel_speeds=np.full(4, s["v"] / 0.098), waypoint_index=s["wp"], step=s["step"],
-        )  # fmt: skip
+            quaternion=np.array(quat),
+            rpy=np.array([roll, pitch, yaw]),
+            lin_vel_body=np.array([s["v"], 0.0, 0.0]),
+            ang_vel_body=np.array([0.0, 0.0, s["w"]]),
+            wheel_speeds=np.full(4, s["v"] / 0.098),
+            waypoint_index=s["wp"],
+            step=s["step"],
+        )
 
     def snapshot(self) -> dict[str, Any]:
         """Everything step() changes: kinematic state, route progress and sensor RNG."""
-        return {"s": copy.deepcopy(self._s), "rng": copy.deepcopy(self.np_random.bit_generator.state)}
+        return {
+            "s": copy.deepcopy(self._s),
+            "rng": copy.deepcopy(self.np_random.bit_generator.state),
+        }
 
     def restore(self, snap: dict[str, Any]) -> None:
         """Return to ``snap`` exactly."""
@@ -209,9 +251,17 @@ ENV_ENTRY_POINT = "fake_env:FakeTerrainNavEnv"
 EXPERT_ENTRY_POINT = "fake_env:FakeExpert"
 """``TrainConfig.expert_entry_point`` selecting this stand-in."""
 FAST_TRAIN_ARGS: dict[str, Any] = {
-    "env_entry_point": ENV_ENTRY_POINT, "expert_entry_point": EXPERT_ENTRY_POINT,
-    "batch_size": 16, "grad_steps": 2, "update_every": 25, "log_every": 25,
-    "checkpoint_every": 100, "progress": False, "num_threads": 1,
-    "train_terrain_seeds": (0, 1), "train_route_seeds": (0,), "max_episode_steps": 120,
-}  # fmt: skip
+    "env_entry_point": ENV_ENTRY_POINT,
+    "expert_entry_point": EXPERT_ENTRY_POINT,
+    "batch_size": 16,
+    "grad_steps": 2,
+    "update_every": 25,
+    "log_every": 25,
+    "checkpoint_every": 100,
+    "progress": False,
+    "num_threads": 1,
+    "train_terrain_seeds": (0, 1),
+    "train_route_seeds": (0,),
+    "max_episode_steps": 120,
+}
 """TrainConfig overrides for second-scale training runs on the fake env."""

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 import torch
 from fake_env import FAST_TRAIN_ARGS, FakeExpert, FakeTerrainNavEnv, random_obs
-
 from scppl.algorithms import EnsembleDAgger, MixtureOfExperts, StepContext, TakeoverConfig
 from scppl.algorithms.base import bc_loss, gate, preference_loss
 from scppl.algorithms.intervention import PredictiveTakeover, violation
@@ -79,9 +78,18 @@ def _ctx(expert_action: np.ndarray) -> StepContext:
 )
 def test_gated_learners_hand_over_exactly_when_bounds_are_exceeded(cls, offsets, reason) -> None:
     kw = {"members": 3} if cls is EnsembleDAgger else {"heads": 3}
-    algo = cls(policy_config=PolicyConfig(), tau=0.2, chi=0.05, capacity=4, batch_size=2,
-               grad_steps=1, lr=1e-3, rng=np.random.default_rng(0), device=torch.device("cpu"),
-               **kw)  # fmt: skip
+    algo = cls(
+        policy_config=PolicyConfig(),
+        tau=0.2,
+        chi=0.05,
+        capacity=4,
+        batch_size=2,
+        grad_steps=1,
+        lr=1e-3,
+        rng=np.random.default_rng(0),
+        device=torch.device("cpu"),
+        **kw,
+    )
     heads = torch.tensor(E + np.array(offsets), dtype=torch.float32)[None]
     weights = torch.full((1, 3), 1 / 3)
     algo.learner.module.heads = lambda obs: (heads, weights)
@@ -90,8 +98,9 @@ def test_gated_learners_hand_over_exactly_when_bounds_are_exceeded(cls, offsets,
     assert decision.reason == reason
     novice = denormalize_action(E + np.mean(offsets, axis=0))
     np.testing.assert_allclose(decision.novice_action, novice, atol=1e-6)
-    np.testing.assert_allclose(decision.action, denormalize_action(E) if reason else novice,
-                               atol=1e-6)  # fmt: skip
+    np.testing.assert_allclose(
+        decision.action, denormalize_action(E) if reason else novice, atol=1e-6
+    )
 
 
 # -- the predictive takeover rule -------------------------------------------------------------
@@ -99,8 +108,9 @@ def test_gated_learners_hand_over_exactly_when_bounds_are_exceeded(cls, offsets,
 
 def _state(roll: float = 0.0, pitch: float = 0.0) -> RobotState:
     z = np.zeros(3)
-    return RobotState(z, np.array([0, 0, 0, 1.0]), np.array([roll, pitch, 0.0]), z, z,
-                      np.zeros(4), 0, 0)  # fmt: skip
+    return RobotState(
+        z, np.array([0, 0, 0, 1.0]), np.array([roll, pitch, 0.0]), z, z, np.zeros(4), 0, 0
+    )
 
 
 class _Corridor:
@@ -168,16 +178,26 @@ def run_capturing(method: str, tmp_path, steps: int = 150) -> tuple[Trainer, lis
     def record(ctx: StepContext, decision) -> None:
         preds: list = []
         real_predict = ctx.sim.predict
-        ctx.sim.predict = lambda a, h: preds.append((np.array(a), real_predict(a, h))) or preds[-1][1]
+        ctx.sim.predict = lambda a, h: (
+            preds.append((np.array(a), real_predict(a, h))) or preds[-1][1]
+        )
         n0 = len(algo.prefs)
         try:
             real_record(ctx, decision)
         finally:
             del ctx.sim.predict
         novice_now = denormalize_action(algo.learner.mean_action(ctx.obs))
-        captured.append({"a_h": ctx.expert_action.copy(), "decision": decision, "preds": preds,
-                         "rows": range(n0, len(algo.prefs)), "novice_now": novice_now,
-                         "expert": ctx.expert, "obs": ctx.obs})  # fmt: skip
+        captured.append(
+            {
+                "a_h": ctx.expert_action.copy(),
+                "decision": decision,
+                "preds": preds,
+                "rows": range(n0, len(algo.prefs)),
+                "novice_now": novice_now,
+                "expert": ctx.expert,
+                "obs": ctx.obs,
+            }
+        )
 
     algo.record = record
     for _ in range(steps):
@@ -236,5 +256,4 @@ def run_capturing_plain(method: str, tmp_path, steps: int) -> tuple[Trainer, Non
 def test_random_obs_fixture_matches_env_shapes() -> None:
     env = FakeTerrainNavEnv()
     obs, _ = env.reset(seed=0)
-    assert all(obs[k].shape == v.shape and obs[k].dtype == v.dtype
-               for k, v in random_obs().items())  # fmt: skip
+    assert all(obs[k].shape == v.shape and obs[k].dtype == v.dtype for k, v in random_obs().items())

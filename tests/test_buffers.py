@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from fake_env import random_obs
-
 from scppl.buffers import DemoBuffer, PreferenceBuffer
 
 
@@ -68,8 +67,9 @@ def test_state_round_trip() -> None:
 def test_preference_buffer_keeps_horizon_index() -> None:
     buf = PreferenceBuffer(capacity=4)
     for i in (1, 2):
-        buf.add_pair(random_obs(seed=i), np.ones(2), -np.ones(2), horizon=i, anchor=7,
-                     label_error=0.25 * i)  # fmt: skip
+        buf.add_pair(
+            random_obs(seed=i), np.ones(2), -np.ones(2), horizon=i, anchor=7, label_error=0.25 * i
+        )
     batch = buf.get(np.arange(2))
     np.testing.assert_array_equal(batch["horizon"], [1, 2])
     np.testing.assert_array_equal(batch["anchor"], [7, 7])

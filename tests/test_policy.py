@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 import torch
 from fake_env import random_obs
-
 from scppl.policy import (
     EnsemblePolicy,
     MultimodalPolicy,

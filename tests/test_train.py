@@ -16,7 +16,6 @@ import numpy as np
 import pytest
 import torch
 from fake_env import FAST_TRAIN_ARGS, random_obs
-
 from scppl import checkpoint
 from scppl.algorithms import METHODS
 from scppl.train import TrainConfig, Trainer, add_train_arguments, config_from_args, train
@@ -82,8 +81,15 @@ def _assert_same_run(a: Path, b: Path) -> None:
         assert ma[key] == mb[key], key
     assert _metrics(a) == _metrics(b)
     sa, sb = (json.loads((p / "summary.json").read_text()) for p in (a, b))
-    for key in ("total_steps", "expert_data_percentage", "interventions", "outcomes",
-                "final_losses", "buffer_sizes", "label_error_by_horizon"):  # fmt: skip
+    for key in (
+        "total_steps",
+        "expert_data_percentage",
+        "interventions",
+        "outcomes",
+        "final_losses",
+        "buffer_sizes",
+        "label_error_by_horizon",
+    ):
         assert sa.get(key) == sb.get(key), key
 
 
@@ -127,6 +133,7 @@ def test_sigint_checkpoints_and_resume_matches(tmp_path: Path, monkeypatch) -> N
     summary = train(config)
     monkeypatch.undo()
     assert summary["interrupted"] and summary["total_steps"] == 170
+    assert not (tmp_path / "interrupted" / "summary.json").exists()  # "finished" marker
     meta = checkpoint.load(tmp_path / "interrupted", "checkpoint")[1]
     assert meta["step"] == 170 and meta["episode_active"]
     assert train(config, resume=True)["completed"]
@@ -182,8 +189,9 @@ def test_loading_rejects_bad_metadata(tmp_path: Path) -> None:
     (run / "policy.json").write_text(json.dumps({"format_version": 99}))
     with pytest.raises(checkpoint.CheckpointError, match="format_version"):
         checkpoint.load_policy(run)
-    (run / "policy.json").write_text(json.dumps({"format_version": 1, "spec": {
-        "kind": "single", "config": {"num_heads": 3}}}))  # weights of another architecture
+    (run / "policy.json").write_text(
+        json.dumps({"format_version": 1, "spec": {"kind": "single", "config": {"num_heads": 3}}})
+    )  # weights of another architecture
     with pytest.raises(checkpoint.CheckpointError, match="spec"):
         checkpoint.load_policy(run)
 
@@ -204,8 +212,23 @@ def test_load_policy_acts_on_single_and_batched_obs(tmp_path: Path) -> None:
 def test_arguments_round_trip_to_config() -> None:
     parser = argparse.ArgumentParser()
     add_train_arguments(parser)
-    ns = parser.parse_args(["--method", "ppl", "--steps", "7", "--L", "3", "--beta", "0.5",
-                            "--train-terrain-seeds", "4", "5", "--no-progress", "--resume"])  # fmt: skip
+    ns = parser.parse_args(
+        [
+            "--method",
+            "ppl",
+            "--steps",
+            "7",
+            "--L",
+            "3",
+            "--beta",
+            "0.5",
+            "--train-terrain-seeds",
+            "4",
+            "5",
+            "--no-progress",
+            "--resume",
+        ]
+    )
     c = config_from_args(ns)
     assert (c.method, c.steps, c.L, c.beta, c.progress) == ("ppl", 7, 3, 0.5, False)
     assert c.train_terrain_seeds == (4, 5) and ns.resume
@@ -224,17 +247,47 @@ def _cli_env() -> dict[str, str]:
 @pytest.mark.parametrize("method", METHODS)
 def test_cli_smoke_300_steps(method: str, tmp_path: Path) -> None:
     out = tmp_path / method
-    args = [sys.executable, "-m", "scppl.train", "--method", method, "--steps", "300",
-            "--seed", "1", "--out", str(out), "--batch-size", "32", "--grad-steps", "4",
-            "--update-every", "50", "--log-every", "50", "--num-threads", "1", "--no-progress",
-            "--env-entry-point", FAST_TRAIN_ARGS["env_entry_point"],
-            "--expert-entry-point", FAST_TRAIN_ARGS["expert_entry_point"]]  # fmt: skip
-    proc = subprocess.run(args, cwd=REPO, env=_cli_env(), capture_output=True, text=True,
-                          timeout=300)  # fmt: skip
+    args = [
+        sys.executable,
+        "-m",
+        "scppl.train",
+        "--method",
+        method,
+        "--steps",
+        "300",
+        "--seed",
+        "1",
+        "--out",
+        str(out),
+        "--batch-size",
+        "32",
+        "--grad-steps",
+        "4",
+        "--update-every",
+        "50",
+        "--log-every",
+        "50",
+        "--num-threads",
+        "1",
+        "--no-progress",
+        "--env-entry-point",
+        FAST_TRAIN_ARGS["env_entry_point"],
+        "--expert-entry-point",
+        FAST_TRAIN_ARGS["expert_entry_point"],
+    ]
+    proc = subprocess.run(
+        args, cwd=REPO, env=_cli_env(), capture_output=True, text=True, timeout=300
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     summary = json.loads((out / "summary.json").read_text())
-    for key in ("method", "seed", "total_steps", "expert_data_percentage", "interventions",
-                "wall_time_s"):  # fmt: skip
+    for key in (
+        "method",
+        "seed",
+        "total_steps",
+        "expert_data_percentage",
+        "interventions",
+        "wall_time_s",
+    ):
         assert key in summary
     assert summary["method"] == method and summary["total_steps"] == 300
     assert (summary["expert_data_percentage"] == 100.0) is (method == "bc")
@@ -261,9 +314,18 @@ def _real_env_available() -> bool:
 @pytest.mark.skipif(not _real_env_available(), reason="scppl.TerrainNavEnv / Expert not built yet")
 @pytest.mark.parametrize("method", ["sc-ppl", "ensemble-dagger"])
 def test_real_env_smoke(method: str, tmp_path: Path) -> None:
-    config = TrainConfig(method=method, steps=40, out=str(tmp_path / method), batch_size=8,
-                         grad_steps=1, update_every=20, log_every=20, checkpoint_every=20,
-                         progress=False, num_threads=1)  # fmt: skip
+    config = TrainConfig(
+        method=method,
+        steps=40,
+        out=str(tmp_path / method),
+        batch_size=8,
+        grad_steps=1,
+        update_every=20,
+        log_every=20,
+        checkpoint_every=20,
+        progress=False,
+        num_threads=1,
+    )
     summary = train(config)
     assert summary["total_steps"] == 40 and summary["completed"]
     assert checkpoint.load_policy(tmp_path / method).act(random_obs()).shape == (2,)

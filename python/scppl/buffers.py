@@ -26,7 +26,7 @@ class ArrayBuffer:
             raise ValueError(f"capacity must be >= 1, got {capacity}")
         self.capacity = capacity
         self.columns = columns
-        self.data = {k: np.zeros((capacity, *shape), dtype) for k, (shape, dtype) in columns.items()}
+        self.data = {k: np.zeros((capacity, *shape), dt) for k, (shape, dt) in columns.items()}
         self.size = 0
 
     def __len__(self) -> int:
@@ -60,14 +60,18 @@ class ArrayBuffer:
             total = w.sum()
             if total <= 0:
                 raise ValueError("bootstrap weights are all zero")
-            idx = np.minimum(np.searchsorted(np.cumsum(w), rng.random(batch_size) * total,
-                                             side="right"), self.size - 1)  # fmt: skip
+            idx = np.minimum(
+                np.searchsorted(np.cumsum(w), rng.random(batch_size) * total, side="right"),
+                self.size - 1,
+            )
         return self.get(idx)
 
     def state_dict(self, prefix: str) -> dict[str, torch.Tensor]:
         """Filled part of every column as tensors named ``prefix + column``."""
-        return {prefix + k: torch.from_numpy(np.ascontiguousarray(v[: self.size]))
-                for k, v in self.data.items()}  # fmt: skip
+        return {
+            prefix + k: torch.from_numpy(np.ascontiguousarray(v[: self.size]))
+            for k, v in self.data.items()
+        }
 
     def load_state_dict(self, tensors: Mapping[str, torch.Tensor], prefix: str) -> None:
         """Restore from :meth:`state_dict` output (sizes must fit the capacity)."""
@@ -143,8 +147,21 @@ class PreferenceBuffer(ArrayBuffer):
         )
         super().__init__(capacity, cols)
 
-    def add_pair(self, obs: Obs, a_pos: np.ndarray, a_neg: np.ndarray, horizon: int,
-                 anchor: int, label_error: float) -> int:  # fmt: skip
+    def add_pair(
+        self,
+        obs: Obs,
+        a_pos: np.ndarray,
+        a_neg: np.ndarray,
+        horizon: int,
+        anchor: int,
+        label_error: float,
+    ) -> int:
         """Store one preference pair."""
-        return self.add(**{k: obs[k] for k in OBS_KEYS}, a_pos=a_pos, a_neg=a_neg,
-                        horizon=horizon, anchor=anchor, label_error=label_error)  # fmt: skip
+        return self.add(
+            **{k: obs[k] for k in OBS_KEYS},
+            a_pos=a_pos,
+            a_neg=a_neg,
+            horizon=horizon,
+            anchor=anchor,
+            label_error=label_error,
+        )

@@ -2,7 +2,8 @@
 
 A checkpoint is a pair ``NAME.safetensors`` (named tensors) + ``NAME.json`` (plain data).
 Loading parses those two formats and nothing else, so it can never execute code from the
-files — a pickle renamed to ``.safetensors`` is rejected by the safetensors parser.
+files — a pickle renamed to ``.safetensors`` is rejected by the safetensors parser (every
+failure raises :class:`scppl.CheckpointError`).
 
 Run directory layout written by :mod:`scppl.train`::
 
@@ -23,6 +24,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch import nn
 
+from scppl.errors import CheckpointError
 from scppl.policy import PolicyActor, build_policy, policy_spec
 
 FORMAT_VERSION = 1
@@ -31,18 +33,15 @@ POLICY_NAME = "policy"
 """Stem of the deployable policy files in a run directory."""
 
 
-class CheckpointError(RuntimeError):
-    """A checkpoint is missing, corrupt, not safetensors/JSON, or of another format version."""
-
-
 def _atomic_write(path: Path, write: Any) -> None:
     tmp = path.with_name(path.name + ".tmp")
     write(tmp)
     os.replace(tmp, path)
 
 
-def save(directory: str | Path, name: str, tensors: dict[str, torch.Tensor],
-         meta: dict[str, Any]) -> None:  # fmt: skip
+def save(
+    directory: str | Path, name: str, tensors: dict[str, torch.Tensor], meta: dict[str, Any]
+) -> None:
     """Atomically write ``name.safetensors`` and ``name.json`` (tensors first, JSON last)."""
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
@@ -77,10 +76,16 @@ def exists(directory: str | Path, name: str) -> bool:
     return (d / f"{name}.safetensors").is_file() and (d / f"{name}.json").is_file()
 
 
-def save_policy(run_dir: str | Path, module: nn.Module, extra: dict[str, Any] | None = None) -> None:
+def save_policy(
+    run_dir: str | Path, module: nn.Module, extra: dict[str, Any] | None = None
+) -> None:
     """Write the deployable policy (weights + architecture spec) into ``run_dir``."""
-    save(run_dir, POLICY_NAME, dict(module.state_dict()),
-         {"spec": policy_spec(module), **(extra or {})})  # fmt: skip
+    save(
+        run_dir,
+        POLICY_NAME,
+        dict(module.state_dict()),
+        {"spec": policy_spec(module), **(extra or {})},
+    )
 
 
 def load_policy(run_dir: str | Path, device: str | torch.device = "cpu") -> PolicyActor:
@@ -94,6 +99,4 @@ def load_policy(run_dir: str | Path, device: str | torch.device = "cpu") -> Poli
         module.load_state_dict(tensors, strict=True)
     except (KeyError, TypeError, ValueError, RuntimeError) as e:
         raise CheckpointError(f"{run_dir}: policy weights do not match their spec: {e}") from e
-    actor = PolicyActor(module, device)
-    actor.meta = {k: v for k, v in meta.items() if k != "spec"}  # type: ignore[attr-defined]
-    return actor
+    return PolicyActor(module, device, meta={k: v for k, v in meta.items() if k != "spec"})

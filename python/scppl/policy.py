@@ -87,11 +87,14 @@ class MultimodalEncoder(nn.Module):
         if cfg.lidar_encoder == "conv":
             conv = nn.Sequential(
                 nn.Unflatten(1, (1, n_rays)),
-                nn.Conv1d(1, 8, 8, stride=4), nn.ReLU(),
-                nn.Conv1d(8, 16, 5, stride=3), nn.ReLU(),
-                nn.Conv1d(16, 16, 5, stride=3), nn.ReLU(),
+                nn.Conv1d(1, 8, 8, stride=4),
+                nn.ReLU(),
+                nn.Conv1d(8, 16, 5, stride=3),
+                nn.ReLU(),
+                nn.Conv1d(16, 16, 5, stride=3),
+                nn.ReLU(),
                 nn.Flatten(),
-            )  # fmt: skip
+            )
             width = conv(torch.zeros(1, n_rays)).shape[1]
             self.lidar = nn.Sequential(conv, nn.Linear(width, cfg.lidar_features), nn.ReLU())
         elif cfg.lidar_encoder == "mlp":
@@ -107,14 +110,19 @@ class MultimodalEncoder(nn.Module):
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         """Preprocessed batched observation tensors → features."""
         z = torch.cat(
-            [self.camera(obs["camera"]), self.lidar(obs["lidar"]),
-             self.imu(obs["imu"]), self.goal(obs["goal"])], dim=1,
-        )  # fmt: skip
+            [
+                self.camera(obs["camera"]),
+                self.lidar(obs["lidar"]),
+                self.imu(obs["imu"]),
+                self.goal(obs["goal"]),
+            ],
+            dim=1,
+        )
         return self.trunk(z)
 
 
 class MultimodalPolicy(nn.Module):
-    """Encoder + tanh action head(s). ``forward`` returns the mean action μ(s), (B, 2) in [-1, 1]."""
+    """Encoder + tanh action head(s); ``forward`` gives the mean action μ(s), (B, 2) in [-1, 1]."""
 
     def __init__(self, cfg: PolicyConfig) -> None:
         super().__init__()
@@ -122,8 +130,9 @@ class MultimodalPolicy(nn.Module):
             raise ValueError(f"num_heads must be >= 1, got {cfg.num_heads}")
         self.cfg = cfg
         self.encoder = MultimodalEncoder(cfg)
-        self.head = nn.Linear(self.encoder.out_features, 2 * cfg.num_heads)
-        self.gate = nn.Linear(self.encoder.out_features, cfg.num_heads) if cfg.num_heads > 1 else None
+        self.head = nn.Linear(self.encoder.out_features, 2 * cfg.num_heads)  # K × (v, ω)
+        width = self.encoder.out_features
+        self.gate = nn.Linear(width, cfg.num_heads) if cfg.num_heads > 1 else None
 
     def heads(self, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         """Per-head means (B, K, 2) in [-1, 1] and gate weights (B, K) summing to 1."""
@@ -152,7 +161,8 @@ class EnsemblePolicy(nn.Module):
     def heads(self, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         """Member means (B, K, 2) and uniform weights (B, K)."""
         mus = torch.stack([m(obs) for m in self.members], dim=1)
-        return mus, torch.full(mus.shape[:2], 1.0 / len(self.members), dtype=mus.dtype, device=mus.device)
+        w = torch.full(mus.shape[:2], 1.0 / len(self.members), dtype=mus.dtype, device=mus.device)
+        return mus, w
 
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         """Mean of the members' actions, (B, 2)."""
@@ -190,9 +200,16 @@ class PolicyActor:
     (returns (B, 2)); actions are (v m/s, ω rad/s) within the action bounds, float32.
     """
 
-    def __init__(self, module: nn.Module, device: torch.device | str = "cpu") -> None:
+    def __init__(
+        self,
+        module: nn.Module,
+        device: torch.device | str = "cpu",
+        meta: dict[str, Any] | None = None,
+    ) -> None:
         self.device = torch.device(device)
         self.module = module.to(self.device).eval()
+        self.meta: dict[str, Any] = dict(meta or {})
+        """Plain data stored with the weights (method, seed, step) when loaded from a run."""
 
     @torch.inference_mode()
     def act(self, obs: Obs) -> np.ndarray:

@@ -47,6 +47,7 @@ from scppl.algorithms import (
     Stopwatch,
     TakeoverConfig,
 )
+from scppl.errors import ConfigError
 from scppl.policy import PolicyConfig, parameter_count
 
 Method = Literal["bc", "ensemble-dagger", "moe", "ppl", "sc-ppl"]
@@ -68,11 +69,14 @@ class TrainConfig:
     steps: int = _f(20000, "environment steps (the data budget, equal for all methods)")
     seed: int = _f(0, "seed of weights, sampling, bootstrap and episode resets")
     out: str | None = _f(None, "run directory (default runs/METHOD-seedSEED)")
-    L: int = _f(2, "PPL/SC-PPL preference horizon: predicted states per takeover step",
-                flags=("--L", "--pref-horizon"))  # fmt: skip
+    L: int = _f(
+        2,
+        "PPL/SC-PPL preference horizon: predicted states per takeover step",
+        flags=("--L", "--pref-horizon"),
+    )
     beta: float = _f(0.1, "PPL/SC-PPL preference temperature β")
     pref_weight: float = _f(1.0, "PPL/SC-PPL weight λ of L_pref relative to L_BC")
-    batch_size: int = _f(64, "minibatch size (per buffer: PPL samples this many from D_h and D_pref)")
+    batch_size: int = _f(64, "minibatch size (PPL/SC-PPL: this many from D_h and from D_pref)")
     lr: float = _f(3e-4, "Adam learning rate")
     update_every: int = _f(50, "environment steps between updates")
     grad_steps: int = _f(8, "gradient steps per update")
@@ -100,14 +104,23 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
-        for name in ("steps", "L", "batch_size", "update_every", "grad_steps",
-                     "checkpoint_every", "log_every", "ensemble_size", "num_threads",
-                     "inference_threads"):  # fmt: skip
+            raise ConfigError(f"method must be one of {METHODS}, got {self.method!r}")
+        for name in (
+            "steps",
+            "L",
+            "batch_size",
+            "update_every",
+            "grad_steps",
+            "checkpoint_every",
+            "log_every",
+            "ensemble_size",
+            "num_threads",
+            "inference_threads",
+        ):
             if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not self.train_terrain_seeds or not self.train_route_seeds:
-            raise ValueError("train_terrain_seeds and train_route_seeds must be non-empty")
+            raise ConfigError("train_terrain_seeds and train_route_seeds must be non-empty")
         self.train_terrain_seeds = tuple(int(s) for s in self.train_terrain_seeds)
         self.train_route_seeds = tuple(int(s) for s in self.train_route_seeds)
 
@@ -119,14 +132,16 @@ class TrainConfig:
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON data."""
         d = dataclasses.asdict(self)
-        d["train_terrain_seeds"], d["train_route_seeds"] = list(d["train_terrain_seeds"]), list(
-            d["train_route_seeds"]
+        d["train_terrain_seeds"], d["train_route_seeds"] = (
+            list(d["train_terrain_seeds"]),
+            list(d["train_route_seeds"]),
         )
         return d
 
 
-RESUME_MUTABLE = frozenset({"steps", "out", "checkpoint_every", "log_every", "progress",
-                            "tensorboard"})  # fmt: skip
+RESUME_MUTABLE = frozenset(
+    {"steps", "out", "checkpoint_every", "log_every", "progress", "tensorboard"}
+)
 """Config fields a resumed run may change; all others must match the checkpoint."""
 
 
@@ -136,8 +151,11 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     for f in dataclasses.fields(TrainConfig):
         flags = f.metadata.get("flags", ("--" + f.name.replace("_", "-"),))
         default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-        kw: dict[str, Any] = {"dest": f.name, "default": default,
-                              "help": f"{f.metadata['help']} (default: {default})"}  # fmt: skip
+        kw: dict[str, Any] = {
+            "dest": f.name,
+            "default": default,
+            "help": f"{f.metadata['help']} (default: {default})",
+        }
         hint, args = hints[f.name], typing.get_args(hints[f.name])
         if hint is bool:
             kw["action"] = argparse.BooleanOptionalAction
@@ -149,13 +167,15 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
             base = next((a for a in args if a is not type(None)), hint) if args else hint
             kw["type"] = base
         parser.add_argument(*flags, **kw)
-    parser.add_argument("--resume", action="store_true",
-                        help="continue the run in --out from its last checkpoint")  # fmt: skip
+    parser.add_argument(
+        "--resume", action="store_true", help="continue the run in --out from its last checkpoint"
+    )
 
 
 def config_from_args(ns: argparse.Namespace) -> TrainConfig:
     """Build a :class:`TrainConfig` from arguments added by :func:`add_train_arguments`."""
-    values = {f.name: getattr(ns, f.name) for f in dataclasses.fields(TrainConfig) if hasattr(ns, f.name)}
+    names = [f.name for f in dataclasses.fields(TrainConfig)]
+    values = {n: getattr(ns, n) for n in names if hasattr(ns, n)}
     for key in ("train_terrain_seeds", "train_route_seeds"):
         if key in values:
             values[key] = tuple(values[key])
@@ -175,10 +195,15 @@ def resolve(entry_point: str) -> Callable[..., Any]:
 
 def make_algorithm(config: TrainConfig, rng: np.random.Generator) -> Algorithm:
     """The learner named by ``config.method`` (configs stay out of the algorithm classes)."""
-    common = dict(policy_config=PolicyConfig(lidar_encoder=config.lidar_encoder),
-                  capacity=config.steps, batch_size=config.batch_size,
-                  grad_steps=config.grad_steps, lr=config.lr, rng=rng,
-                  device=torch.device(config.device))  # fmt: skip
+    common = dict(
+        policy_config=PolicyConfig(lidar_encoder=config.lidar_encoder),
+        capacity=config.steps,
+        batch_size=config.batch_size,
+        grad_steps=config.grad_steps,
+        lr=config.lr,
+        rng=rng,
+        device=torch.device(config.device),
+    )
     gated = dict(tau=config.tau, chi=config.chi)
     if config.method == "bc":
         return BehaviorCloning(**common)
@@ -186,12 +211,21 @@ def make_algorithm(config: TrainConfig, rng: np.random.Generator) -> Algorithm:
         return EnsembleDAgger(members=config.ensemble_size, **gated, **common)
     if config.method == "moe":
         return MixtureOfExperts(heads=config.ensemble_size, **gated, **common)
-    takeover = TakeoverConfig(lookahead=config.lookahead, max_tilt_deg=config.max_tilt_deg,
-                              corridor_m=config.corridor_m, latch_steps=config.latch_steps)  # fmt: skip
+    takeover = TakeoverConfig(
+        lookahead=config.lookahead,
+        max_tilt_deg=config.max_tilt_deg,
+        corridor_m=config.corridor_m,
+        latch_steps=config.latch_steps,
+    )
     strategy = "broadcast" if config.method == "ppl" else "state_corrected"
-    return PredictivePreferenceLearning(label_strategy=strategy, horizon=config.L, beta=config.beta,
-                                        takeover=takeover, pref_weight=config.pref_weight,
-                                        **common)  # fmt: skip
+    return PredictivePreferenceLearning(
+        label_strategy=strategy,
+        horizon=config.L,
+        beta=config.beta,
+        takeover=takeover,
+        pref_weight=config.pref_weight,
+        **common,
+    )
 
 
 class Trainer:
@@ -205,8 +239,9 @@ class Trainer:
         torch.manual_seed(config.seed)
         self.rng = np.random.default_rng(config.seed)
         self.algo = make_algorithm(config, self.rng)
-        self.make_env, self.make_expert = resolve(config.env_entry_point), resolve(
-            config.expert_entry_point
+        self.make_env, self.make_expert = (
+            resolve(config.env_entry_point),
+            resolve(config.expert_entry_point),
         )
         self.pairs = [(t, r) for r in config.train_route_seeds for t in config.train_terrain_seeds]
         self.env: Any = None
@@ -219,9 +254,16 @@ class Trainer:
         self.episode = 0
         self.episode_active = False
         self.episode_actions: list[np.ndarray] = []
-        self.c: dict[str, Any] = {"expert_steps": 0, "interventions": 0, "ep_steps": 0,
-                                  "ep_expert": 0, "prev_expert": False, "grad_updates": 0,
-                                  "outcomes": dict.fromkeys(OUTCOMES, 0), "episodes": []}  # fmt: skip
+        self.c: dict[str, Any] = {
+            "expert_steps": 0,
+            "interventions": 0,
+            "ep_steps": 0,
+            "ep_expert": 0,
+            "prev_expert": False,
+            "grad_updates": 0,
+            "outcomes": dict.fromkeys(OUTCOMES, 0),
+            "episodes": [],
+        }
         self.last_losses: dict[str, float] = {}
         self.wall_before = 0.0
         self.t_start = time.perf_counter()
@@ -255,11 +297,17 @@ class Trainer:
         event = str(info.get("event", "timeout"))
         self.c["outcomes"][event] = self.c["outcomes"].get(event, 0) + 1
         t, r = self.pairs[self.episode % len(self.pairs)]
-        self.c["episodes"].append({
-            "episode": self.episode, "terrain_seed": t, "route_seed": r, "event": event,
-            "steps": self.c["ep_steps"], "expert_share": self.c["ep_expert"] / self.c["ep_steps"],
-            "route_completion": float(info.get("route_completion", float("nan"))),
-        })  # fmt: skip
+        self.c["episodes"].append(
+            {
+                "episode": self.episode,
+                "terrain_seed": t,
+                "route_seed": r,
+                "event": event,
+                "steps": self.c["ep_steps"],
+                "expert_share": self.c["ep_expert"] / self.c["ep_steps"],
+                "route_completion": float(info.get("route_completion", float("nan"))),
+            }
+        )
         self.episode += 1
         self.episode_active = False
 
@@ -313,16 +361,26 @@ class Trainer:
         tensors["trainer.torch_rng"] = torch.get_rng_state()
         acts = np.asarray(self.episode_actions, np.float32).reshape(-1, 2)
         tensors["trainer.episode_actions"] = torch.from_numpy(acts)
-        pose = (self.env.unwrapped.state().position.tolist() if self.episode_active else None)
-        meta = {"config": self.config.to_dict(), "step": self.step, "episode": self.episode,
-                "episode_active": self.episode_active, "episode_position": pose,
-                "counters": self.c, "timers": dict(self.sw.totals), "wall_time_s": self.wall_time(),
-                "numpy_rng": self.rng.bit_generator.state, "last_losses": self.last_losses,
-                "algo": algo_meta}  # fmt: skip
+        pose = self.env.unwrapped.state().position.tolist() if self.episode_active else None
+        meta = {
+            "config": self.config.to_dict(),
+            "step": self.step,
+            "episode": self.episode,
+            "episode_active": self.episode_active,
+            "episode_position": pose,
+            "counters": self.c,
+            "timers": dict(self.sw.totals),
+            "wall_time_s": self.wall_time(),
+            "numpy_rng": self.rng.bit_generator.state,
+            "last_losses": self.last_losses,
+            "algo": algo_meta,
+        }
         checkpoint.save(self.run_dir, CHECKPOINT_NAME, tensors, meta)
-        checkpoint.save_policy(self.run_dir, self.algo.policy,
-                               {"method": self.config.method, "seed": self.config.seed,
-                                "step": self.step})  # fmt: skip
+        checkpoint.save_policy(
+            self.run_dir,
+            self.algo.policy,
+            {"method": self.config.method, "seed": self.config.seed, "step": self.step},
+        )
 
     def load(self) -> None:
         """Restore everything :meth:`save` wrote; replays the interrupted episode."""
@@ -345,9 +403,11 @@ class Trainer:
             if pos != meta["episode_position"]:
                 raise checkpoint.CheckpointError(
                     "replaying the interrupted episode did not reproduce its state "
-                    f"({pos} != {meta['episode_position']}): the env is not deterministic")
-        self.algo.load_state_dict({k[5:]: v for k, v in tensors.items() if k.startswith("algo.")},
-                                  meta["algo"])  # fmt: skip
+                    f"({pos} != {meta['episode_position']}): the env is not deterministic"
+                )
+        self.algo.load_state_dict(
+            {k[5:]: v for k, v in tensors.items() if k.startswith("algo.")}, meta["algo"]
+        )
         torch.set_rng_state(tensors["trainer.torch_rng"])
         self.rng.bit_generator.state = meta["numpy_rng"]
         self.sw.totals.update(meta["timers"])
@@ -358,9 +418,18 @@ class Trainer:
     # -- logging ---------------------------------------------------------------------------
     def csv_columns(self) -> list[str]:
         """Columns of ``metrics.csv``."""
-        return ["step", "episode", "wall_time_s", "steps_per_s", "expert_share",
-                "window_expert_share", "interventions", *OUTCOMES, "grad_updates",
-                *self.algo.loss_keys]  # fmt: skip
+        return [
+            "step",
+            "episode",
+            "wall_time_s",
+            "steps_per_s",
+            "expert_share",
+            "window_expert_share",
+            "interventions",
+            *OUTCOMES,
+            "grad_updates",
+            *self.algo.loss_keys,
+        ]
 
     def open_csv(self, resumed: bool) -> None:
         """Create ``metrics.csv`` (or, when resuming, drop rows after the checkpoint)."""
@@ -379,13 +448,18 @@ class Trainer:
         now = time.perf_counter()
         s0, t0, e0 = self.window
         steps = max(self.step - s0, 1)
-        row = {"step": self.step, "episode": self.episode, "wall_time_s": round(self.wall_time(), 3),
-               "steps_per_s": round((self.step - s0) / max(now - t0, 1e-9), 2),
-               "expert_share": round(self.c["expert_steps"] / max(self.step, 1), 4),
-               "window_expert_share": round((self.c["expert_steps"] - e0) / steps, 4),
-               "interventions": self.c["interventions"], **self.c["outcomes"],
-               "grad_updates": self.c["grad_updates"],
-               **{k: self.last_losses.get(k, "") for k in self.algo.loss_keys}}  # fmt: skip
+        row = {
+            "step": self.step,
+            "episode": self.episode,
+            "wall_time_s": round(self.wall_time(), 3),
+            "steps_per_s": round((self.step - s0) / max(now - t0, 1e-9), 2),
+            "expert_share": round(self.c["expert_steps"] / max(self.step, 1), 4),
+            "window_expert_share": round((self.c["expert_steps"] - e0) / steps, 4),
+            "interventions": self.c["interventions"],
+            **self.c["outcomes"],
+            "grad_updates": self.c["grad_updates"],
+            **{k: self.last_losses.get(k, "") for k in self.algo.loss_keys},
+        }
         row = {k: row.get(k, "") for k in self.csv_columns()}
         with (self.run_dir / "metrics.csv").open("a", newline="") as fh:
             csv.DictWriter(fh, self.csv_columns()).writerow(row)
@@ -402,19 +476,28 @@ class Trainer:
         split = {k: round(v, 3) for k, v in sorted(self.sw.totals.items())}
         split["other"] = round(max(wall - sum(self.sw.totals.values()), 0.0), 3)
         return {
-            "method": self.config.method, "seed": self.config.seed,
-            "total_steps": self.step, "requested_steps": self.config.steps,
+            "method": self.config.method,
+            "seed": self.config.seed,
+            "total_steps": self.step,
+            "requested_steps": self.config.steps,
             "completed": self.step >= self.config.steps,
             "expert_data_percentage": 100.0 * self.c["expert_steps"] / max(self.step, 1),
-            "expert_steps": self.c["expert_steps"], "interventions": self.c["interventions"],
-            "episodes": self.episode, "outcomes": self.c["outcomes"],
-            "wall_time_s": round(wall, 3), "steps_per_s": round(self.step / max(wall, 1e-9), 2),
-            "time_split_s": split, "grad_updates": self.c["grad_updates"],
-            "grad_steps": self.algo.learner.grad_steps, "final_losses": self.last_losses,
+            "expert_steps": self.c["expert_steps"],
+            "total_data_usage": self.step,
+            "interventions": self.c["interventions"],
+            "episodes": self.episode,
+            "outcomes": self.c["outcomes"],
+            "wall_time_s": round(wall, 3),
+            "steps_per_s": round(self.step / max(wall, 1e-9), 2),
+            "time_split_s": split,
+            "grad_updates": self.c["grad_updates"],
+            "grad_steps": self.algo.learner.grad_steps,
+            "final_losses": self.last_losses,
             "parameter_count": parameter_count(self.algo.policy),
             **self.algo.stats(),
-            "episode_log": self.c["episodes"], "config": self.config.to_dict(),
-        }  # fmt: skip
+            "episode_log": self.c["episodes"],
+            "config": self.config.to_dict(),
+        }
 
     # -- driver ----------------------------------------------------------------------------
     @contextmanager
@@ -439,8 +522,15 @@ class Trainer:
     def run(self) -> None:
         """Step until ``config.steps`` or a stop request; checkpoint on the way and at exit."""
         cfg = self.config
-        bar = tqdm(total=cfg.steps, initial=self.step, disable=not cfg.progress, unit="step",
-                   desc=f"{cfg.method} s{cfg.seed}", dynamic_ncols=True, smoothing=0.05)  # fmt: skip
+        bar = tqdm(
+            total=cfg.steps,
+            initial=self.step,
+            disable=not cfg.progress,
+            unit="step",
+            desc=f"{cfg.method} s{cfg.seed}",
+            dynamic_ncols=True,
+            smoothing=0.05,
+        )
         try:
             while self.step < cfg.steps and not self.stop_requested:
                 self.train_step()
@@ -448,12 +538,17 @@ class Trainer:
                 if self.step % cfg.log_every == 0:
                     row = self.log_row()
                     o = self.c["outcomes"]
-                    loss = " ".join(f"{k}={self.last_losses[k]:.4f}" for k in self.algo.loss_keys
-                                    if k in self.last_losses)  # fmt: skip
+                    loss = " ".join(
+                        f"{k}={self.last_losses[k]:.4f}"
+                        for k in self.algo.loss_keys
+                        if k in self.last_losses
+                    )
                     bar.set_postfix_str(
                         f"expert={row['window_expert_share']:.0%} int={row['interventions']} "
                         f"{loss} ep(S/R/St/T)={o['success']}/{o['rollover']}/{o['stuck']}/"
-                        f"{o['timeout']}", refresh=False)  # fmt: skip
+                        f"{o['timeout']}",
+                        refresh=False,
+                    )
                 if self.step % cfg.checkpoint_every == 0:
                     self.save()
         finally:
@@ -463,13 +558,15 @@ class Trainer:
 def train(config: TrainConfig, resume: bool = False) -> dict[str, Any]:
     """Run (or, with ``resume``, continue) one training run; returns the summary.
 
-    Writes ``config.json``, ``metrics.csv``, ``checkpoint.*``, ``policy.*`` and
-    ``summary.json`` into ``config.run_dir``. Ctrl-C/SIGTERM stops at the next step boundary,
-    checkpoints and returns a summary with ``"interrupted": True`` (resume it later with
-    ``resume=True``). ``resume`` on a run without a checkpoint starts it; a finished run
-    just rewrites its summary. Without ``resume``, a directory holding a checkpoint is an
-    error (never silently overwritten). Exceptions other than stop requests propagate
-    without checkpointing a half-done step; the last periodic checkpoint stays valid.
+    Writes ``config.json``, ``metrics.csv``, ``checkpoint.*`` and ``policy.*`` into
+    ``config.run_dir``, and ``summary.json`` once the run is complete (so its presence means
+    "finished"). Ctrl-C/SIGTERM stops at the next step boundary, checkpoints and returns the
+    summary with ``"interrupted": True`` without writing ``summary.json``; continue with
+    ``resume=True``. ``resume`` on a directory without a checkpoint starts the run; on a
+    finished run it only rewrites the summary. Without ``resume``, a directory holding a
+    checkpoint is an error (never silently overwritten). Exceptions other than stop requests
+    propagate without checkpointing a half-done step; the last periodic checkpoint stays
+    valid.
     """
     trainer = Trainer(config)
     run_dir = trainer.run_dir
@@ -481,6 +578,8 @@ def train(config: TrainConfig, resume: bool = False) -> dict[str, Any]:
     if resumed:
         trainer.load()
     (run_dir / "config.json").write_text(json.dumps(config.to_dict(), indent=1))
+    if trainer.step < config.steps:
+        (run_dir / "summary.json").unlink(missing_ok=True)  # stale once the run goes on
     trainer.open_csv(resumed)
     if config.tensorboard:
         try:
@@ -499,11 +598,14 @@ def train(config: TrainConfig, resume: bool = False) -> dict[str, Any]:
         if trainer.env is not None:
             trainer.env.close()
     summary = trainer.summary()
-    summary["interrupted"] = trainer.stop_requested and not summary["completed"]
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
-    if summary["interrupted"]:
-        print(f"interrupted at step {trainer.step}; continue with --resume --out {run_dir}",
-              file=sys.stderr)  # fmt: skip
+    summary["interrupted"] = not summary["completed"]
+    if summary["completed"]:
+        (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
+    else:
+        print(
+            f"interrupted at step {trainer.step}; continue with --resume --out {run_dir}",
+            file=sys.stderr,
+        )
     return summary
 
 

@@ -153,10 +153,10 @@ fn nonzero(d: f32) -> f32 {
 /// Index of the node holding coordinate `x` (in node units) when moving with
 /// sign `d`: on a boundary, the node ahead. Clamped to `0..n`.
 #[inline(always)]
-fn node_index(x: f32, d: f32, n: usize) -> usize {
-    let f = x.max(0.0) as usize; // floor, as x ≥ 0
-    let f = if d < 0.0 && f as f32 == x { f.saturating_sub(1) } else { f };
-    f.min(n - 1)
+fn node_index(x: f32, d: f32, n: usize) -> i32 {
+    let f = x.max(0.0) as i32; // floor, as x ≥ 0
+    let f = if d < 0.0 && f as f32 == x { (f - 1).max(0) } else { f };
+    f.min(n as i32 - 1)
 }
 
 /// Level the marcher starts at: near the sensor the ground is close, so coarse
@@ -193,12 +193,10 @@ pub(crate) fn march(hf: &Heightfield, o: Vector, d: Vector, max_t: f32) -> Optio
     if !(t0 <= t1) {
         return None; // empty, or NaN input
     }
-    let (pu, pv) = ((du > 0.0) as usize, (dv > 0.0) as usize);
-    // Index steps: +1 or −1 (as a wrapping usize) along each axis.
-    let (su, sv) = ((2 * pu).wrapping_sub(1), (2 * pv).wrapping_sub(1));
-    // Node exits as `index · size · iu + cu`.
+    let (pu, pv) = ((du > 0.0) as i32, (dv > 0.0) as i32);
+    let (su, sv) = (2 * pu - 1, 2 * pv - 1); // index steps, ±1
+    // Node exits as `index · (size · iu) + cu`.
     let (cu, cv) = (-ray.u0 * iu, -ray.v0 * iv);
-    let rising = dz >= 0.0;
     let pyr = hf.pyramid();
     let top = pyr.levels() - 1;
     let mut t = t0;
@@ -210,18 +208,19 @@ pub(crate) fn march(hf: &Heightfield, o: Vector, d: Vector, max_t: f32) -> Optio
         let (u, v) = (ray.u0 + du * t, ray.v0 + dv * t);
         (node_index(u / size, du, nc), node_index(v / size, dv, nr))
     };
+    let mut calm = 0u32;
     loop {
         let size = node_size(k);
         // Parameters where the ray leaves node (i, j) through its u and v sides.
-        let tu = (i + pu) as f32 * size * iu + cu;
-        let tv = (j + pv) as f32 * size * iv + cv;
+        let tu = (i + pu) as f32 * (size * iu) + cu;
+        let tv = (j + pv) as f32 * (size * iv) + cv;
         let step_u = tu <= tv;
         let t_exit = fmax(fmin(if step_u { tu } else { tv }, t1), t);
         let zb = ray.z0 + dz * t_exit;
-        let (zmin, zmax) = if rising { (za, zb) } else { (zb, za) };
-        let [lo, hi] = pyr.node(k, i, j);
-        let overlap = zmin <= hi && zmax >= lo;
+        let [lo, hi] = pyr.node(k, i as usize, j as usize);
+        let overlap = fmin(za, zb) <= hi && fmax(za, zb) >= lo;
         if overlap {
+            calm = 0;
             if k > 0 {
                 // Descend into the child holding the ray at t; on a tie, the one ahead.
                 k -= 1;
@@ -231,33 +230,38 @@ pub(crate) fn march(hf: &Heightfield, o: Vector, d: Vector, max_t: f32) -> Optio
                 let right = (u > mu) | ((u == mu) & (pu == 1));
                 let up = (v > mv) | ((v == mv) & (pv == 1));
                 let (nc, nr) = pyr.dims(k);
-                i = (2 * i + right as usize).min(nc - 1);
-                j = (2 * j + up as usize).min(nr - 1);
+                i = (2 * i + right as i32).min(nc as i32 - 1);
+                j = (2 * j + up as i32).min(nr as i32 - 1);
                 continue;
             }
-            if let Some(hit) = cell_hit(hf, &ray, j, i, t, t_exit) {
+            if let Some(hit) = cell_hit(hf, &ray, j as usize, i as usize, t, t_exit) {
                 return Some(hit);
             }
+        } else {
+            calm += 1;
         }
         if t_exit >= t1 {
             return None;
         }
         (t, za) = (t_exit, zb);
         let (di, dj) = if step_u { (su, 0) } else { (0, sv) };
-        (i, j) = (i.wrapping_add(di), j.wrapping_add(dj));
+        (i, j) = (i + di, j + dj);
         let (nc, nr) = pyr.dims(k);
-        if i >= nc || j >= nr {
+        if i as u32 >= nc as u32 || j as u32 >= nr as u32 {
             return None; // also catches stepping below 0
         }
         // In open space, entering a new parent: try skipping at the coarser level.
         // Moving up an axis that happens when the new index is even, moving down when odd.
-        let crossed = if step_u { (i & 1) != pu } else { (j & 1) != pv };
-        let climb = (!overlap & crossed & (k < top)) as usize;
-        k += climb;
+        let crossed = (if step_u { i ^ pu } else { j ^ pv }) & 1 == 1;
+        let climb = ((calm >= CALM) & crossed & (k < top)) as u32;
+        k += climb as usize;
         i >>= climb;
         j >>= climb;
     }
 }
+
+/// Consecutive skips before the marcher tries a coarser level.
+const CALM: u32 = 3;
 
 /// Side of a level-`k` node in cells: 2^k.
 #[inline(always)]

@@ -11,7 +11,13 @@ use terrain_sim::{Sim, SimConfig};
 
 fn sim() -> Sim {
     let terrain = Arc::new(generate(0, &TerrainConfig::default()).unwrap());
-    Sim::new(terrain, [0.0, 0.0, 0.0], vec![[30.0, 30.0]], SimConfig::default()).unwrap()
+    Sim::new(
+        terrain,
+        [0.0, 0.0, 0.0],
+        vec![[30.0, 30.0]],
+        SimConfig::default(),
+    )
+    .unwrap()
 }
 
 /// A slow weave so the robot keeps driving over fresh ground and never settles.
@@ -44,7 +50,9 @@ fn bench(c: &mut Criterion) {
             black_box(&obs);
         })
     });
-    c.bench_function("predict_h2", |b| b.iter(|| black_box(s.predict([1.2, 0.3], 2).unwrap())));
+    c.bench_function("predict_h2", |b| {
+        b.iter(|| black_box(s.predict([1.2, 0.3], 2).unwrap()))
+    });
     let mut group = c.benchmark_group("terrain");
     group.sample_size(10);
     group.bench_function("generate_100m_0.25m", |b| {

@@ -16,7 +16,9 @@ use rapier3d::math::{Pose, Real, Rotation, Vector};
 use rapier3d::parry::query::Ray;
 use rapier3d::parry::shape::HeightFieldFlags;
 use rapier3d::parry::utils::Array2;
-use rapier3d::prelude::{Collider, ColliderBuilder, CoefficientCombineRule, Group, InteractionGroups};
+use rapier3d::prelude::{
+    CoefficientCombineRule, Collider, ColliderBuilder, Group, InteractionGroups,
+};
 use sensors::Heightfield;
 
 /// Collision group of the terrain.
@@ -96,7 +98,9 @@ fn ray_hit(collider: &Collider, hf: &Heightfield, x: f32, y: f32) -> Option<Vect
     let depth = top - hf.min_height() + 1.0;
     let origin = Vector::new(x, y, top);
     let ray = Ray::new(origin, Vector::new(1e-3, 7e-4, -1.0).normalize());
-    let toi = collider.shape().cast_ray(collider.position(), &ray, depth, true)?;
+    let toi = collider
+        .shape()
+        .cast_ray(collider.position(), &ray, depth, true)?;
     Some(ray.point_at(toi))
 }
 
@@ -115,7 +119,9 @@ mod tests {
         assert_eq!((hf.x_of_col(5), hf.y_of_row(1)), (1.0, -0.5));
         let co = terrain_collider(&hf, 0.5);
         let at = |x: f32, y: f32| {
-            ray_hit(&co, &hf, x, y).unwrap_or_else(|| panic!("ray missed at ({x}, {y})")).z
+            ray_hit(&co, &hf, x, y)
+                .unwrap_or_else(|| panic!("ray missed at ({x}, {y})"))
+                .z
         };
         assert!((at(1.0, -0.5) - 2.0).abs() < 0.02, "{}", at(1.0, -0.5));
         // Its mirror images under each wrong convention are flat.
@@ -143,9 +149,15 @@ mod tests {
         for k in 0..500 {
             let x = hf.min_x() + (hf.size_x() - 0.01) * ((k * 37 % 499) as f32 + 0.5) / 499.0;
             let y = hf.min_y() + (hf.size_y() - 0.01) * ((k * 91 % 487) as f32 + 0.5) / 487.0;
-            let Some(p) = ray_hit(&co, &hf, x, y) else { continue };
+            let Some(p) = ray_hit(&co, &hf, x, y) else {
+                continue;
+            };
             let a = surface_height(&hf, p.x, p.y).unwrap();
-            assert!((a - p.z).abs() < 1e-4, "({x}, {y}): analytic {a}, rapier {}", p.z);
+            assert!(
+                (a - p.z).abs() < 1e-4,
+                "({x}, {y}): analytic {a}, rapier {}",
+                p.z
+            );
             n += 1;
         }
         assert!(n > 450, "only {n} ray hits");

@@ -56,7 +56,8 @@ pub const fn wheel_offsets() -> [[f32; 3]; 4] {
 /// chassis mass: the `h_cg` of the static stability angle `atan((TRACK/2) / h_cg)`.
 pub fn cg_height(chassis_mass: f32) -> f32 {
     let wheels = 4.0 * WHEEL_MASS;
-    (chassis_mass * (BASE_HEIGHT + CHASSIS_COM[2]) + wheels * WHEEL_RADIUS) / (chassis_mass + wheels)
+    (chassis_mass * (BASE_HEIGHT + CHASSIS_COM[2]) + wheels * WHEEL_RADIUS)
+        / (chassis_mass + wheels)
 }
 
 /// Eq. 2: wheel spin rates (rad/s) for a body command `(v, ω)`, in [`WHEEL_NAMES`] order:
@@ -119,8 +120,14 @@ mod tests {
     fn clamping_and_rejection() {
         assert_eq!(clamp_action([3.0, -7.0]).unwrap(), [2.0, -2.0]);
         assert_eq!(clamp_action([0.5, 0.25]).unwrap(), [0.5, 0.25]);
-        assert!(matches!(clamp_action([f32::NAN, 0.0]), Err(SimError::NonFiniteAction { .. })));
-        assert!(matches!(clamp_action([0.0, f32::INFINITY]), Err(SimError::NonFiniteAction { .. })));
+        assert!(matches!(
+            clamp_action([f32::NAN, 0.0]),
+            Err(SimError::NonFiniteAction { .. })
+        ));
+        assert!(matches!(
+            clamp_action([0.0, f32::INFINITY]),
+            Err(SimError::NonFiniteAction { .. })
+        ));
     }
 
     #[test]
@@ -128,7 +135,10 @@ mod tests {
         let mut l = CommandLimiter::default();
         // 0.01 s at 20 m/s² → 0.2 m/s; at 25 rad/s² → 0.25 rad/s.
         let first = l.advance([2.0, 2.0], 0.01);
-        assert!((first[0] - 0.2).abs() < 1e-6 && (first[1] - 0.25).abs() < 1e-6, "{first:?}");
+        assert!(
+            (first[0] - 0.2).abs() < 1e-6 && (first[1] - 0.25).abs() < 1e-6,
+            "{first:?}"
+        );
         let mut last = [0.0; 2];
         for _ in 0..20 {
             last = l.advance([2.0, 2.0], 0.01);

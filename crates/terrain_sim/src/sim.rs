@@ -7,9 +7,9 @@
 
 use std::sync::Arc;
 
+use parry3d::math::Vector;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use parry3d::math::Vector;
 use sensors::{Camera, CameraConfig, Heightfield, Imu, Lidar, LidarConfig, Scene, Sphere};
 
 use crate::error::{check_range, Result, SimError};

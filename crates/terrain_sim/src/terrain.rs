@@ -97,15 +97,21 @@ pub fn generate(seed: u64, config: &TerrainConfig) -> Result<Heightfield> {
     let dir = rng.random_range(0.0..std::f64::consts::TAU);
     let (gx, gy) = (recipe.grade * dir.cos(), recipe.grade * dir.sin());
 
+    // Hills and ridges are smooth at the 0.5 m scale: sample them on every second grid
+    // line and interpolate bilinearly (error < 1 cm), which halves generation time.
+    let smooth = coarse_layer(n, cs, half, 2, |x, y| {
+        recipe.hill_amp * fbm(&hills, x / 30.0, y / 30.0, 3)
+            + recipe.ridge_amp * ridged(&ridges, x / 20.0, y / 20.0)
+    });
     let mut heights = vec![0.0f32; n * n];
     for r in 0..n {
         let y = -half + r as f64 * cs;
         for c in 0..n {
             let x = -half + c as f64 * cs;
-            let mut h = gx * x + gy * y;
-            h += recipe.hill_amp * fbm(&hills, x / 30.0, y / 30.0, 3);
-            h += recipe.ridge_amp * ridged(&ridges, x / 20.0, y / 20.0);
-            h += recipe.fine_amp * fine.get([x / 1.5, y / 1.5]);
+            let h = gx * x
+                + gy * y
+                + smooth[r * n + c]
+                + recipe.fine_amp * fine.get([x / 1.5, y / 1.5]);
             heights[r * n + c] = h as f32;
         }
     }
@@ -131,6 +137,52 @@ pub fn generate(seed: u64, config: &TerrainConfig) -> Result<Heightfield> {
     let hf = Heightfield::new(n, n, config.cell_size, heights)?;
     let surface = surface_classes(&hf, &rock_mask, &fine);
     Ok(hf.with_surface(surface)?)
+}
+
+/// `f(x, y)` on an `n × n` grid, evaluated every `stride` samples and bilinearly
+/// interpolated in between (the last row and column are always evaluated).
+fn coarse_layer(
+    n: usize,
+    cs: f64,
+    half: f64,
+    stride: usize,
+    f: impl Fn(f64, f64) -> f64,
+) -> Vec<f64> {
+    let knots: Vec<usize> = (0..n)
+        .step_by(stride)
+        .chain(std::iter::once(n - 1))
+        .collect();
+    let mut knots = knots;
+    knots.dedup();
+    let coord = |i: usize| -half + i as f64 * cs;
+    let k = knots.len();
+    let mut coarse = vec![0.0; k * k];
+    for (a, &r) in knots.iter().enumerate() {
+        for (b, &c) in knots.iter().enumerate() {
+            coarse[a * k + b] = f(coord(c), coord(r));
+        }
+    }
+    // For every fine index: the knot interval it falls in and its fraction along it.
+    let span: Vec<(usize, f64)> = (0..n)
+        .map(|i| {
+            let j = knots
+                .partition_point(|&kn| kn <= i)
+                .saturating_sub(1)
+                .min(k - 2);
+            (j, (i - knots[j]) as f64 / (knots[j + 1] - knots[j]) as f64)
+        })
+        .collect();
+    let mut out = vec![0.0; n * n];
+    for r in 0..n {
+        let (a, fr) = span[r];
+        for c in 0..n {
+            let (b, fc) = span[c];
+            let top = coarse[a * k + b] * (1.0 - fc) + coarse[a * k + b + 1] * fc;
+            let bottom = coarse[(a + 1) * k + b] * (1.0 - fc) + coarse[(a + 1) * k + b + 1] * fc;
+            out[r * n + c] = top * (1.0 - fr) + bottom * fr;
+        }
+    }
+    out
 }
 
 /// Fractal Brownian motion in [-1, 1]-ish: octaves of Perlin noise at doubling frequency.
@@ -163,7 +215,9 @@ fn stamp(
     radius: f64,
     f: impl Fn(f64) -> f64,
 ) {
-    for_disc(n, cs, half, cx, cy, radius, |i, d2| heights[i] += f(d2) as f32);
+    for_disc(n, cs, half, cx, cy, radius, |i, d2| {
+        heights[i] += f(d2) as f32
+    });
 }
 
 fn mark_disc(mask: &mut [bool], n: usize, cs: f64, half: f64, cx: f64, cy: f64, radius: f64) {
@@ -181,8 +235,14 @@ fn for_disc(
     mut visit: impl FnMut(usize, f64),
 ) {
     let to_idx = |v: f64| ((v + half) / cs).clamp(0.0, (n - 1) as f64);
-    let (c0, c1) = (to_idx(cx - radius).floor() as usize, to_idx(cx + radius).ceil() as usize);
-    let (r0, r1) = (to_idx(cy - radius).floor() as usize, to_idx(cy + radius).ceil() as usize);
+    let (c0, c1) = (
+        to_idx(cx - radius).floor() as usize,
+        to_idx(cx + radius).ceil() as usize,
+    );
+    let (r0, r1) = (
+        to_idx(cy - radius).floor() as usize,
+        to_idx(cy + radius).ceil() as usize,
+    );
     for r in r0..=r1 {
         let dy = -half + r as f64 * cs - cy;
         for c in c0..=c1 {
@@ -236,12 +296,18 @@ fn surface_classes(hf: &Heightfield, rock_mask: &[bool], patches: &Perlin) -> Ve
     let slope = slope_map(hf);
     let rough = roughness_map(hf);
     let (rows, cols) = (hf.rows(), hf.cols());
+    // Patches are ~9 m blobs: smooth enough to sample every fourth grid line. (Generated
+    // grids are square, which coarse_layer assumes.)
+    debug_assert_eq!(rows, cols);
+    let (cs, half) = (hf.cell_size() as f64, -hf.min_x() as f64);
+    let patch_map = coarse_layer(cols, cs, half, 4, |x, y| {
+        patches.get([x / 9.0 + 17.0, y / 9.0 - 5.0])
+    });
     let mut out = vec![SurfaceClass::Grass; rows * cols];
     for r in 0..rows {
         for c in 0..cols {
             let i = r * cols + c;
-            let (x, y) = (hf.x_of_col(c) as f64, hf.y_of_row(r) as f64);
-            let patch = patches.get([x / 9.0 + 17.0, y / 9.0 - 5.0]);
+            let patch = patch_map[i];
             out[i] = if rock_mask[i] || slope[i] > 25f32.to_radians() {
                 SurfaceClass::Rock
             } else if rough[i] > 0.02 || patch > 0.45 {
@@ -289,7 +355,10 @@ mod tests {
     fn difficulty_makes_terrain_steeper_and_rockier() {
         let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len() as f32;
         let rock = |hf: &Heightfield| {
-            hf.surface().iter().filter(|s| **s == SurfaceClass::Rock).count()
+            hf.surface()
+                .iter()
+                .filter(|s| **s == SurfaceClass::Rock)
+                .count()
         };
         let easy = generate(3, &small(0.0)).unwrap();
         let hard = generate(3, &small(1.0)).unwrap();
@@ -306,6 +375,26 @@ mod tests {
             assert!((s - 0.25f32.atan()).abs() < 1e-5);
         }
         assert!(roughness_map(&hf).iter().all(|r| *r < 1e-5));
+    }
+
+    #[test]
+    fn coarse_layer_is_exact_on_knots_and_close_between() {
+        let (n, cs, half) = (21, 0.25, 2.5);
+        let f = |x: f64, y: f64| (x / 3.0).sin() + (y / 4.0).cos();
+        let coarse = coarse_layer(n, cs, half, 2, f);
+        for r in 0..n {
+            for c in 0..n {
+                let exact = f(-half + c as f64 * cs, -half + r as f64 * cs);
+                // Bilinear error bound: (max|f_xx| + max|f_yy|) · Δ² / 8 with Δ = 0.5 m.
+                let bound = (1.0 / 9.0 + 1.0 / 16.0) * 0.25 / 8.0;
+                let tol = if r % 2 == 0 && c % 2 == 0 {
+                    1e-12
+                } else {
+                    bound
+                };
+                assert!((coarse[r * n + c] - exact).abs() < tol, "({r}, {c})");
+            }
+        }
     }
 
     #[test]

@@ -81,7 +81,9 @@ pub struct WorldConfig {
     pub joints: JointModel,
 }
 
-/// Physics substeps per control step in [`WorldConfig::default`].
+/// Physics substeps per control step in [`WorldConfig::default`]: 4 (a 25 ms physics step,
+/// each solved in 4 rapier solver iterations). The fewest that pass every validation test in
+/// `tests/physics.rs`: at 3 the front wheels climb a 4-wheel-radius step; 4 through 12 pass.
 pub const DEFAULT_SUBSTEPS: u32 = 4;
 
 impl Default for WorldConfig {
@@ -90,7 +92,7 @@ impl Default for WorldConfig {
             friction: 0.5,
             motor_max_torque: 4.0,
             chassis_mass: robot::CHASSIS_MASS,
-            substeps: std::env::var("X_DEF_N").map(|v| v.parse().unwrap()).unwrap_or(DEFAULT_SUBSTEPS), // XXX
+            substeps: DEFAULT_SUBSTEPS,
             solver_iterations: 4,
             rollover_limit: 1.0,
             stuck_window_s: 3.0,
@@ -109,12 +111,27 @@ impl WorldConfig {
         check_range("motor_max_torque", self.motor_max_torque, 0.01, 1000.0)?;
         check_range("chassis_mass", self.chassis_mass, 1.0, 1000.0)?;
         check_range("substeps", self.substeps as f32, 1.0, 1000.0)?;
-        check_range("solver_iterations", self.solver_iterations as f32, 1.0, 64.0)?;
-        check_range("rollover_limit", self.rollover_limit, 0.1, std::f32::consts::PI)?;
+        check_range(
+            "solver_iterations",
+            self.solver_iterations as f32,
+            1.0,
+            64.0,
+        )?;
+        check_range(
+            "rollover_limit",
+            self.rollover_limit,
+            0.1,
+            std::f32::consts::PI,
+        )?;
         check_range("stuck_window_s", self.stuck_window_s, 0.1, 600.0)?;
         check_range("stuck_min_progress", self.stuck_min_progress, 0.0, 100.0)?;
         check_range("contact_frequency", self.contact_frequency, 1.0, 1000.0)?;
-        check_range("contact_damping_ratio", self.contact_damping_ratio, 0.05, 100.0)?;
+        check_range(
+            "contact_damping_ratio",
+            self.contact_damping_ratio,
+            0.05,
+            100.0,
+        )?;
         Ok(())
     }
 
@@ -186,8 +203,12 @@ impl World {
     pub fn new(terrain: Arc<Heightfield>, config: WorldConfig, start: [f32; 3]) -> Result<World> {
         config.validate()?;
         let [x, y, yaw] = start;
-        if !(x.is_finite() && y.is_finite() && yaw.is_finite()) || !terrain.contains(x, y) {
-            return Err(SimError::OffTerrain { what: "start", x, y });
+        if !(x.is_finite() && y.is_finite() && yaw.is_finite() && terrain.contains(x, y)) {
+            return Err(SimError::OffTerrain {
+                what: "start",
+                x,
+                y,
+            });
         }
 
         let mut params = IntegrationParameters::default();
@@ -202,8 +223,10 @@ impl World {
         let mut impulse_joints = ImpulseJointSet::new();
         let mut multibody_joints = MultibodyJointSet::new();
 
-        let terrain_handle = colliders.insert(collider::terrain_collider(&terrain, config.friction));
-        let robot_groups = InteractionGroups::new(ROBOT_GROUP, TERRAIN_GROUP, InteractionTestMode::And);
+        let terrain_handle =
+            colliders.insert(collider::terrain_collider(&terrain, config.friction));
+        let robot_groups =
+            InteractionGroups::new(ROBOT_GROUP, TERRAIN_GROUP, InteractionTestMode::And);
 
         let pose = start_pose(&terrain, x, y, yaw);
 
@@ -242,7 +265,11 @@ impl World {
         for i in 0..4 {
             let local = Vector::from_array(offsets[i]);
             let wheel_pose = Pose::from_parts(pose.transform_point(local), pose.rotation);
-            let wheel = bodies.insert(RigidBodyBuilder::dynamic().pose(wheel_pose).can_sleep(false));
+            let wheel = bodies.insert(
+                RigidBodyBuilder::dynamic()
+                    .pose(wheel_pose)
+                    .can_sleep(false),
+            );
             wheel_colliders[i] = colliders.insert_with_parent(
                 ColliderBuilder::ball(robot::WHEEL_RADIUS)
                     .mass_properties(wheel_mprops)
@@ -264,7 +291,9 @@ impl World {
                 JointModel::Multibody => {
                     multibody[i] = multibody_joints.insert(chassis, wheel, joint, true);
                     if multibody[i].is_none() {
-                        return Err(SimError::Diverged("multibody joint insertion failed".into()));
+                        return Err(SimError::Diverged(
+                            "multibody joint insertion failed".into(),
+                        ));
                     }
                 }
                 JointModel::Impulse => {
@@ -344,8 +373,16 @@ impl World {
         self.control.step += 1;
 
         let state = self.state();
-        let finite = state.position.iter().chain(&state.quaternion).all(|v| v.is_finite())
-            && state.lin_vel_body.iter().chain(&state.ang_vel_body).all(|v| v.is_finite());
+        let finite = state
+            .position
+            .iter()
+            .chain(&state.quaternion)
+            .all(|v| v.is_finite())
+            && state
+                .lin_vel_body
+                .iter()
+                .chain(&state.ang_vel_body)
+                .all(|v| v.is_finite());
         if !finite {
             return Err(SimError::Diverged(format!(
                 "non-finite chassis state at step {}",
@@ -370,19 +407,21 @@ impl World {
 
     fn set_wheel_targets(&mut self, speeds: [f32; 4]) {
         let h = &self.handles;
-        for i in 0..4 {
+        for (i, &speed) in speeds.iter().enumerate() {
             if let Some(j) = h.multibody[i] {
                 if let Some((mb, link)) = self.physics.multibody_joints.get_mut(j) {
                     if let Some(link) = mb.link_mut(link) {
                         link.joint
                             .data
-                            .set_motor_velocity(JointAxis::AngX, speeds[i], MOTOR_GAIN);
+                            .set_motor_velocity(JointAxis::AngX, speed, MOTOR_GAIN);
                     }
                 }
             }
             if let Some(j) = h.impulse[i] {
                 if let Some(joint) = self.physics.impulse_joints.get_mut(j, true) {
-                    joint.data.set_motor_velocity(JointAxis::AngX, speeds[i], MOTOR_GAIN);
+                    joint
+                        .data
+                        .set_motor_velocity(JointAxis::AngX, speed, MOTOR_GAIN);
                 }
             }
         }

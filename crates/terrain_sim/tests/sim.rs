@@ -29,7 +29,13 @@ fn bits(s: &RobotState) -> Vec<u32> {
 }
 
 fn obs_bits(o: &Observation) -> (Vec<u8>, Vec<u32>) {
-    let floats = o.lidar.iter().chain(&o.imu).chain(&o.goal).map(|v| v.to_bits()).collect();
+    let floats = o
+        .lidar
+        .iter()
+        .chain(&o.imu)
+        .chain(&o.goal)
+        .map(|v| v.to_bits())
+        .collect();
     (o.camera.clone(), floats)
 }
 
@@ -44,8 +50,15 @@ fn imu_at_rest_reads_gravity_and_no_rotation() {
         assert!(w.abs() < 1e-3, "gyro[{axis}] = {w} rad/s at rest");
     }
     assert!(imu[0..2].iter().all(|w| w.abs() < 1e-3));
-    assert!(imu[3].abs() < 0.05 && imu[4].abs() < 0.05, "horizontal force {imu:?}");
-    assert!((imu[5] - 9.81).abs() < 0.05, "specific force z = {} (expect +9.81)", imu[5]);
+    assert!(
+        imu[3].abs() < 0.05 && imu[4].abs() < 0.05,
+        "horizontal force {imu:?}"
+    );
+    assert!(
+        (imu[5] - 9.81).abs() < 0.05,
+        "specific force z = {} (expect +9.81)",
+        imu[5]
+    );
 }
 
 #[test]
@@ -58,8 +71,17 @@ fn imu_gyro_reads_the_spin_rate() {
     let yaw_rate = sim.state().ang_vel_body[2];
     // The gyro is the mean body rate over the step: it must match the physics' own rate
     // and be close to the command (skid-steer slip makes the turn a little slower).
-    assert!((obs.imu[2] - yaw_rate).abs() < 0.05, "gyro {} vs body {}", obs.imu[2], yaw_rate);
-    assert!(obs.imu[2] > 0.6 && obs.imu[2] < 1.1, "gyro z = {} for ω = 1", obs.imu[2]);
+    assert!(
+        (obs.imu[2] - yaw_rate).abs() < 0.05,
+        "gyro {} vs body {}",
+        obs.imu[2],
+        yaw_rate
+    );
+    assert!(
+        obs.imu[2] > 0.6 && obs.imu[2] < 1.1,
+        "gyro z = {} for ω = 1",
+        obs.imu[2]
+    );
 }
 
 #[test]
@@ -91,7 +113,10 @@ fn observing_twice_gives_identical_observations() {
     };
     let mut sim = Sim::new(flat(), [0.0, 0.0, 0.0], vec![[10.0, 0.0]], cfg).unwrap();
     sim.step([1.0, 0.0]).unwrap();
-    assert_eq!(obs_bits(&sim.observe().unwrap()), obs_bits(&sim.observe().unwrap()));
+    assert_eq!(
+        obs_bits(&sim.observe().unwrap()),
+        obs_bits(&sim.observe().unwrap())
+    );
 }
 
 #[test]
@@ -107,14 +132,23 @@ fn predict_leaves_the_sim_bit_identical_and_matches_step() {
         )
         .unwrap(),
     );
-    let mut sim = Sim::new(terrain, [0.0, 0.0, 0.3], vec![[8.0, 3.0]], SimConfig::default()).unwrap();
+    let mut sim = Sim::new(
+        terrain,
+        [0.0, 0.0, 0.3],
+        vec![[8.0, 3.0]],
+        SimConfig::default(),
+    )
+    .unwrap();
     for i in 0..15 {
         sim.step([1.2, 0.3 * (i as f32 * 0.7).sin()]).unwrap();
     }
     let before = (bits(&sim.state()), obs_bits(&sim.observe().unwrap()));
     let predicted = sim.predict([1.5, -0.4], 3).unwrap();
     assert_eq!(predicted.len(), 3);
-    assert_eq!((bits(&sim.state()), obs_bits(&sim.observe().unwrap())), before);
+    assert_eq!(
+        (bits(&sim.state()), obs_bits(&sim.observe().unwrap())),
+        before
+    );
 
     // The first predicted step is exactly what stepping produces now, and so are the rest.
     for (obs, state, event) in &predicted {
@@ -127,7 +161,13 @@ fn predict_leaves_the_sim_bit_identical_and_matches_step() {
 
 #[test]
 fn driving_through_goalpoints_reports_waypoint_then_success() {
-    let mut sim = Sim::new(flat(), [0.0, 0.0, 0.0], vec![[3.0, 0.0], [6.0, 0.0]], quiet()).unwrap();
+    let mut sim = Sim::new(
+        flat(),
+        [0.0, 0.0, 0.0],
+        vec![[3.0, 0.0], [6.0, 0.0]],
+        quiet(),
+    )
+    .unwrap();
     let mut events = vec![];
     for _ in 0..100 {
         let e = sim.step([1.0, 0.0]).unwrap();
@@ -150,7 +190,10 @@ fn goal_vector_is_distance_and_wrapped_heading() {
     let [d, heading] = sim.goal_vector();
     assert!((d - 5.0).abs() < 0.05, "distance {d}");
     let expect = (-3.0f32).atan2(-4.0); // behind and to the right: about −143°
-    assert!((heading - expect).abs() < 0.02, "heading {heading} vs {expect}");
+    assert!(
+        (heading - expect).abs() < 0.02,
+        "heading {heading} vs {expect}"
+    );
 }
 
 #[test]

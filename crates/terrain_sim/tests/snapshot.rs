@@ -80,7 +80,11 @@ fn restore_then_step_replays_bit_for_bit() {
         assert_eq!(w.state().step, t as u64);
         for (k, expected) in first.iter().enumerate() {
             let ev = w.step(actions[t + k]).unwrap();
-            assert_eq!(&observe(&w, ev), expected, "snapshot at {t}, step {k} after restore");
+            assert_eq!(
+                &observe(&w, ev),
+                expected,
+                "snapshot at {t}, step {k} after restore"
+            );
         }
         t += 50;
     }
@@ -166,6 +170,9 @@ fn ten_thousand_snapshot_restores_leave_memory_flat() {
     }
     if let (Some(before), Some(after)) = (baseline, resident_pages()) {
         let growth = after.saturating_sub(before) * page;
-        assert!(growth < 2 << 20, "resident memory grew by {growth} bytes over 9K cycles");
+        assert!(
+            growth < 2 << 20,
+            "resident memory grew by {growth} bytes over 9K cycles"
+        );
     }
 }

@@ -1,12 +1,10 @@
 """The five learners of the study behind one interface (:class:`~scppl.algorithms.base.Algorithm`).
 
-| method            | class                                       | who drives                    |
-|-------------------|---------------------------------------------|-------------------------------|
-| ``bc``            | :class:`BehaviorCloning`                    | always the expert             |
-| ``ensemble-dagger`` | :class:`EnsembleDAgger`                   | novice iff within τ and χ     |
-| ``moe``           | :class:`MixtureOfExperts`                   | novice iff within τ and χ     |
-| ``ppl``           | :class:`PredictivePreferenceLearning` (broadcast)       | predictive takeover |
-| ``sc-ppl``        | :class:`PredictivePreferenceLearning` (state_corrected) | predictive takeover |
+- ``bc``: :class:`BehaviorCloning` — the expert always drives;
+- ``ensemble-dagger``: :class:`EnsembleDAgger` — the novice drives iff within τ and χ;
+- ``moe``: :class:`MixtureOfExperts` — the same rule over K gated heads;
+- ``ppl``: :class:`PredictivePreferenceLearning` (``broadcast``) — predictive takeover;
+- ``sc-ppl``: :class:`PredictivePreferenceLearning` (``state_corrected``) — likewise.
 """
 
 from scppl.algorithms.base import Algorithm, Decision, StepContext, Stopwatch

@@ -97,14 +97,16 @@ def bc_loss(mu: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
     return -log_prob(mu, action).mean()
 
 
-def preference_loss(mu: torch.Tensor, a_pos: torch.Tensor, a_neg: torch.Tensor,
-                    beta: float) -> torch.Tensor:  # fmt: skip
+def preference_loss(
+    mu: torch.Tensor, a_pos: torch.Tensor, a_neg: torch.Tensor, beta: float
+) -> torch.Tensor:
     """``L_pref = mean −log σ(β (log π(a⁺|s̃) − log π(a⁻|s̃)))`` (normalised actions)."""
     return F.softplus(-beta * (log_prob(mu, a_pos) - log_prob(mu, a_neg))).mean()
 
 
-def gate(heads: np.ndarray, weights: np.ndarray, expert_action: np.ndarray, tau: float,
-         chi: float) -> tuple[bool, float, float]:  # fmt: skip
+def gate(
+    heads: np.ndarray, weights: np.ndarray, expert_action: np.ndarray, tau: float, chi: float
+) -> tuple[bool, float, float]:
     """The Ensemble-DAgger / MoE rule, on normalised actions.
 
     Args:
@@ -137,8 +139,9 @@ def gated_act(learner: Learner, ctx: StepContext, tau: float, chi: float) -> Dec
     return Decision(ctx.expert_action, expert_in_control=True, novice_action=novice, reason=reason)
 
 
-def batch_tensors(batch: Mapping[str, np.ndarray], device: torch.device,
-                  *action_keys: str) -> tuple[dict[str, torch.Tensor], list[torch.Tensor]]:  # fmt: skip
+def batch_tensors(
+    batch: Mapping[str, np.ndarray], device: torch.device, *action_keys: str
+) -> tuple[dict[str, torch.Tensor], list[torch.Tensor]]:
     """Preprocess a sampled batch: observation tensors and normalised action tensors."""
     obs = to_tensors(batch, device)
     acts = [torch.from_numpy(normalize_action(batch[k])).to(device) for k in action_keys]
@@ -179,18 +182,24 @@ class Learner:
         for pid, st in opt["state"].items():
             for k, v in st.items():
                 tensors[f"{prefix}optim.{pid}.{k}"] = torch.as_tensor(v)
-        meta = {"param_groups": opt["param_groups"], "grad_steps": self.grad_steps,
-                "optim_state_keys": {str(p): sorted(s) for p, s in opt["state"].items()}}  # fmt: skip
+        meta = {
+            "param_groups": opt["param_groups"],
+            "grad_steps": self.grad_steps,
+            "optim_state_keys": {str(p): sorted(s) for p, s in opt["state"].items()},
+        }
         return tensors, meta
 
-    def load_state_dict(self, tensors: Mapping[str, torch.Tensor], meta: Mapping[str, Any],
-                        prefix: str) -> None:  # fmt: skip
+    def load_state_dict(
+        self, tensors: Mapping[str, torch.Tensor], meta: Mapping[str, Any], prefix: str
+    ) -> None:
         """Inverse of :meth:`state_dict`."""
         n = len(prefix) + len("model.")
         model = {k[n:]: v for k, v in tensors.items() if k.startswith(f"{prefix}model.")}
         self.module.load_state_dict(model, strict=True)
-        state = {int(p): {k: tensors[f"{prefix}optim.{p}.{k}"].clone() for k in keys}
-                 for p, keys in meta["optim_state_keys"].items()}  # fmt: skip
+        state = {
+            int(p): {k: tensors[f"{prefix}optim.{p}.{k}"].clone() for k in keys}
+            for p, keys in meta["optim_state_keys"].items()
+        }
         self.optimizer.load_state_dict({"state": state, "param_groups": meta["param_groups"]})
         self.grad_steps = int(meta["grad_steps"])
 
@@ -217,7 +226,7 @@ class Algorithm(ABC):
     def update(self) -> dict[str, float]:
         """A few gradient steps; mean losses over them (empty dict when there is no data)."""
 
-    def reset_episode(self) -> None:
+    def reset_episode(self) -> None:  # noqa: B027 - optional hook, a no-op by default
         """Called before the first step of every episode."""
 
     def stats(self) -> dict[str, Any]:

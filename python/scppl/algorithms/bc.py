@@ -31,9 +31,17 @@ class BehaviorCloning(Algorithm):
     name = "bc"
     loss_keys: ClassVar[tuple[str, ...]] = ("loss", "bc_loss")
 
-    def __init__(self, *, policy_config: PolicyConfig, capacity: int, batch_size: int,
-                 grad_steps: int, lr: float, rng: np.random.Generator,
-                 device: torch.device) -> None:  # fmt: skip
+    def __init__(
+        self,
+        *,
+        policy_config: PolicyConfig,
+        capacity: int,
+        batch_size: int,
+        grad_steps: int,
+        lr: float,
+        rng: np.random.Generator,
+        device: torch.device,
+    ) -> None:
         self.learner = Learner(MultimodalPolicy(policy_config), lr=lr, device=device)
         self.demos = DemoBuffer(capacity)
         self.batch_size, self.grad_steps, self.rng = batch_size, grad_steps, rng
@@ -52,8 +60,9 @@ class BehaviorCloning(Algorithm):
             return {}
         total = 0.0
         for _ in range(self.grad_steps):
-            obs, (a,) = batch_tensors(self.demos.sample(self.batch_size, self.rng),
-                                      self.learner.device, "action")  # fmt: skip
+            obs, (a,) = batch_tensors(
+                self.demos.sample(self.batch_size, self.rng), self.learner.device, "action"
+            )
             loss = bc_loss(self.learner.module(obs), a)
             self.learner.step(loss)
             total += loss.item()

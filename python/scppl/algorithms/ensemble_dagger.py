@@ -33,9 +33,20 @@ class EnsembleDAgger(Algorithm):
     name = "ensemble-dagger"
     loss_keys: ClassVar[tuple[str, ...]] = ("loss", "bc_loss")
 
-    def __init__(self, *, policy_config: PolicyConfig, members: int, tau: float, chi: float,
-                 capacity: int, batch_size: int, grad_steps: int, lr: float,
-                 rng: np.random.Generator, device: torch.device) -> None:  # fmt: skip
+    def __init__(
+        self,
+        *,
+        policy_config: PolicyConfig,
+        members: int,
+        tau: float,
+        chi: float,
+        capacity: int,
+        batch_size: int,
+        grad_steps: int,
+        lr: float,
+        rng: np.random.Generator,
+        device: torch.device,
+    ) -> None:
         self.learner = Learner(EnsemblePolicy(policy_config, members), lr=lr, device=device)
         self.data = DemoBuffer(capacity, bootstrap_members=members)
         self.members, self.tau, self.chi = members, tau, chi

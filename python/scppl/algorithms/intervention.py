@@ -72,8 +72,13 @@ class PredictiveTakeover:
         """Clear the latch (episode start)."""
         self.latch_left = 0
 
-    def predict_failure(self, sim: Sim, expert: ExpertLike, first_action: np.ndarray,
-                        policy: Callable[[dict], np.ndarray]) -> str:  # fmt: skip
+    def predict_failure(
+        self,
+        sim: Sim,
+        expert: ExpertLike,
+        first_action: np.ndarray,
+        policy: Callable[[dict], np.ndarray],
+    ) -> str:
         """Roll the novice forward closed-loop; return the first violation's reason or ``""``."""
         snap = sim.snapshot()
         try:
@@ -88,8 +93,13 @@ class PredictiveTakeover:
         finally:
             sim.restore(snap)
 
-    def decide(self, sim: Sim, expert: ExpertLike, first_action: np.ndarray,
-               policy: Callable[[dict], np.ndarray]) -> str:  # fmt: skip
+    def decide(
+        self,
+        sim: Sim,
+        expert: ExpertLike,
+        first_action: np.ndarray,
+        policy: Callable[[dict], np.ndarray],
+    ) -> str:
         """Reason the expert drives this step (``""``: the novice drives)."""
         if self.latch_left > 0:
             self.latch_left -= 1

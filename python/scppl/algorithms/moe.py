@@ -34,9 +34,20 @@ class MixtureOfExperts(Algorithm):
     name = "moe"
     loss_keys: ClassVar[tuple[str, ...]] = ("loss", "bc_loss")
 
-    def __init__(self, *, policy_config: PolicyConfig, heads: int, tau: float, chi: float,
-                 capacity: int, batch_size: int, grad_steps: int, lr: float,
-                 rng: np.random.Generator, device: torch.device) -> None:  # fmt: skip
+    def __init__(
+        self,
+        *,
+        policy_config: PolicyConfig,
+        heads: int,
+        tau: float,
+        chi: float,
+        capacity: int,
+        batch_size: int,
+        grad_steps: int,
+        lr: float,
+        rng: np.random.Generator,
+        device: torch.device,
+    ) -> None:
         if heads < 2:
             raise ValueError(f"a mixture needs at least 2 heads, got {heads}")
         cfg = dataclasses.replace(policy_config, num_heads=heads)
@@ -59,8 +70,9 @@ class MixtureOfExperts(Algorithm):
             return {}
         total = 0.0
         for _ in range(self.grad_steps):
-            obs, (a,) = batch_tensors(self.data.sample(self.batch_size, self.rng),
-                                      self.learner.device, "action")  # fmt: skip
+            obs, (a,) = batch_tensors(
+                self.data.sample(self.batch_size, self.rng), self.learner.device, "action"
+            )
             loss = bc_loss(self.learner.module(obs), a)
             self.learner.step(loss)
             total += loss.item()

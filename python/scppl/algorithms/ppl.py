@@ -46,10 +46,22 @@ class PredictivePreferenceLearning(Algorithm):
 
     loss_keys: ClassVar[tuple[str, ...]] = ("loss", "bc_loss", "pref_loss")
 
-    def __init__(self, *, policy_config: PolicyConfig, label_strategy: LabelStrategy,
-                 horizon: int, beta: float, takeover: TakeoverConfig, capacity: int,
-                 batch_size: int, grad_steps: int, lr: float, rng: np.random.Generator,
-                 device: torch.device, pref_weight: float = 1.0) -> None:  # fmt: skip
+    def __init__(
+        self,
+        *,
+        policy_config: PolicyConfig,
+        label_strategy: LabelStrategy,
+        horizon: int,
+        beta: float,
+        takeover: TakeoverConfig,
+        capacity: int,
+        batch_size: int,
+        grad_steps: int,
+        lr: float,
+        rng: np.random.Generator,
+        device: torch.device,
+        pref_weight: float = 1.0,
+    ) -> None:
         if label_strategy not in METHOD_NAMES:
             raise ValueError(f"label_strategy must be one of {sorted(METHOD_NAMES)}")
         if horizon < 1:
@@ -104,17 +116,20 @@ class PredictivePreferenceLearning(Algorithm):
         dev = self.learner.device
         sums = {"loss": 0.0, "bc_loss": 0.0, "pref_loss": 0.0}
         for _ in range(self.grad_steps):
-            obs, (a_h,) = batch_tensors(self.demos.sample(self.batch_size, self.rng), dev,
-                                        "action")  # fmt: skip
+            obs, (a_h,) = batch_tensors(self.demos.sample(self.batch_size, self.rng), dev, "action")
             n_h = a_h.shape[0]
             if len(self.prefs) > 0:
                 obs_p, (a_pos, a_neg) = batch_tensors(
-                    self.prefs.sample(self.batch_size, self.rng), dev, "a_pos", "a_neg")
+                    self.prefs.sample(self.batch_size, self.rng), dev, "a_pos", "a_neg"
+                )
                 obs = {k: torch.cat([obs[k], obs_p[k]]) for k in obs}
             mu = self.learner.module(obs)
             l_bc = bc_loss(mu[:n_h], a_h)
-            l_pref = (preference_loss(mu[n_h:], a_pos, a_neg, self.beta) if len(self.prefs) > 0
-                      else torch.zeros((), device=dev))  # fmt: skip
+            l_pref = (
+                preference_loss(mu[n_h:], a_pos, a_neg, self.beta)
+                if len(self.prefs) > 0
+                else torch.zeros((), device=dev)
+            )
             loss = l_bc + self.pref_weight * l_pref
             self.learner.step(loss)
             for k, v in (("loss", loss), ("bc_loss", l_bc), ("pref_loss", l_pref)):
@@ -125,8 +140,9 @@ class PredictivePreferenceLearning(Algorithm):
         """Mean ‖a⁺ − π_h(s̃_i)‖ for i = 1…L over D_pref (``None`` where no pair exists)."""
         n = len(self.prefs)
         h, e = self.prefs.data["horizon"][:n], self.prefs.data["label_error"][:n]
-        return [float(e[h == i].mean()) if (h == i).any() else None
-                for i in range(1, self.horizon + 1)]  # fmt: skip
+        return [
+            float(e[h == i].mean()) if (h == i).any() else None for i in range(1, self.horizon + 1)
+        ]
 
     def stats(self) -> dict[str, Any]:
         """Buffer sizes, label error by horizon and takeover reasons."""
@@ -142,8 +158,11 @@ class PredictivePreferenceLearning(Algorithm):
         tensors, meta = self.learner.state_dict("learner.")
         tensors.update(self.demos.state_dict("D_h."))
         tensors.update(self.prefs.state_dict("D_pref."))
-        return tensors, {"learner": meta, "latch_left": self.takeover.latch_left,
-                         "reasons": self.reasons}  # fmt: skip
+        return tensors, {
+            "learner": meta,
+            "latch_left": self.takeover.latch_left,
+            "reasons": self.reasons,
+        }
 
     def load_state_dict(self, tensors: Mapping[str, torch.Tensor], meta: Mapping[str, Any]) -> None:
         """Inverse of :meth:`state_dict`."""

@@ -112,9 +112,7 @@ class Expert:
             slope_ratio = _slope_under(cm, path) / math.radians(
                 self.config.costmap.critical_slope_deg
             )
-            self._track = Track.build(
-                path, leg_ends, slope_ratio, self.config.pursuit.curvature_window
-            )
+            self._track = Track.build(path, leg_ends, slope_ratio, self.config.pursuit)
             self._path, self._leg_ends = path, leg_ends
         return self._path
 

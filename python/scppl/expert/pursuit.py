@@ -32,7 +32,16 @@ class PursuitConfig:
         slope_slowdown: speed factor loss at the critical slope: ``1 − k·s/s_c``.
         tilt_ref_deg: reference tilt for the roll/pitch slowdown.
         tilt_slowdown: speed factor loss at the reference tilt: ``1 − k·tilt/tilt_ref``,
-            with tilt = max(|roll|, |pitch|) of the current state.
+            with tilt = max(|roll|, nose-up pitch) of the current state. Nose-down pitch
+            is left out on purpose: braking while pitched down a slope loads the front
+            wheels and can flip the robot forward; descents are slowed for beforehand by
+            the slope and crest terms.
+        crest_window: the grade change is measured between the chords over
+            ``[s − w, s]`` and ``[s, s + w]`` of the path's height profile (m).
+        crest_horizon: grade changes (crests and dips) are checked this far ahead (m).
+        crest_ref_deg: reference grade change for the crest slowdown.
+        crest_slowdown: speed factor loss at the reference grade change:
+            ``1 − k·Δθ/Δθ_ref`` (floored at ``v_min``).
         goal_decel: near the final goal ``v ≤ v_min + √(2·a·d)`` (m/s²), ``d`` the arc
             length left.
         turn_in_place_deg: beyond this heading error to the lookahead point the robot
@@ -57,6 +66,10 @@ class PursuitConfig:
     slope_slowdown: float = 0.6
     tilt_ref_deg: float = 25.0
     tilt_slowdown: float = 0.6
+    crest_window: float = 0.3
+    crest_horizon: float = 1.5
+    crest_ref_deg: float = 20.0
+    crest_slowdown: float = 0.75
     goal_decel: float = 0.4
     turn_in_place_deg: float = 70.0
     turn_gain: float = 2.0
@@ -74,6 +87,7 @@ class Track:
         s: (N,) arc length along the path (m).
         kappa: (N,) unsigned path curvature (1/m).
         slope: (N,) terrain slope under each vertex over the cost map's critical slope.
+        crest: (N,) change of the path's grade angle at each vertex (rad).
         leg_starts: (M,) first vertex of each leg.
         leg_ends: (M,) last vertex of each leg (at its goalpoint).
     """
@@ -82,21 +96,25 @@ class Track:
     s: np.ndarray
     kappa: np.ndarray
     slope: np.ndarray
+    crest: np.ndarray
     leg_starts: np.ndarray
     leg_ends: np.ndarray
 
     @classmethod
     def build(
-        cls, path: np.ndarray, leg_ends: np.ndarray, slope: np.ndarray, window: float
+        cls, path: np.ndarray, leg_ends: np.ndarray, slope: np.ndarray, cfg: PursuitConfig
     ) -> Track:
-        """From a path (N, ≥2), its leg ends and the slope ratio under each vertex."""
-        xy = np.asarray(path, dtype=np.float64)[:, :2]
+        """From a path (N, 3) on the surface, its leg ends and the slope ratio under
+        each vertex."""
+        path = np.asarray(path, dtype=np.float64)
+        xy = path[:, :2]
         seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
         s = np.concatenate([[0.0], np.cumsum(seg)])
-        kappa = path_curvature(xy, s, window)
+        kappa = path_curvature(xy, s, cfg.curvature_window)
+        crest = grade_change(path[:, 2], s, cfg.crest_window)
         ends = np.asarray(leg_ends, dtype=np.int64)
         starts = np.concatenate([[0], ends[:-1]]).astype(np.int64)
-        return cls(xy, s, kappa, np.asarray(slope, dtype=np.float64), starts, ends)
+        return cls(xy, s, kappa, np.asarray(slope, dtype=np.float64), crest, starts, ends)
 
 
 def path_curvature(xy: np.ndarray, s: np.ndarray, window: float) -> np.ndarray:
@@ -116,6 +134,21 @@ def path_curvature(xy: np.ndarray, s: np.ndarray, window: float) -> np.ndarray:
         np.hypot(x_f - xy[:, 0], y_f - xy[:, 1]) > 1e-6
     )
     return np.where(valid, d / window, 0.0)
+
+
+def grade_change(z: np.ndarray, s: np.ndarray, window: float) -> np.ndarray:
+    """Unsigned change of the grade angle ``atan(dz/ds)`` at each vertex between the
+    chords over ``[s − w, s]`` and ``[s, s + w]`` of the height profile ``z(s)`` (rad):
+    large at crests and dips, which pitch the robot quickly."""
+    if len(z) < 3 or s[-1] <= 0:
+        return np.zeros(len(z))
+    sb = np.maximum(s - window, 0.0)
+    sf = np.minimum(s + window, s[-1])
+    zb, zf = np.interp(sb, s, z), np.interp(sf, s, z)
+    db, df = s - sb, sf - s
+    back = np.arctan2(z - zb, np.where(db > 1e-9, db, 1.0))
+    ahead = np.arctan2(zf - z, np.where(df > 1e-9, df, 1.0))
+    return np.where((db > 1e-9) & (df > 1e-9), np.abs(ahead - back), 0.0)
 
 
 def project(track: Track, leg: int, p: np.ndarray) -> tuple[float, float]:
@@ -148,7 +181,8 @@ def pursuit_action(track: Track, state: RobotState, cfg: PursuitConfig) -> np.nd
        ``κ = 2·y_r / (x_r² + y_r²)`` and heading error ``α = atan2(y_r, x_r)``.
     3. Speed = the least of: ``v_max``; ``√(a_lat/|κ|)`` and ``ω_max/|κ|``; ``√(a_lat/κ_path)``
        for the path curvature ahead; ``v_max·(1 − k_s·s/s_c)`` for the slope ahead;
-       ``v_max·(1 − k_t·tilt/tilt_ref)`` for the current roll/pitch; ``v_max·cos α``;
+       ``v_max·(1 − k_c·Δθ/Δθ_ref)`` for the crests and dips ahead;
+       ``v_max·(1 − k_t·tilt/tilt_ref)`` for the current roll and nose-up pitch; ``v_max·cos α``;
        ``v_min + √(2·a·d)`` on the final leg; never below ``v_min``. Past
        ``turn_in_place_deg`` of heading error: ``v = 0``, ``ω = k·α``.
     4. ``ω = v·κ``; both are limited to ``±dv_max``/``±dw_max`` around the measured body
@@ -198,7 +232,9 @@ def pursuit_action(track: Track, state: RobotState, cfg: PursuitConfig) -> np.nd
         v = min(v, math.sqrt(cfg.max_lateral_accel / kp))
     slope = _window_max(track, track.slope, s_p, s_p + cfg.slope_horizon)
     v = min(v, cfg.v_max * (1.0 - cfg.slope_slowdown * min(slope, 1.0)))
-    tilt = max(abs(float(state.rpy[0])), abs(float(state.rpy[1])))
+    crest = _window_max(track, track.crest, s_p, s_p + cfg.crest_horizon)
+    v = min(v, cfg.v_max * (1.0 - cfg.crest_slowdown * crest / math.radians(cfg.crest_ref_deg)))
+    tilt = max(abs(float(state.rpy[0])), -float(state.rpy[1]))  # roll, nose-up pitch
     t_ref = math.radians(cfg.tilt_ref_deg)
     v = min(v, cfg.v_max * max(0.0, 1.0 - cfg.tilt_slowdown * min(tilt / t_ref, 1.0)))
     v = min(v, cfg.v_max * math.cos(alpha))
