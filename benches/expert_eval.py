@@ -129,6 +129,9 @@ def run(job: Job) -> Result | None:
     )
 
 
+NUM = ("success", "completion", "mean_cte", "max_roll_deg", "max_pitch_deg", "plan_s", "wall_s")
+
+
 def summary_table(results: list[Result], title: str) -> str:
     """Markdown table of the per-controller means."""
     by = defaultdict(list)
@@ -147,13 +150,14 @@ def summary_table(results: list[Result], title: str) -> str:
             if not r.success:
                 fails[r.event] += 1
         fail_text = ", ".join(f"{k} {v}" for k, v in sorted(fails.items())) or "-"
+        mean = {k: float(np.mean([getattr(r, k) for r in rs])) for k in asdict(rs[0]) if k in NUM}
+        worst_roll = max(r.max_roll_deg for r in rs)
+        worst_pitch = max(r.max_pitch_deg for r in rs)
         lines.append(
-            f"| {name} | {len(rs)} | {np.mean([r.success for r in rs]):.1%} | "
-            f"{np.mean([r.completion for r in rs]):.3f} | {np.mean([r.mean_cte for r in rs]):.3f} | "
-            f"{np.mean([r.max_roll_deg for r in rs]):.1f} (worst {max(r.max_roll_deg for r in rs):.1f}) | "
-            f"{np.mean([r.max_pitch_deg for r in rs]):.1f} (worst {max(r.max_pitch_deg for r in rs):.1f}) | "
-            f"{1e3 * np.mean([r.plan_s for r in rs]):.0f} | {np.mean([r.wall_s for r in rs]):.2f} | "
-            f"{fail_text} |"
+            f"| {name} | {len(rs)} | {mean['success']:.1%} | {mean['completion']:.3f} | "
+            f"{mean['mean_cte']:.3f} | {mean['max_roll_deg']:.1f} (worst {worst_roll:.1f}) | "
+            f"{mean['max_pitch_deg']:.1f} (worst {worst_pitch:.1f}) | "
+            f"{1e3 * mean['plan_s']:.0f} | {mean['wall_s']:.2f} | {fail_text} |"
         )
     return "\n".join(lines)
 
@@ -211,7 +215,9 @@ def main(argv: list[str] | None = None) -> None:
     elapsed = time.perf_counter() - t0
     main_res = [r for r in results if r.difficulty == args.difficulty]
     default = [
-        r for r in main_res if r.terrain_seed < TERRAIN_SEED_BASE + args.seeds and r.route_seed < args.routes
+        r
+        for r in main_res
+        if r.terrain_seed < TERRAIN_SEED_BASE + args.seeds and r.route_seed < args.routes
     ]
     print(
         summary_table(

@@ -11,7 +11,7 @@ import torch
 from fake_env import FAST_TRAIN_ARGS, FakeExpert, FakeTerrainNavEnv, random_obs
 from scppl.algorithms import EnsembleDAgger, MixtureOfExperts, StepContext, TakeoverConfig
 from scppl.algorithms.base import bc_loss, gate, preference_loss
-from scppl.algorithms.intervention import PredictiveTakeover, violation
+from scppl.algorithms.intervention import PredictiveTakeover, path_progress, violation
 from scppl.policy import PolicyConfig
 from scppl.preprocess import denormalize_action
 from scppl.train import TrainConfig, Trainer
@@ -139,7 +139,8 @@ def test_takeover_predicts_drift_and_leaves_the_world_unchanged() -> None:
     env, twin = FakeTerrainNavEnv(), FakeTerrainNavEnv()
     env.reset(seed=3)
     twin.reset(seed=3)
-    rule = PredictiveTakeover(TakeoverConfig(lookahead=5, corridor_m=0.3, latch_steps=3))
+    cfg = TakeoverConfig(lookahead=5, corridor_m=0.3, latch_steps=3, min_progress_m=0.0)
+    rule = PredictiveTakeover(cfg)
     before = env.state()
     fast = np.array([2.0, 0.0], np.float32)
     assert rule.predict_failure(env, _Corridor(), fast, lambda obs: fast) == "corridor"
@@ -152,6 +153,25 @@ def test_takeover_predicts_drift_and_leaves_the_world_unchanged() -> None:
     a, b = env.step(fast), twin.step(fast)  # stepping after the look-ahead replays exactly
     for k in a[0]:
         np.testing.assert_array_equal(a[0][k], b[0][k])
+
+
+def test_takeover_flags_a_stalled_novice() -> None:
+    env = FakeTerrainNavEnv()
+    env.reset(seed=0)
+    expert = FakeExpert(env)
+    rule = PredictiveTakeover(TakeoverConfig(lookahead=5, min_progress_m=0.05))
+    still = np.zeros(2, np.float32)
+    assert rule.predict_failure(env, expert, still, lambda obs: still) == "stall"
+    assert rule.predict_failure(env, expert, -still - 1, lambda obs: -still - 1) != ""  # reversing
+    follow = lambda obs: expert.act(env.state())  # noqa: E731 - the expert itself progresses
+    assert rule.predict_failure(env, expert, follow(None), follow) == ""
+
+
+def test_path_progress_is_arc_length_along_the_path() -> None:
+    path = np.array([[0.0, 0, 0], [2, 0, 0], [2, 2, 0]])
+    assert path_progress(path, np.array([0.5, 0.3, 0]), np.array([1.5, -0.2, 0])) == 1.0
+    assert path_progress(path, np.array([1.5, 0, 0]), np.array([2.1, 1.0, 0])) == 1.5
+    assert path_progress(path, np.array([2.0, 1.0, 0]), np.array([1.0, 0.0, 0])) == -2.0
 
 
 def test_takeover_latches_then_rechecks() -> None:

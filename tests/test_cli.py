@@ -17,15 +17,23 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_evaluate import FakeBackend
-
 from scppl import cli, evaluate, reproduce
 from scppl.heldout import HELDOUT_TERRAIN_SEEDS, EvalRoute
+from test_evaluate import FakeBackend
 
 REPO = Path(__file__).resolve().parents[1]
 ROUTES = [EvalRoute(1000, 0), EvalRoute(1001, 0)]
-OUTPUTS = ["table1.md", "table1.csv", "table2.md", "table2.csv", "fig3_success.png",
-           "fig4_cte.png", "fig5_jitter.png", "fig6_radar.png", "results.json"]
+OUTPUTS = [
+    "table1.md",
+    "table1.csv",
+    "table2.md",
+    "table2.csv",
+    "fig3_success.png",
+    "fig4_cte.png",
+    "fig5_jitter.png",
+    "fig6_radar.png",
+    "results.json",
+]
 
 
 class GoalSeeker:
@@ -60,12 +68,18 @@ class FakeTrainer:
         self.calls.append(spec.label)
         ppl = spec.method in ("ppl", "sc-ppl")
         horizon = spec.horizon or 2
-        label_err = [0.0] * horizon if spec.method == "sc-ppl" else [0.1 * i for i in
-                                                                       range(1, horizon + 1)]
-        summary = {"method": spec.method, "seed": spec.seed, "total_steps": spec.steps,
-                   "expert_data_percentage": 100.0 if spec.method == "bc" else 20.0,
-                   "interventions": 3, "wall_time_s": 0.1,
-                   "label_error_by_horizon": label_err if ppl else None}
+        label_err = (
+            [0.0] * horizon if spec.method == "sc-ppl" else [0.1 * i for i in range(1, horizon + 1)]
+        )
+        summary = {
+            "method": spec.method,
+            "seed": spec.seed,
+            "total_steps": spec.steps,
+            "expert_data_percentage": 100.0 if spec.method == "bc" else 20.0,
+            "interventions": 3,
+            "wall_time_s": 0.1,
+            "label_error_by_horizon": label_err if ppl else None,
+        }
         (out / "summary.json").write_text(json.dumps(summary))
         return summary
 
@@ -82,15 +96,15 @@ def fake_policies(monkeypatch):
 
 
 def _setting(tmp_path: Path, **kw) -> reproduce.Setting:
-    return reproduce.Setting(out=tmp_path / "res", seeds=1, steps=50, routes=ROUTES, workers=1,
-                             max_steps=200, **kw)
+    return reproduce.Setting(
+        out=tmp_path / "res", seeds=1, steps=50, routes=ROUTES, workers=1, max_steps=200, **kw
+    )
 
 
 def test_reproduce_smoke_with_stand_ins(tmp_path: Path, fake_policies):
     trainer = FakeTrainer()
     setting = _setting(tmp_path)
-    result = reproduce.reproduce(setting, train_fn=trainer, backend=FakeBackend(),
-                                 build=fake_build)
+    result = reproduce.reproduce(setting, train_fn=trainer, backend=FakeBackend(), build=fake_build)
     out = setting.out
     for name in OUTPUTS:
         assert (out / name).stat().st_size > 0, name
@@ -142,8 +156,7 @@ def test_interrupted_run_is_resumed(tmp_path: Path, fake_policies):
 def test_horizon_study_outputs(tmp_path: Path, fake_policies):
     trainer = FakeTrainer()
     setting = _setting(tmp_path, study="horizon")
-    result = reproduce.reproduce(setting, train_fn=trainer, backend=FakeBackend(),
-                                 build=fake_build)
+    result = reproduce.reproduce(setting, train_fn=trainer, backend=FakeBackend(), build=fake_build)
     out = setting.out
     for name in ["horizon.md", "horizon.csv", "fig_horizon.png"]:
         assert (out / name).exists()
@@ -152,8 +165,10 @@ def test_horizon_study_outputs(tmp_path: Path, fake_policies):
     assert rows[("SC-PPL", 8)]["label_error"][0] == 0.0
     assert rows[("PPL", 8)]["label_error"][0] == pytest.approx(0.45)
     assert sorted(trainer.calls) == sorted(
-        f"{m}-s0" + ("" if h == 2 else f"-L{h}") for m in ("ppl", "sc-ppl")
-        for h in reproduce.HORIZONS)
+        f"{m}-s0" + ("" if h == 2 else f"-L{h}")
+        for m in ("ppl", "sc-ppl")
+        for h in reproduce.HORIZONS
+    )
 
 
 def test_run_specs_and_hash_are_stable():
@@ -166,8 +181,7 @@ def test_run_specs_and_hash_are_stable():
 
 def test_build_config_uses_train_parser_and_checks_split(tmp_path: Path):
     pytest.importorskip("scppl.train")
-    config, run_dir, digest = reproduce.build_config(reproduce.RunSpec("sc-ppl", 1, 300),
-                                                     tmp_path)
+    config, run_dir, digest = reproduce.build_config(reproduce.RunSpec("sc-ppl", 1, 300), tmp_path)
     assert run_dir.name == f"sc-ppl-s1-{digest}" and run_dir.parent == tmp_path
     again = reproduce.build_config(reproduce.RunSpec("sc-ppl", 1, 300), tmp_path / "elsewhere")
     assert again[2] == digest  # the output path is not part of the hash
@@ -176,8 +190,20 @@ def test_build_config_uses_train_parser_and_checks_split(tmp_path: Path):
 
 def test_cli_parses_every_subcommand():
     parser = cli.build_parser(with_train=False)
-    ns = parser.parse_args(["evaluate", "--run", "runs/x", "--episodes", "4",
-                            "--terrain-seeds", "5", "6", "--routes-per-seed", "2"])
+    ns = parser.parse_args(
+        [
+            "evaluate",
+            "--run",
+            "runs/x",
+            "--episodes",
+            "4",
+            "--terrain-seeds",
+            "5",
+            "6",
+            "--routes-per-seed",
+            "2",
+        ]
+    )
     assert ns.episodes == 4 and ns.terrain_seeds == [5, 6] and ns.routes_per_seed == 2
     ns = parser.parse_args(["reproduce", "--quick", "--out", "results/quick"])
     setting = reproduce.setting_from_args(ns)
@@ -195,18 +221,38 @@ def test_cli_parses_every_subcommand():
 
 def test_cli_evaluate_expert_on_stand_in(tmp_path: Path, monkeypatch):
     monkeypatch.setattr(evaluate, "Backend", FakeBackend)
-    assert cli.main(["evaluate", "--policy", "expert", "--terrain-seeds", "1000", "1001",
-                     "--routes-per-seed", "1", "--workers", "1", "--out", str(tmp_path)]) == 0
+    assert (
+        cli.main(
+            [
+                "evaluate",
+                "--policy",
+                "expert",
+                "--terrain-seeds",
+                "1000",
+                "1001",
+                "--routes-per-seed",
+                "1",
+                "--workers",
+                "1",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
     data = json.loads((tmp_path / "eval.json").read_text())
     assert data["num_episodes"] == 2 and data["summary"]["success"] == 1.0
 
 
 def test_help_runs_without_torch():
-    code = "import sys, scppl.cli as c\ntry:\n    c.main(['--help'])\nexcept SystemExit:\n    pass\n" \
-           "print('torch' in sys.modules)"
+    code = (
+        "import sys, scppl.cli as c\ntry:\n    c.main(['--help'])\nexcept SystemExit:\n    pass\n"
+        "print('torch' in sys.modules)"
+    )
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO / "python"), *sys.path]))
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
-                         check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True
+    ).stdout
     assert "reproduce" in out and out.strip().endswith("False")
 
 
@@ -216,8 +262,19 @@ def test_reproduce_quick_real(tmp_path: Path):
     if not hasattr(scppl, "TerrainNavEnv"):
         pytest.skip("scppl.TerrainNavEnv is not built yet")
     out = tmp_path / "quick"
-    cmd = [sys.executable, "-m", "scppl.cli", "reproduce", "--quick", "--steps", "200",
-           "--max-steps", "300", "--out", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "scppl.cli",
+        "reproduce",
+        "--quick",
+        "--steps",
+        "200",
+        "--max-steps",
+        "300",
+        "--out",
+        str(out),
+    ]
     subprocess.run(cmd, check=True, cwd=tmp_path, timeout=1200)
     for name in OUTPUTS:
         assert (out / name).exists(), name

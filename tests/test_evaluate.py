@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from scppl import evaluate, heldout, metrics
 from scppl.evaluate import AgentSpec, Backend, EvalRoute, run_episode
 from scppl.types import RobotState, Route
@@ -32,8 +31,10 @@ class FakeEnv:
         self.heightfield = (0.02 * (x - 30) * self.cell_size).astype(np.float32)  # 1.1° slope
         self.surface = ((x // 15 + y // 15) % 4).astype(np.uint8)
         off = 0.5 * (route_seed % 3)
-        self.route = Route(start_pose=(0.0, 0.0, 0.0),
-                           goalpoints=np.array([[4.0, off], [8.0, off], [8.0, 4.0], [4.0, 6.0]]))
+        self.route = Route(
+            start_pose=(0.0, 0.0, 0.0),
+            goalpoints=np.array([[4.0, off], [8.0, off], [8.0, 4.0], [4.0, 6.0]]),
+        )
         self.max_steps = max_steps or 300
         self.unwrapped = self
 
@@ -44,9 +45,12 @@ class FakeEnv:
         gx, gy = self.route.goalpoints[min(self.wp, len(self.route.goalpoints) - 1)]
         d = np.hypot(gx - self.x, gy - self.y)
         head = np.arctan2(gy - self.y, gx - self.x) - self.yaw
-        return {"camera": np.full((3, 64, 64), 100, np.uint8),
-                "lidar": np.full(675, 0.5, np.float32), "imu": np.zeros(6, np.float32),
-                "goal": np.array([d, np.arctan2(np.sin(head), np.cos(head))], np.float32)}
+        return {
+            "camera": np.full((3, 64, 64), 100, np.uint8),
+            "lidar": np.full(675, 0.5, np.float32),
+            "imu": np.zeros(6, np.float32),
+            "goal": np.array([d, np.arctan2(np.sin(head), np.cos(head))], np.float32),
+        }
 
     def _pose(self) -> np.ndarray:
         roll = 0.05 * np.sin(0.3 * self.t)
@@ -59,9 +63,16 @@ class FakeEnv:
 
     def state(self) -> RobotState:
         p = self._pose()
-        return RobotState(position=p[:3], quaternion=np.array([0, 0, 0, 1.0]), rpy=p[3:],
-                          lin_vel_body=np.zeros(3), ang_vel_body=np.zeros(3),
-                          wheel_speeds=np.zeros(4), waypoint_index=self.wp, step=self.t)
+        return RobotState(
+            position=p[:3],
+            quaternion=np.array([0, 0, 0, 1.0]),
+            rpy=p[3:],
+            lin_vel_body=np.zeros(3),
+            ang_vel_body=np.zeros(3),
+            wheel_speeds=np.zeros(4),
+            waypoint_index=self.wp,
+            step=self.t,
+        )
 
     def _advance(self, action: np.ndarray) -> str:
         v, w = np.clip(np.asarray(action, np.float64), -2, 2)
@@ -80,8 +91,12 @@ class FakeEnv:
 
     def step(self, action):
         event = self._advance(action)
-        info = {"pose": self._pose(), "event": event, "waypoint_index": self.wp,
-                "route_completion": self.wp / len(self.route.goalpoints)}
+        info = {
+            "pose": self._pose(),
+            "event": event,
+            "waypoint_index": self.wp,
+            "route_completion": self.wp / len(self.route.goalpoints),
+        }
         return self._obs(), 0.0, event == "success", event == "timeout", info
 
     def snapshot(self) -> tuple:
@@ -197,8 +212,9 @@ def test_expert_episode_succeeds_with_small_cte():
 
 
 def test_still_policy_times_out_with_zero_completion():
-    trace = run_episode(evaluate.PolicyAgent(StillPolicy()), ROUTES[0], backend=FakeBackend(),
-                        max_steps=20)
+    trace = run_episode(
+        evaluate.PolicyAgent(StillPolicy()), ROUTES[0], backend=FakeBackend(), max_steps=20
+    )
     assert not trace.success and trace.final_event == "timeout"
     assert len(trace.actions) == 20
     assert trace.metrics["route_completion"] == 0.0
@@ -221,11 +237,28 @@ def test_surface_height_bilinear_and_centred():
 def test_evaluate_run_writes_json_csv_and_cte(tmp_path: Path, workers: int):
     run = tmp_path / "runs" / "demo"
     run.mkdir(parents=True)
-    (run / "summary.json").write_text(json.dumps(
-        {"method": "ppl", "seed": 0, "total_steps": 300, "expert_data_percentage": 12.5,
-         "interventions": 4, "wall_time_s": 1.0, "label_error_by_horizon": [0.1, 0.2]}))
-    res = evaluate.evaluate_run(run, routes=ROUTES, workers=workers, backend=FakeBackend(),
-                                spec=AgentSpec(kind="expert"), progress=False, log=None)
+    (run / "summary.json").write_text(
+        json.dumps(
+            {
+                "method": "ppl",
+                "seed": 0,
+                "total_steps": 300,
+                "expert_data_percentage": 12.5,
+                "interventions": 4,
+                "wall_time_s": 1.0,
+                "label_error_by_horizon": [0.1, 0.2],
+            }
+        )
+    )
+    res = evaluate.evaluate_run(
+        run,
+        routes=ROUTES,
+        workers=workers,
+        backend=FakeBackend(),
+        spec=AgentSpec(kind="expert"),
+        progress=False,
+        log=None,
+    )
     data = json.loads((run / "eval.json").read_text())
     assert data["num_episodes"] == 3 and data["routes"] == [r.name for r in ROUTES]
     assert data["summary"]["success"] == 1.0
@@ -240,10 +273,12 @@ def test_evaluate_run_writes_json_csv_and_cte(tmp_path: Path, workers: int):
 
 def test_parallel_and_serial_agree():
     kw = {"backend": FakeBackend(), "progress": False}
-    serial = evaluate.evaluate_routes(AgentSpec(kind="random", seed=3), ROUTES[:2], workers=1,
-                                      max_steps=30, **kw)
-    par = evaluate.evaluate_routes(AgentSpec(kind="random", seed=3), ROUTES[:2], workers=2,
-                                   max_steps=30, **kw)
+    serial = evaluate.evaluate_routes(
+        AgentSpec(kind="random", seed=3), ROUTES[:2], workers=1, max_steps=30, **kw
+    )
+    par = evaluate.evaluate_routes(
+        AgentSpec(kind="random", seed=3), ROUTES[:2], workers=2, max_steps=30, **kw
+    )
     assert [t.route for t in par] == ROUTES[:2]
     for a, b in zip(serial, par, strict=True):
         np.testing.assert_array_equal(a.actions, b.actions)
@@ -252,8 +287,15 @@ def test_parallel_and_serial_agree():
 
 def test_episodes_limit_is_validated(tmp_path: Path):
     with pytest.raises(ValueError, match="episodes"):
-        evaluate.evaluate_run(tmp_path, routes=ROUTES, episodes=10, backend=FakeBackend(),
-                              spec=AgentSpec(kind="expert"), progress=False, log=None)
+        evaluate.evaluate_run(
+            tmp_path,
+            routes=ROUTES,
+            episodes=10,
+            backend=FakeBackend(),
+            spec=AgentSpec(kind="expert"),
+            progress=False,
+            log=None,
+        )
 
 
 # ---------------------------------------------------------------------- the real env

@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-
 from scppl import _native
 from scppl.errors import PlanningError
 from scppl.expert import (
@@ -38,8 +37,17 @@ def hill(height: float, sigma: float, cx: float = 0.0, cy: float = 0.0) -> np.nd
     return (height * np.exp(-((x - cx) ** 2 + (y - cy) ** 2) / (2 * sigma**2))).astype(np.float32)
 
 
-def state_at(x: float, y: float, yaw: float, wp: int = 0, v: float = 0.0, w: float = 0.0,
-             z: float = 0.0, roll: float = 0.0, pitch: float = 0.0) -> RobotState:  # fmt: skip
+def state_at(
+    x: float,
+    y: float,
+    yaw: float,
+    wp: int = 0,
+    v: float = 0.0,
+    w: float = 0.0,
+    z: float = 0.0,
+    roll: float = 0.0,
+    pitch: float = 0.0,
+) -> RobotState:
     return RobotState(
         position=np.array([x, y, z]),
         quaternion=np.array([0.0, 0.0, 0.0, 1.0]),
@@ -153,7 +161,9 @@ def test_astar_is_optimal_on_a_tiny_hand_made_grid():
     expected = 4 * 1.0 + 2 * math.sqrt(2) + 3 * 1.0
     assert leg_costs[0] == pytest.approx(expected)
     assert leg_costs[0] == pytest.approx(dijkstra(cost, (3, 0), (3, 5)))
-    assert tuple(cells[0]) == (3, 0) and tuple(cells[-1]) == (3, 5) and leg_ends[0] == len(cells) - 1
+    assert (
+        tuple(cells[0]) == (3, 0) and tuple(cells[-1]) == (3, 5) and leg_ends[0] == len(cells) - 1
+    )
     steps = np.abs(np.diff(cells, axis=0))
     assert steps.max() == 1 and np.all(steps.sum(axis=1) >= 1)
     assert np.all(np.isfinite(cost[cells[:, 0], cells[:, 1]]))
@@ -318,8 +328,10 @@ def test_act_stays_in_bounds_and_rate_limits():
     rng = np.random.default_rng(1)
     for _ in range(300):
         v, w = rng.uniform(-2, 2), rng.uniform(-2, 2)
-        s = state_at(*rng.uniform(-19, 19, 2), rng.uniform(-4, 4), wp=int(rng.integers(0, 2)),
-                     v=v, w=w, roll=rng.uniform(-0.5, 0.5), pitch=rng.uniform(-0.5, 0.5))  # fmt: skip
+        x, y = rng.uniform(-19, 19, 2)
+        roll, pitch = rng.uniform(-0.5, 0.5, 2)
+        wp = int(rng.integers(0, 2))
+        s = state_at(x, y, rng.uniform(-4, 4), wp=wp, v=v, w=w, roll=roll, pitch=pitch)
         a = ex.act(s)
         assert np.all(a >= ACTION_LOW) and np.all(a <= ACTION_HIGH)
         assert a[0] >= v - cfg.dv_max - 1e-5 and a[0] <= max(v, 0) + cfg.dv_max + 1e-5
@@ -351,8 +363,9 @@ def test_cross_track_error():
     )
 
 
-def unicycle_rollout(h: np.ndarray, route: Route, max_steps: int = 2000,
-                     config: ExpertConfig | None = None) -> tuple[int, float]:  # fmt: skip
+def unicycle_rollout(
+    h: np.ndarray, route: Route, max_steps: int = 2000, config: ExpertConfig | None = None
+) -> tuple[int, float]:
     """Closed loop on a kinematic unicycle with velocity lag and skid-steer understeer.
 
     Returns (goalpoints reached, max cross-track error).
@@ -369,9 +382,15 @@ def unicycle_rollout(h: np.ndarray, route: Route, max_steps: int = 2000,
         pitch = -math.atan(gx * math.cos(yaw) + gy * math.sin(yaw))
         roll = math.atan(-gx * math.sin(yaw) + gy * math.cos(yaw))
         s = RobotState(
-            np.array([x, y, z + 0.1]), np.array([0, 0, 0, 1.0]), np.array([roll, pitch, yaw]),
-            np.array([v, 0, 0]), np.array([0, 0, w]), np.zeros(4), wp, step,
-        )  # fmt: skip
+            np.array([x, y, z + 0.1]),
+            np.array([0, 0, 0, 1.0]),
+            np.array([roll, pitch, yaw]),
+            np.array([v, 0, 0]),
+            np.array([0, 0, w]),
+            np.zeros(4),
+            wp,
+            step,
+        )
         cmd = ex.act(s)
         v += (float(cmd[0]) - v) * 0.5  # first-order lag, τ ≈ 0.15 s
         w += (0.8 * float(cmd[1]) - w) * 0.5  # skid-steer achieves 80 % of the yaw rate
@@ -379,7 +398,10 @@ def unicycle_rollout(h: np.ndarray, route: Route, max_steps: int = 2000,
         x += v * math.cos(yaw) * dt
         y += v * math.sin(yaw) * dt
         worst = max(worst, ex.cross_track_error([x, y, 0.0]))
-        if math.hypot(x - route.goalpoints[wp, 0], y - route.goalpoints[wp, 1]) <= route.reach_radius:
+        if (
+            math.hypot(x - route.goalpoints[wp, 0], y - route.goalpoints[wp, 1])
+            <= route.reach_radius
+        ):
             wp += 1
             if wp == len(route.goalpoints):
                 break
@@ -415,8 +437,12 @@ def test_slowdowns_on_slope_tilt_and_near_the_final_goal():
     assert cruise == pytest.approx(1.5)
     assert tilted < cruise and near_goal < cruise
     x, _ = grid_xy()
-    sloped = Expert.from_map((np.tan(math.radians(15)) * x).astype(np.float32), CELL, route,
-                             ExpertConfig(pursuit=PursuitConfig(dv_max=5.0)))  # fmt: skip
+    sloped = Expert.from_map(
+        (np.tan(math.radians(15)) * x).astype(np.float32),
+        CELL,
+        route,
+        ExpertConfig(pursuit=PursuitConfig(dv_max=5.0)),
+    )
     assert sloped.act(state_at(-5.0, 0.0, 0.0, v=1.5))[0] < cruise
 
 

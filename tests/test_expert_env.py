@@ -4,12 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 import scppl
 from scppl.expert import Expert, build_costmap
 from scppl.expert.planner import cost_at, resample
 
-FIXED_ROUTES = [(0, 0), (1, 1), (2, 2), (3, 3), (4, 4)]  # (terrain_seed, route_seed), difficulty 0.5
+FIXED_ROUTES = [
+    (0, 0),
+    (1, 1),
+    (2, 2),
+    (3, 3),
+    (4, 4),
+]  # (terrain_seed, route_seed), difficulty 0.5
 
 
 def drive(env: scppl.TerrainNavEnv, expert: Expert) -> tuple[str, list[float], float]:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from scppl import metrics
 
 
@@ -25,29 +24,33 @@ def test_cte_is_three_dimensional_and_uses_segments_not_vertices():
     assert metrics.point_to_polyline_distance(robot, path)[0] == pytest.approx(0.5)
     # past the end: distance to the end vertex, not to the infinite line
     assert metrics.point_to_polyline_distance(np.array([[13.0, 4.0, 0.0]]), path)[0] == (
-        pytest.approx(5.0))
+        pytest.approx(5.0)
+    )
 
 
 def test_cte_on_a_corner_takes_the_nearest_segment():
     path = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0]])
     pts = np.array([[2.0, 1.0], [3.0, 2.0], [5.0, -1.0]])
-    np.testing.assert_allclose(metrics.point_to_polyline_distance(pts, path),
-                               [1.0, 1.0, np.sqrt(2.0)])
+    np.testing.assert_allclose(
+        metrics.point_to_polyline_distance(pts, path), [1.0, 1.0, np.sqrt(2.0)]
+    )
 
 
 def test_cte_handles_repeated_vertices_and_single_point_paths():
     path = np.array([[0.0, 0.0], [0.0, 0.0], [2.0, 0.0]])
     assert metrics.point_to_polyline_distance(np.array([[1.0, 2.0]]), path)[0] == pytest.approx(2)
     assert metrics.point_to_polyline_distance(np.array([[3.0, 4.0]]), path[:1])[0] == (
-        pytest.approx(5.0))
+        pytest.approx(5.0)
+    )
 
 
 def test_cte_matches_brute_force_on_random_data():
     rng = np.random.default_rng(0)
     path = np.cumsum(rng.normal(size=(30, 3)), axis=0)
     pts = rng.normal(size=(50, 3)) * 4
-    dense = np.concatenate([np.linspace(a, b, 2001) for a, b in zip(path[:-1], path[1:],
-                                                                    strict=True)])
+    dense = np.concatenate(
+        [np.linspace(a, b, 2001) for a, b in zip(path[:-1], path[1:], strict=True)]
+    )
     brute = np.linalg.norm(pts[:, None] - dense[None], axis=2).min(axis=1)
     np.testing.assert_allclose(metrics.point_to_polyline_distance(pts, path), brute, atol=2e-3)
 
@@ -91,8 +94,15 @@ def test_episode_metrics_bundle():
     pos = np.c_[t * 10, np.full_like(t, 0.5), np.zeros_like(t)]
     rpy = np.c_[np.full_like(t, 0.1), np.zeros_like(t), np.zeros_like(t)]
     acts = np.c_[np.ones_like(t), np.zeros_like(t)]
-    m = metrics.episode_metrics(positions=pos, rpy=rpy, actions=acts, path=_straight_path(),
-                                goalpoints_reached=2, num_goalpoints=4, success=False)
+    m = metrics.episode_metrics(
+        positions=pos,
+        rpy=rpy,
+        actions=acts,
+        path=_straight_path(),
+        goalpoints_reached=2,
+        num_goalpoints=4,
+        success=False,
+    )
     assert set(m) == set(metrics.EPISODE_METRICS)
     assert m["mean_cte"] == pytest.approx(0.5)
     assert m["attitude_rms"] == pytest.approx(0.1)
@@ -102,8 +112,11 @@ def test_episode_metrics_bundle():
 
 
 def test_aggregate_mean_and_sample_std_over_seeds():
-    per_seed = [{"success": 0.6, "mean_cte": 1.0}, {"success": 0.8, "mean_cte": 3.0},
-                {"success": 1.0, "mean_cte": np.nan}]
+    per_seed = [
+        {"success": 0.6, "mean_cte": 1.0},
+        {"success": 0.8, "mean_cte": 3.0},
+        {"success": 1.0, "mean_cte": np.nan},
+    ]
     agg = metrics.aggregate(per_seed)
     assert agg["success"][0] == pytest.approx(0.8)
     assert agg["success"][1] == pytest.approx(0.2)  # ddof = 1

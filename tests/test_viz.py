@@ -6,10 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_evaluate import FakeBackend, FakeEnv
-
 from scppl import viz
 from scppl.evaluate import AgentSpec, EvalRoute
+from test_evaluate import FakeBackend, FakeEnv
 
 ROUTE = EvalRoute(1000, 0)
 
@@ -45,8 +44,7 @@ def test_quaternion_of_pure_yaw():
 
 def test_recording_reads_back_with_every_entity(tmp_path: Path):
     out = tmp_path / "episode.rrd"
-    trace = viz.record_episode(AgentSpec(kind="expert").build(), ROUTE, out,
-                               backend=FakeBackend())
+    trace = viz.record_episode(AgentSpec(kind="expert").build(), ROUTE, out, backend=FakeBackend())
     assert out.stat().st_size > 10_000
     entities = viz.read_entities(out)
     missing = [e for e in viz.expected_entities() if e not in entities]
@@ -62,13 +60,15 @@ def test_monitor_marks_interventions_and_predicted_rollouts(tmp_path: Path):
 
     out = tmp_path / "ppl.rrd"
     monitor = viz.PredictiveMonitor(TakeoverConfig(lookahead=3, corridor_m=0.05))  # it fires
-    trace = viz.record_episode(AgentSpec(kind="expert").build(), ROUTE, out,
-                               backend=FakeBackend(), monitor=monitor)
+    trace = viz.record_episode(
+        AgentSpec(kind="expert").build(), ROUTE, out, backend=FakeBackend(), monitor=monitor
+    )
     entities = viz.read_entities(out)
     for e in viz.expected_entities(with_monitor=True):
         assert e in entities, e
     assert entities["/world/predicted"] == len(trace.actions)
     assert entities.get("/world/interventions", 0) > 0
+    assert entities["/world/intervention_sites"] == 1  # one static batch of every site
 
 
 def test_monitor_judges_the_closed_loop_rollout():
@@ -89,7 +89,9 @@ def test_monitor_judges_the_closed_loop_rollout():
     _, reason = monitor.check(env, np.array([2.0, 2.0]), expert, away)
     assert reason == "corridor"
     assert [monitor.check(env, np.zeros(2), expert, straight)[1] for _ in range(2)] == [
-        "latched", "latched"]
+        "latched",
+        "latched",
+    ]
     assert monitor.check(env, np.zeros(2), expert, straight)[1] == ""
 
 
@@ -100,8 +102,24 @@ def test_record_cli_on_the_real_env(tmp_path: Path):
     from scppl.cli import main
 
     out = tmp_path / "episode.rrd"
-    assert main(["record", "--terrain-seed", "0", "--route-seed", "0", "--policy", "random",
-                 "--max-steps", "30", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "record",
+                "--terrain-seed",
+                "0",
+                "--route-seed",
+                "0",
+                "--policy",
+                "random",
+                "--max-steps",
+                "30",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     entities = viz.read_entities(out)
     for e in viz.expected_entities():
         assert e in entities, e

@@ -24,14 +24,24 @@ def _evaluate(ns: argparse.Namespace) -> int:
     from scppl.evaluate import AgentSpec, evaluate_run
     from scppl.heldout import heldout_routes
 
-    routes = heldout_routes(ns.terrain_seeds, ns.routes_per_seed or 5) if (
-        ns.terrain_seeds or ns.routes_per_seed) else heldout_routes()
+    routes = (
+        heldout_routes(ns.terrain_seeds, ns.routes_per_seed or 5)
+        if (ns.terrain_seeds or ns.routes_per_seed)
+        else heldout_routes()
+    )
     spec = AgentSpec.parse(ns.policy) if ns.policy else None
     if ns.run is None and spec is None:
         raise SystemExit("scppl evaluate: give --run runs/NAME or --policy expert|random")
     run_dir = ns.run or Path("runs") / (ns.policy or "eval")
-    evaluate_run(run_dir, routes=routes, episodes=ns.episodes, workers=ns.workers,
-                 max_steps=ns.max_steps, spec=spec, out_dir=ns.out)
+    evaluate_run(
+        run_dir,
+        routes=routes,
+        episodes=ns.episodes,
+        workers=ns.workers,
+        max_steps=ns.max_steps,
+        spec=spec,
+        out_dir=ns.out,
+    )
     print(f"wrote {(ns.out or run_dir) / 'eval.json'}")
     return 0
 
@@ -51,10 +61,18 @@ def _record(ns: argparse.Namespace) -> int:
 
     spec = AgentSpec.parse(ns.policy)
     monitor = PredictiveMonitor.from_run(spec.run_dir) if ns.predict else None
-    trace = record_episode(spec.build(), EvalRoute(ns.terrain_seed, ns.route_seed), ns.out,
-                           monitor=monitor, takeover=ns.takeover, max_steps=ns.max_steps)
-    print(f"wrote {ns.out}: {len(trace.actions)} steps, {trace.final_event}, "
-          f"{trace.goalpoints_reached}/{trace.num_goalpoints} goalpoints")
+    trace = record_episode(
+        spec.build(),
+        EvalRoute(ns.terrain_seed, ns.route_seed),
+        ns.out,
+        monitor=monitor,
+        takeover=ns.takeover,
+        max_steps=ns.max_steps,
+    )
+    print(
+        f"wrote {ns.out}: {len(trace.actions)} steps, {trace.final_event}, "
+        f"{trace.goalpoints_reached}/{trace.num_goalpoints} goalpoints"
+    )
     return 0
 
 
@@ -66,7 +84,8 @@ def build_parser(with_train: bool = True) -> argparse.ArgumentParser:
             it ``train`` is listed but not parseable.
     """
     parser = argparse.ArgumentParser(
-        prog="scppl", description="SC-PPL on uneven terrain: train, evaluate, reproduce, record.")
+        prog="scppl", description="SC-PPL on uneven terrain: train, evaluate, reproduce, record."
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("train", help="train one method (see scppl train --help)")
@@ -75,13 +94,17 @@ def build_parser(with_train: bool = True) -> argparse.ArgumentParser:
     else:
         _add_train(p)
 
-
     p = sub.add_parser("evaluate", help="evaluate a run on the held-out routes")
     p.add_argument("--run", type=Path, default=None, help="run directory, e.g. runs/NAME")
     p.add_argument("--policy", default=None, help="evaluate 'expert' or 'random' instead")
     p.add_argument("--episodes", type=int, default=None, help="first N routes only")
-    p.add_argument("--terrain-seeds", type=int, nargs="+", default=None,
-                   help="evaluate on these terrains instead of the held-out ones")
+    p.add_argument(
+        "--terrain-seeds",
+        type=int,
+        nargs="+",
+        default=None,
+        help="evaluate on these terrains instead of the held-out ones",
+    )
     p.add_argument("--routes-per-seed", type=int, default=None, help="routes per terrain (5)")
     p.add_argument("--workers", type=int, default=2, help="parallel episode processes")
     p.add_argument("--max-steps", type=int, default=None, help="episode step limit")
@@ -99,10 +122,16 @@ def build_parser(with_train: bool = True) -> argparse.ArgumentParser:
     p.add_argument("--route-seed", type=int, default=0)
     p.add_argument("--policy", default="expert", help="expert | random | a run directory")
     p.add_argument("--out", type=Path, default=Path("episode.rrd"))
-    p.add_argument("--predict", action="store_true",
-                   help="log predicted rollouts and mark where the takeover rule fires")
-    p.add_argument("--takeover", action="store_true",
-                   help="with --predict: the expert drives whenever the rule fires")
+    p.add_argument(
+        "--predict",
+        action="store_true",
+        help="log predicted rollouts and mark where the takeover rule fires",
+    )
+    p.add_argument(
+        "--takeover",
+        action="store_true",
+        help="with --predict: the expert drives whenever the rule fires",
+    )
     p.add_argument("--max-steps", type=int, default=None)
     p.set_defaults(func=_record)
     return parser

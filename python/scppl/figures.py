@@ -40,10 +40,10 @@ def _color(name: str, i: int) -> str:
     return PALETTE.get(name.split(" (")[0], f"C{i}")
 
 
-def _save(fig: Any, path: str | Path) -> Path:
+def _save(fig: Any, path: str | Path, dpi: int = 130) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130, bbox_inches="tight")
+    fig.savefig(path, dpi=dpi, bbox_inches="tight")
     plt.close(fig)
     return path
 
@@ -53,13 +53,26 @@ def _bars(ax: Any, agg: Mapping[str, MeanStd], key: str, title: str, ylabel: str
     means = [agg[n].get(key, (np.nan, 0.0))[0] for n in names]
     stds = [agg[n].get(key, (np.nan, 0.0))[1] for n in names]
     x = np.arange(len(names))
-    bars = ax.bar(x, np.nan_to_num(means), yerr=stds, capsize=4,
-                  color=[_color(n, i) for i, n in enumerate(names)], edgecolor="black", lw=0.6)
+    bars = ax.bar(
+        x,
+        np.nan_to_num(means),
+        yerr=stds,
+        capsize=4,
+        color=[_color(n, i) for i, n in enumerate(names)],
+        edgecolor="black",
+        lw=0.6,
+    )
     for bar, m in zip(bars, means, strict=True):
         label = "n/a" if np.isnan(m) else f"{m:.2f}"
-        ax.annotate(label, (bar.get_x() + bar.get_width() / 2, bar.get_height()),
-                    ha="center", va="bottom", fontsize=9, xytext=(0, 2),
-                    textcoords="offset points")
+        ax.annotate(
+            label,
+            (bar.get_x() + bar.get_width() / 2, bar.get_height()),
+            ha="center",
+            va="bottom",
+            fontsize=9,
+            xytext=(0, 2),
+            textcoords="offset points",
+        )
     ax.set_xticks(x, names, rotation=20, ha="right")
     ax.set_title(title)
     ax.set_ylabel(ylabel)
@@ -88,8 +101,15 @@ def cte_distribution(cte: Mapping[str, np.ndarray], path: str | Path) -> Path:
             body.set_alpha(0.55)
         ax.boxplot(data, widths=0.15, showfliers=False, medianprops={"color": "black"})
         for i, d in enumerate(data):
-            ax.annotate(f"mean {d.mean():.2f}", (i + 1, np.percentile(d, 95)), ha="center",
-                        va="bottom", fontsize=8, xytext=(0, 4), textcoords="offset points")
+            ax.annotate(
+                f"mean {d.mean():.2f}",
+                (i + 1, np.percentile(d, 95)),
+                ha="center",
+                va="bottom",
+                fontsize=8,
+                xytext=(0, 4),
+                textcoords="offset points",
+            )
         ax.set_xticks(np.arange(1, len(names) + 1), names, rotation=20, ha="right")
     ax.set_ylabel("cross-track error to the expert path (m)")
     ax.set_title("Cross-track error over all held-out steps")
@@ -122,10 +142,12 @@ RADAR_AXES = (
 def radar_values(agg: Mapping[str, MeanStd]) -> dict[str, np.ndarray]:
     """Per-method radar coordinates: each axis divided by its largest value (so in [0, 1])."""
     raw = {
-        n: np.array([
-            (1.0 - a.get(k, (np.nan, 0))[0]) if inv else a.get(k, (np.nan, 0))[0]
-            for _, k, inv in RADAR_AXES
-        ])
+        n: np.array(
+            [
+                (1.0 - a.get(k, (np.nan, 0))[0]) if inv else a.get(k, (np.nan, 0))[0]
+                for _, k, inv in RADAR_AXES
+            ]
+        )
         for n, a in agg.items()
     }
     if not raw:
@@ -142,8 +164,7 @@ def radar(agg: Mapping[str, MeanStd], path: str | Path) -> Path:
     fig = plt.figure(figsize=(6.5, 6.5))
     ax = fig.add_subplot(projection="polar")
     for i, (name, v) in enumerate(values.items()):
-        ax.plot(np.r_[angles, angles[:1]], np.r_[v, v[:1]], color=_color(name, i), lw=2,
-                label=name)
+        ax.plot(np.r_[angles, angles[:1]], np.r_[v, v[:1]], color=_color(name, i), lw=2, label=name)
         ax.fill(np.r_[angles, angles[:1]], np.r_[v, v[:1]], color=_color(name, i), alpha=0.08)
     ax.set_xticks(angles, [label for label, _, _ in RADAR_AXES])
     ax.tick_params(axis="x", pad=6)
@@ -180,8 +201,9 @@ def elevation_map(
     half_x, half_y = (cols - 1) / 2 * cell_size, (rows - 1) / 2 * cell_size
     extent = (-half_x, half_x, -half_y, half_y)
     fig, ax = plt.subplots(figsize=(7.5, 6.5))
-    shade = LightSource(azdeg=315, altdeg=45).hillshade(h, vert_exag=2.0, dx=cell_size,
-                                                        dy=cell_size)
+    shade = LightSource(azdeg=315, altdeg=45).hillshade(
+        h, vert_exag=2.0, dx=cell_size, dy=cell_size
+    )
     im = ax.imshow(h, origin="lower", extent=extent, cmap="terrain")
     ax.imshow(shade, origin="lower", extent=extent, cmap="gray", alpha=0.35)
     fig.colorbar(im, ax=ax, label="elevation (m)", shrink=0.8)
@@ -202,7 +224,7 @@ def elevation_map(
     ax.set_title(f"{title}  ({relief}; ★ start, ● goalpoints)")
     if routes:
         ax.legend(fontsize=7, loc="lower left")
-    return _save(fig, path)
+    return _save(fig, path, dpi=100)
 
 
 def horizon_study(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
@@ -218,8 +240,9 @@ def horizon_study(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
         for ax, key in zip(axes, ("success", "label_error"), strict=True):
             m = np.array([r[key][0] for r in sel], float)
             s = np.array([r[key][1] for r in sel], float)
-            ax.errorbar(ls, m, yerr=s, marker="o", capsize=4, lw=2, color=_color(method, i),
-                        label=method)
+            ax.errorbar(
+                ls, m, yerr=s, marker="o", capsize=4, lw=2, color=_color(method, i), label=method
+            )
     axes[0].set_title("Success rate vs preference horizon L")
     axes[0].set_ylabel("success rate")
     axes[0].set_ylim(-0.05, 1.05)

@@ -39,8 +39,14 @@ from scppl.heldout import EvalRoute, check_training_config, heldout_routes, quic
 
 METHODS = ("bc", "ensemble-dagger", "moe", "ppl", "sc-ppl")
 """Training methods, as ``scppl train --method`` names them."""
-DISPLAY = {"bc": "BC", "ensemble-dagger": "Ensemble DAgger", "moe": "MoE", "ppl": "PPL",
-           "sc-ppl": "SC-PPL", "expert": "Expert (oracle)"}
+DISPLAY = {
+    "bc": "BC",
+    "ensemble-dagger": "Ensemble DAgger",
+    "moe": "MoE",
+    "ppl": "PPL",
+    "sc-ppl": "SC-PPL",
+    "expert": "Expert (oracle)",
+}
 HUMAN_IN_LOOP = {"bc": False, "ensemble-dagger": True, "moe": True, "ppl": True, "sc-ppl": True}
 HORIZONS = (1, 2, 4, 8)
 DEFAULT_HORIZON = 2
@@ -148,8 +154,9 @@ def ensure_trained(config: Any, run_dir: Path, train_fn: TrainFn) -> dict:
     return json.loads(summary.read_text())
 
 
-def ensure_evaluated(run_dir: Path, setting: Setting, backend: Backend | None,
-                     spec: AgentSpec | None = None) -> dict:
+def ensure_evaluated(
+    run_dir: Path, setting: Setting, backend: Backend | None, spec: AgentSpec | None = None
+) -> dict:
     """Evaluate unless ``eval.json`` already covers exactly ``setting.routes``."""
     path = run_dir / EVAL_JSON
     names = [r.name for r in setting.routes]
@@ -157,8 +164,14 @@ def ensure_evaluated(run_dir: Path, setting: Setting, backend: Backend | None,
         cached = json.loads(path.read_text())
         if cached.get("routes") == names:
             return cached
-    return evaluate_run(run_dir, routes=setting.routes, workers=setting.workers, backend=backend,
-                        max_steps=setting.max_steps, spec=spec)
+    return evaluate_run(
+        run_dir,
+        routes=setting.routes,
+        workers=setting.workers,
+        backend=backend,
+        max_steps=setting.max_steps,
+        spec=spec,
+    )
 
 
 def _per_seed(run_dir: Path, evaluation: dict, summary: dict) -> dict[str, Any]:
@@ -181,10 +194,15 @@ def _cte(run_dir: Path) -> np.ndarray:
 
 
 # ------------------------------------------------------------------------------ tables
-TABLE2 = (("mean_cte", "Mean CTE (m)"), ("distance", "Avg distance (m)"),
-          ("attitude_rms", "Attitude RMS (rad)"), ("v_jitter", "V-jitter (m/s²)"),
-          ("w_jitter", "W-jitter (rad/s²)"), ("max_roll", "Max roll (rad)"),
-          ("max_pitch", "Max pitch (rad)"))
+TABLE2 = (
+    ("mean_cte", "Mean CTE (m)"),
+    ("distance", "Avg distance (m)"),
+    ("attitude_rms", "Attitude RMS (rad)"),
+    ("v_jitter", "V-jitter (m/s²)"),
+    ("w_jitter", "W-jitter (rad/s²)"),
+    ("max_roll", "Max roll (rad)"),
+    ("max_pitch", "Max pitch (rad)"),
+)
 
 
 def _fmt(ms: tuple[float, float], digits: int = 3) -> str:
@@ -194,35 +212,78 @@ def _fmt(ms: tuple[float, float], digits: int = 3) -> str:
 def write_tables(out: Path, agg: dict[str, dict], methods: Sequence[str]) -> None:
     """Write ``table1.md/.csv`` and ``table2.md/.csv`` from ``{method: aggregate}``."""
     nan = (np.nan, np.nan)
-    t1_head = ["Method", "Human-in-the-loop", "Expert data (%)", "Total data usage",
-               "Success rate", "Route completion"]
+    t1_head = [
+        "Method",
+        "Human-in-the-loop",
+        "Expert data (%)",
+        "Total data usage",
+        "Success rate",
+        "Route completion",
+    ]
     t1_md, t1_csv = [], []
     t2_md, t2_csv = [], []
     for m in methods:
         a = agg[m]
         hil = {True: "yes", False: "no"}.get(HUMAN_IN_LOOP.get(m), "—")
         usage = a.get("total_data_usage", nan)
-        t1_md.append([DISPLAY.get(m, m), hil, _fmt(a.get("expert_data_percentage", nan), 1),
-                      "—" if np.isnan(usage[0]) else f"{usage[0]:,.0f}",
-                      _fmt(a.get("success", nan), 2), _fmt(a.get("route_completion", nan), 2)])
-        t1_csv.append([m, hil, *a.get("expert_data_percentage", nan), usage[0],
-                       *a.get("success", nan), *a.get("route_completion", nan)])
+        t1_md.append(
+            [
+                DISPLAY.get(m, m),
+                hil,
+                _fmt(a.get("expert_data_percentage", nan), 1),
+                "—" if np.isnan(usage[0]) else f"{usage[0]:,.0f}",
+                _fmt(a.get("success", nan), 2),
+                _fmt(a.get("route_completion", nan), 2),
+            ]
+        )
+        t1_csv.append(
+            [
+                m,
+                hil,
+                *a.get("expert_data_percentage", nan),
+                usage[0],
+                *a.get("success", nan),
+                *a.get("route_completion", nan),
+            ]
+        )
         t2_md.append([DISPLAY.get(m, m)] + [_fmt(a.get(k, nan)) for k, _ in TABLE2])
         t2_csv.append([m] + [v for k, _ in TABLE2 for v in a.get(k, nan)])
     _md(out / "table1.md", "Table I — held-out success (mean ± std over seeds)", t1_head, t1_md)
-    _csv(out / "table1.csv", ["method", "human_in_the_loop", "expert_data_pct_mean",
-                              "expert_data_pct_std", "total_data_usage", "success_mean",
-                              "success_std", "route_completion_mean", "route_completion_std"],
-         t1_csv)
-    _md(out / "table2.md", "Table II — driving quality (mean ± std over seeds)",
-        ["Method"] + [h for _, h in TABLE2], t2_md)
-    _csv(out / "table2.csv", ["method"] + [f"{k}_{s}" for k, _ in TABLE2 for s in ("mean", "std")],
-         t2_csv)
+    _csv(
+        out / "table1.csv",
+        [
+            "method",
+            "human_in_the_loop",
+            "expert_data_pct_mean",
+            "expert_data_pct_std",
+            "total_data_usage",
+            "success_mean",
+            "success_std",
+            "route_completion_mean",
+            "route_completion_std",
+        ],
+        t1_csv,
+    )
+    _md(
+        out / "table2.md",
+        "Table II — driving quality (mean ± std over seeds)",
+        ["Method"] + [h for _, h in TABLE2],
+        t2_md,
+    )
+    _csv(
+        out / "table2.csv",
+        ["method"] + [f"{k}_{s}" for k, _ in TABLE2 for s in ("mean", "std")],
+        t2_csv,
+    )
 
 
 def _md(path: Path, title: str, head: list[str], rows: list[list[str]]) -> None:
-    lines = [f"**{title}**", "", "| " + " | ".join(head) + " |",
-             "|" + "|".join("---" for _ in head) + "|"]
+    lines = [
+        f"**{title}**",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "|".join("---" for _ in head) + "|",
+    ]
     lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows]
     path.write_text("\n".join(lines) + "\n")
 
@@ -231,8 +292,9 @@ def _csv(path: Path, head: list[str], rows: list[list[Any]]) -> None:
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(head)
-        w.writerows([[("" if isinstance(v, float) and np.isnan(v) else v) for v in r]
-                     for r in rows])
+        w.writerows(
+            [[("" if isinstance(v, float) and np.isnan(v) else v) for v in r] for r in rows]
+        )
 
 
 # ------------------------------------------------------------------------- side outputs
@@ -259,16 +321,23 @@ def terrain_maps(out: Path, routes: Sequence[EvalRoute], backend: Backend | None
                     expert_path = np.asarray(backend.make_expert(env).path)
                 except (ValueError, RuntimeError):
                     expert_path = None
-                infos.append({"name": r.name, "start_pose": u.route.start_pose,
-                              "goalpoints": u.route.goalpoints, "expert_path": expert_path})
+                infos.append(
+                    {
+                        "name": r.name,
+                        "start_pose": u.route.start_pose,
+                        "goalpoints": u.route.goalpoints,
+                        "expert_path": expert_path,
+                    }
+                )
             finally:
                 env.close()
         written.append(figures.elevation_map(hf, cell, infos, path, f"terrain seed {seed}"))
     return written
 
 
-def record_methods(out: Path, runs: dict[str, Path], route: EvalRoute,
-                   backend: Backend | None) -> dict[str, str]:
+def record_methods(
+    out: Path, runs: dict[str, Path], route: EvalRoute, backend: Backend | None
+) -> dict[str, str]:
     """One rerun recording per method (its first seed) on ``route``; cached by run name."""
     from scppl import viz
 
@@ -282,8 +351,16 @@ def record_methods(out: Path, runs: dict[str, Path], route: EvalRoute,
             continue
         spec = AgentSpec(kind="expert") if method == "expert" else AgentSpec.parse(str(run_dir))
         monitor = viz.PredictiveMonitor.from_run(run_dir) if method in ("ppl", "sc-ppl") else None
-        viz.record_episode(spec.build(), route, target, backend=backend, monitor=monitor,
-                           name=f"{DISPLAY.get(method, method)} on {route.name}")
+        viz.record_episode(
+            spec.build(),
+            route,
+            target,
+            backend=backend,
+            monitor=monitor,
+            name=f"{DISPLAY.get(method, method)} on {route.name}",
+            sensor_every=2,
+            lidar_stride=3,
+        )  # a few MB per file
         manifest[method] = key
         rec_dir.mkdir(parents=True, exist_ok=True)
         manifest_path.write_text(json.dumps(manifest, indent=2))
@@ -292,8 +369,9 @@ def record_methods(out: Path, runs: dict[str, Path], route: EvalRoute,
 
 def _git_commit() -> str:
     try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                              check=True).stdout.strip()
+        return subprocess.run(
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True
+        ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
 
@@ -303,14 +381,22 @@ def run_specs(setting: Setting) -> list[RunSpec]:
     """The training runs a setting needs, in execution order."""
     seeds = range(setting.seeds)
     if setting.study == "horizon":
-        return [RunSpec(m, s, setting.steps, None if h == DEFAULT_HORIZON else h)
-                for m in ("ppl", "sc-ppl") for h in HORIZONS for s in seeds]
+        return [
+            RunSpec(m, s, setting.steps, None if h == DEFAULT_HORIZON else h)
+            for m in ("ppl", "sc-ppl")
+            for h in HORIZONS
+            for s in seeds
+        ]
     return [RunSpec(m, s, setting.steps) for m in setting.methods for s in seeds]
 
 
-def reproduce(setting: Setting, *, train_fn: TrainFn = _default_train,
-              backend: Backend | None = None,
-              build: Callable[[RunSpec, Path], tuple[Any, Path, str]] = build_config) -> dict:
+def reproduce(
+    setting: Setting,
+    *,
+    train_fn: TrainFn = _default_train,
+    backend: Backend | None = None,
+    build: Callable[[RunSpec, Path], tuple[Any, Path, str]] = build_config,
+) -> dict:
     """Train, evaluate and tabulate everything ``setting`` asks for; returns ``results.json``."""
     from tqdm.auto import tqdm
 
@@ -327,14 +413,22 @@ def reproduce(setting: Setting, *, train_fn: TrainFn = _default_train,
         summary = ensure_trained(config, run_dir, train_fn)
         evaluation = ensure_evaluated(run_dir, setting, backend)
         done[spec] = (run_dir, _per_seed(run_dir, evaluation, summary))
-        overall.write(f"[{len(done)}/{len(specs)}] {spec.label}: "
-                      f"success {evaluation['summary'].get('success', np.nan):.2f} "
-                      f"({time.perf_counter() - t0:.1f}s)")
+        overall.write(
+            f"[{len(done)}/{len(specs)}] {spec.label}: "
+            f"success {evaluation['summary'].get('success', np.nan):.2f} "
+            f"({time.perf_counter() - t0:.1f}s)"
+        )
     result: dict[str, Any] = {
-        "setting": {"seeds": setting.seeds, "steps": setting.steps, "quick": setting.quick,
-                    "study": setting.study, "routes": [r.name for r in setting.routes],
-                    "git_commit": _git_commit(), "machine": platform.platform(),
-                    "processor": platform.processor() or platform.machine()},
+        "setting": {
+            "seeds": setting.seeds,
+            "steps": setting.steps,
+            "quick": setting.quick,
+            "study": setting.study,
+            "routes": [r.name for r in setting.routes],
+            "git_commit": _git_commit(),
+            "machine": platform.platform(),
+            "processor": platform.processor() or platform.machine(),
+        },
         "runs": {s.label: {"dir": str(d.relative_to(out)), **row} for s, (d, row) in done.items()},
     }
     if setting.study == "horizon":
@@ -353,14 +447,17 @@ def _json_default(obj: Any) -> Any:
     return str(obj)
 
 
-def main_outputs(out: Path, setting: Setting, done: dict[RunSpec, tuple[Path, dict]],
-                 backend: Backend | None) -> dict:
+def main_outputs(
+    out: Path, setting: Setting, done: dict[RunSpec, tuple[Path, dict]], backend: Backend | None
+) -> dict:
     """Tables, figures, terrain maps and recordings of the five-method comparison."""
     methods = [m for m in setting.methods if any(s.method == m for s in done)]
     rows = {m: [row for s, (_, row) in done.items() if s.method == m] for m in methods}
     agg = {m: metrics.aggregate(rows[m]) for m in methods}
-    cte = {DISPLAY[m]: np.concatenate([_cte(d) for s, (d, _) in done.items() if s.method == m])
-           for m in methods}
+    cte = {
+        DISPLAY[m]: np.concatenate([_cte(d) for s, (d, _) in done.items() if s.method == m])
+        for m in methods
+    }
     first_runs = {m: next(d for s, (d, _) in done.items() if s.method == m) for m in methods}
     table_methods = list(methods)
     if setting.expert_row:
@@ -388,37 +485,76 @@ def horizon_outputs(out: Path, done: dict[RunSpec, tuple[Path, dict]]) -> list[d
     rows = []
     for method in ("ppl", "sc-ppl"):
         for h in HORIZONS:
-            per_seed = [row for s, (_, row) in done.items()
-                        if s.method == method and (s.horizon or DEFAULT_HORIZON) == h]
+            per_seed = [
+                row
+                for s, (_, row) in done.items()
+                if s.method == method and (s.horizon or DEFAULT_HORIZON) == h
+            ]
             if not per_seed:
                 continue
             a = metrics.aggregate(per_seed)
-            rows.append({"method": DISPLAY[method], "L": h, "success": a["success"],
-                         "label_error": a.get("label_error", (np.nan, np.nan)),
-                         "mean_cte": a.get("mean_cte", (np.nan, np.nan))})
-    _md(out / "horizon.md", "Horizon study — PPL vs SC-PPL against the preference horizon L",
+            rows.append(
+                {
+                    "method": DISPLAY[method],
+                    "L": h,
+                    "success": a["success"],
+                    "label_error": a.get("label_error", (np.nan, np.nan)),
+                    "mean_cte": a.get("mean_cte", (np.nan, np.nan)),
+                }
+            )
+    _md(
+        out / "horizon.md",
+        "Horizon study — PPL vs SC-PPL against the preference horizon L",
         ["Method", "L", "Success rate", "Label error", "Mean CTE (m)"],
-        [[r["method"], r["L"], _fmt(r["success"], 2), _fmt(r["label_error"]),
-          _fmt(r["mean_cte"])] for r in rows])
-    _csv(out / "horizon.csv", ["method", "L", "success_mean", "success_std", "label_error_mean",
-                               "label_error_std", "mean_cte_mean", "mean_cte_std"],
-         [[r["method"], r["L"], *r["success"], *r["label_error"], *r["mean_cte"]] for r in rows])
+        [
+            [
+                r["method"],
+                r["L"],
+                _fmt(r["success"], 2),
+                _fmt(r["label_error"]),
+                _fmt(r["mean_cte"]),
+            ]
+            for r in rows
+        ],
+    )
+    _csv(
+        out / "horizon.csv",
+        [
+            "method",
+            "L",
+            "success_mean",
+            "success_std",
+            "label_error_mean",
+            "label_error_std",
+            "mean_cte_mean",
+            "mean_cte_std",
+        ],
+        [[r["method"], r["L"], *r["success"], *r["label_error"], *r["mean_cte"]] for r in rows],
+    )
     figures.horizon_study(rows, out / "fig_horizon.png")
     return rows
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``scppl reproduce``."""
-    parser.add_argument("--quick", action="store_true",
-                        help=f"smoke size: {QUICK_STEPS} steps, 1 seed, {QUICK_ROUTES} routes")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"smoke size: {QUICK_STEPS} steps, 1 seed, {QUICK_ROUTES} routes",
+    )
     parser.add_argument("--seeds", type=int, default=None, help="training seeds 0…N-1 (3)")
     parser.add_argument("--steps", type=int, default=None, help="env steps per run (20000)")
     parser.add_argument("--out", type=Path, default=Path("results"), help="output directory")
-    parser.add_argument("--study", choices=["horizon"], default=None,
-                        help="horizon: sweep L ∈ {1,2,4,8} for PPL and SC-PPL")
+    parser.add_argument(
+        "--study",
+        choices=["horizon"],
+        default=None,
+        help="horizon: sweep L ∈ {1,2,4,8} for PPL and SC-PPL",
+    )
     parser.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
-    parser.add_argument("--routes", type=int, default=None,
-                        help="evaluate on the first N held-out routes (all 50)")
+    parser.add_argument(
+        "--routes", type=int, default=None, help="evaluate on the first N held-out routes (all 50)"
+    )
     parser.add_argument("--workers", type=int, default=2, help="parallel evaluation processes")
     parser.add_argument("--max-steps", type=int, default=None, help="episode step limit")
     parser.add_argument("--no-record", action="store_true", help="skip the rerun recordings")
@@ -430,8 +566,16 @@ def setting_from_args(ns: argparse.Namespace) -> Setting:
     routes = quick_routes(QUICK_ROUTES) if ns.quick else heldout_routes()
     if ns.routes is not None:
         routes = heldout_routes()[: ns.routes]
-    return Setting(out=ns.out, seeds=ns.seeds or (1 if ns.quick else 3),
-                   steps=ns.steps or (QUICK_STEPS if ns.quick else 20_000), quick=ns.quick,
-                   study=ns.study, methods=tuple(ns.methods), routes=routes,
-                   workers=ns.workers, max_steps=ns.max_steps, record=not ns.no_record,
-                   expert_row=not ns.no_expert)
+    return Setting(
+        out=ns.out,
+        seeds=ns.seeds or (1 if ns.quick else 3),
+        steps=ns.steps or (QUICK_STEPS if ns.quick else 20_000),
+        quick=ns.quick,
+        study=ns.study,
+        methods=tuple(ns.methods),
+        routes=routes,
+        workers=ns.workers,
+        max_steps=ns.max_steps,
+        record=not ns.no_record,
+        expert_row=not ns.no_expert,
+    )

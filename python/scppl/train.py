@@ -89,13 +89,16 @@ class TrainConfig:
     max_tilt_deg: float = _f(30.0, "PPL/SC-PPL takeover: predicted |roll| or |pitch| limit (deg)")
     corridor_m: float = _f(1.5, "PPL/SC-PPL takeover: predicted cross-track error limit (m)")
     latch_steps: int = _f(5, "PPL/SC-PPL takeover: steps a takeover lasts before re-checking")
+    min_progress_m: float = _f(
+        0.05, "PPL/SC-PPL takeover: least predicted progress along the path in H steps (m)"
+    )
     train_terrain_seeds: tuple[int, ...] = _f(tuple(range(8)), "terrain seeds of training routes")
     train_route_seeds: tuple[int, ...] = _f((0, 1, 2, 3), "route seeds of training routes")
     difficulty: float | None = _f(None, "terrain difficulty override (None: env default)")
     max_episode_steps: int | None = _f(None, "episode step limit override (None: env default)")
     lidar_encoder: Literal["conv", "mlp"] = _f("conv", "LiDAR encoder of the policy")
     device: str = _f("cpu", "torch device (determinism is guaranteed on cpu)")
-    num_threads: int = _f(2, "torch intra-op threads for gradient updates")
+    num_threads: int = _f(1, "torch intra-op threads for gradient updates (2+ only on idle cores)")
     inference_threads: int = _f(1, "torch threads while acting (batch-1 nets run best on 1)")
     progress: bool = _f(True, "show the tqdm progress bar")
     tensorboard: bool = _f(False, "also log to TensorBoard (if installed)")
@@ -216,6 +219,7 @@ def make_algorithm(config: TrainConfig, rng: np.random.Generator) -> Algorithm:
         max_tilt_deg=config.max_tilt_deg,
         corridor_m=config.corridor_m,
         latch_steps=config.latch_steps,
+        min_progress_m=config.min_progress_m,
     )
     strategy = "broadcast" if config.method == "ppl" else "state_corrected"
     return PredictivePreferenceLearning(

@@ -13,7 +13,8 @@
 * ``world/predicted`` and ``world/interventions`` — with a :class:`PredictiveMonitor`,
   the novice's predicted closed-loop rollout at every step (red when it violates the
   PPL/SC-PPL takeover rule) and a marker wherever the rule fires (also a
-  ``plots/intervention`` scalar and a warning with the reason in ``events``);
+  ``plots/intervention`` scalar, a warning with the reason in ``events``, and all
+  sites at once, static, in ``world/intervention_sites``);
 * ``plots/*`` — commanded v and ω, roll, pitch, route completion; ``events`` — the
   episode's events as a text log.
 
@@ -177,6 +178,8 @@ class Recorder:
         takeover: when the monitor fires, execute the expert's action (as in PPL
             training) instead of only marking the step.
         mesh_side: terrain mesh vertices per side.
+        sensor_every: log camera and LiDAR every N-th step (file size).
+        lidar_stride: keep every N-th LiDAR ray (file size).
     """
 
     def __init__(
@@ -188,6 +191,8 @@ class Recorder:
         takeover: bool = False,
         mesh_side: int = 100,
         agent: Agent | None = None,
+        sensor_every: int = 1,
+        lidar_stride: int = 1,
     ) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -196,6 +201,7 @@ class Recorder:
         self.rec.send_recording_name(name)
         self.monitor, self.takeover, self.mesh_side = monitor, takeover, mesh_side
         self.agent = agent
+        self.sensor_every, self.lidar_stride = max(1, sensor_every), max(1, lidar_stride)
         self.expert: Any = None
         self.expert_path: np.ndarray | None = None
         self.positions: list[np.ndarray] = []
@@ -240,8 +246,11 @@ class Recorder:
         )
         sx, sy, _ = u.route.start_pose
         sz = surface_height(u.heightfield, float(u.cell_size), np.array([[sx, sy]]))[0]
-        rec.log("world/start", rr.Points3D([[sx, sy, sz + 0.3]], radii=0.4, colors=[60, 120, 255]),
-                static=True)
+        rec.log(
+            "world/start",
+            rr.Points3D([[sx, sy, sz + 0.3]], radii=0.4, colors=[60, 120, 255]),
+            static=True,
+        )
         rec.log(
             "world/robot/body",
             rr.Boxes3D(half_sizes=[JACKAL_HALF_SIZES], colors=[250, 200, 40]),
@@ -252,7 +261,9 @@ class Recorder:
             self.expert_path = np.asarray(expert.path, dtype=np.float64).reshape(-1, 3)
             rec.log(
                 "world/expert_path",
-                rr.LineStrips3D([self.expert_path + [0, 0, 0.05]], radii=0.08, colors=[255, 140, 0]),
+                rr.LineStrips3D(
+                    [self.expert_path + [0, 0, 0.05]], radii=0.08, colors=[255, 140, 0]
+                ),
                 static=True,
             )
         self._time(0)
@@ -260,10 +271,12 @@ class Recorder:
         self._pose(np.r_[np.asarray(s.position), np.asarray(s.rpy)])
         self._sensors(obs)
 
-    def _sensors(self, obs: dict) -> None:
+    def _sensors(self, obs: dict, step: int = 0) -> None:
+        if step % self.sensor_every:
+            return
         cam = np.ascontiguousarray(np.asarray(obs["camera"]).transpose(1, 2, 0))
         self.rec.log("camera", rr.Image(cam).compress(jpeg_quality=85))
-        pts = lidar_points(obs["lidar"])
+        pts = lidar_points(obs["lidar"])[:: self.lidar_stride]
         self.rec.log("world/robot/lidar", rr.Points3D(pts, radii=0.03, colors=[255, 60, 60]))
 
     def before_step(self, t: int, obs: dict, action: np.ndarray, env: Any) -> np.ndarray:
@@ -284,7 +297,7 @@ class Recorder:
         self.interventions.append(np.asarray(s.position, np.float64))
         self.rec.log(
             "world/interventions",
-            rr.Points3D(np.array(self.interventions), radii=0.25, colors=[255, 0, 0]),
+            rr.Points3D([self.interventions[-1]], radii=0.3, colors=[255, 0, 0]),
         )
         self.rec.log("events", rr.TextLog(f"intervention ({reason}) at step {t}", level="WARN"))
         if self.takeover and self.expert is not None:
@@ -296,7 +309,7 @@ class Recorder:
         self._time(t + 1)
         pose = np.asarray(info["pose"], dtype=np.float64)
         self._pose(pose)
-        self._sensors(obs)
+        self._sensors(obs, t + 1)
         rec = self.rec
         rec.log("plots/v", rr.Scalars(float(action[0])))
         rec.log("plots/omega", rr.Scalars(float(action[1])))
@@ -308,14 +321,20 @@ class Recorder:
         if event != "running":
             level = "INFO" if event in ("waypoint", "success") else "ERROR"
             rec.log("events", rr.TextLog(f"{event} at step {t + 1}", level=level))
-        if t % 5 == 0 or event not in ("running", "waypoint"):
+        if t % 20 == 0 or event not in ("running", "waypoint"):  # O(T²/20) points in all
             rec.log(
                 "world/trajectory",
                 rr.LineStrips3D([np.array(self.positions)], radii=0.06, colors=[250, 200, 40]),
             )
 
     def close(self) -> None:
-        """Flush and close the file."""
+        """Log every intervention site (static), flush and close the file."""
+        if self.interventions:
+            self.rec.log(
+                "world/intervention_sites",
+                rr.Points3D(np.array(self.interventions), radii=0.15, colors=[200, 0, 0]),
+                static=True,
+            )
         self.rec.flush()
         self.rec.disconnect()
 
@@ -330,16 +349,26 @@ def record_episode(
     takeover: bool = False,
     max_steps: int | None = None,
     name: str | None = None,
+    sensor_every: int = 1,
+    lidar_stride: int = 1,
 ) -> EpisodeTrace:
-    """Drive ``agent`` over ``route`` and write the episode to the rerun file ``out``."""
+    """Drive ``agent`` over ``route`` and write the episode to the rerun file ``out``.
+
+    ``sensor_every`` and ``lidar_stride`` thin out camera/LiDAR logging (see
+    :class:`Recorder`); the pose, commands and events are logged at every step.
+    """
     recorder = Recorder(
-        out, name=name or f"{route.name}", monitor=monitor, takeover=takeover, agent=agent
+        out,
+        name=name or f"{route.name}",
+        monitor=monitor,
+        takeover=takeover,
+        agent=agent,
+        sensor_every=sensor_every,
+        lidar_stride=lidar_stride,
     )
     try:
         trace = run_episode(agent, route, backend=backend, max_steps=max_steps, observer=recorder)
-        recorder.rec.log(
-            "events", rr.TextLog(f"episode end: {trace.final_event}", level="INFO")
-        )
+        recorder.rec.log("events", rr.TextLog(f"episode end: {trace.final_event}", level="INFO"))
     finally:
         recorder.close()
     return trace

@@ -7,7 +7,8 @@
 use parry3d::math::{Mat3, Pose, Rotation, Vector};
 
 use crate::error::{check_len, check_pose, check_range};
-use crate::raycast::{march, ray_sphere, triangle_normal};
+use crate::horizon::Horizon;
+use crate::raycast::{march_from, ray_sphere, triangle_normal};
 use crate::{Scene, SensorError, SurfaceClass};
 
 /// Sky colour at the horizon (RGB). Sky pixels are exactly
@@ -133,26 +134,28 @@ impl Camera {
         let n = self.dirs.len();
         let (r, rest) = out.split_at_mut(n);
         let (g, b) = rest.split_at_mut(n);
+        let mut horizon = Horizon::new(&scene.terrain, origin, self.config.max_range);
         for (p, d) in self.dirs.iter().enumerate() {
-            let c = self.shade(scene, origin, rot * *d);
-            r[p] = (c.x + 0.5) as u8;
-            g[p] = (c.y + 0.5) as u8;
-            b[p] = (c.z + 0.5) as u8;
+            let c = self.shade(scene, &mut horizon, origin, rot * *d);
+            // Colours are within [0, 255] by construction; the i32 step is the cheap conversion.
+            r[p] = (c.x + 0.5) as i32 as u8;
+            g[p] = (c.y + 0.5) as i32 as u8;
+            b[p] = (c.z + 0.5) as i32 as u8;
         }
         Ok(())
     }
 
     /// Colour (0–255 floats) seen along the unit world ray `origin + t·d`.
     #[inline]
-    fn shade(&self, scene: &Scene, origin: Vector, d: Vector) -> Vector {
+    fn shade(&self, scene: &Scene, horizon: &mut Horizon, origin: Vector, d: Vector) -> Vector {
         let far = self.config.max_range;
         let hf = &*scene.terrain;
         let mut t_hit = far;
         let mut surf = None;
-        if let Some(h) = march(hf, origin, d, far) {
+        let hit = horizon.start(d).and_then(|t0| march_from(hf, origin, d, t0, far, 0));
+        if let Some(h) = hit {
             t_hit = h.t;
-            let p = origin + d * h.t;
-            let base = rgb(GROUND_COLOURS[hf.surface_at(p.x, p.y) as usize]);
+            let base = rgb(GROUND_COLOURS[hf.surface()[h.nearest] as usize]);
             surf = Some((base, triangle_normal(hf, &h), AMBIENT));
         }
         for s in &scene.spheres {

@@ -121,7 +121,7 @@ impl Heightfield {
         }
         let min_height = heights.iter().copied().fold(f32::INFINITY, f32::min);
         let max_height = heights.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-        let pyramid = MinMaxPyramid::new(rows, cols, &heights, crate::raycast::EPS);
+        let pyramid = MinMaxPyramid::new(rows, cols, cell_size, &heights, crate::raycast::EPS);
         Ok(Self {
             rows,
             cols,

@@ -12,6 +12,7 @@
 pub mod camera;
 pub mod error;
 pub mod heightfield;
+mod horizon;
 pub mod imu;
 pub mod lidar;
 mod pyramid;

@@ -15,12 +15,30 @@ pub(crate) struct MinMaxPyramid {
     /// Per level: offset into `bounds`, nodes along x, nodes along y.
     info: [[usize; 3]; MAX_LEVELS],
     levels: usize,
+    /// Grid constants the marcher needs per ray, precomputed.
+    pub grid: GridConsts,
+}
+
+/// Per-grid constants of the ray marcher (grid units: 1 = one cell).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct GridConsts {
+    /// 1 / cell size (1/m).
+    pub inv_cell: f32,
+    /// World (x, y) of sample (0, 0), in metres.
+    pub min_x: f32,
+    pub min_y: f32,
+    /// Last column and row index as floats: the grid spans u ∈ [0, max_u], v ∈ [0, max_v].
+    pub max_u: f32,
+    pub max_v: f32,
+    /// Height range of the whole grid, with slack (metres).
+    pub z_lo: f32,
+    pub z_hi: f32,
 }
 
 impl MinMaxPyramid {
     /// Builds the pyramid of a row-major `rows × cols` sample grid. Bounds are
     /// widened by `slack` metres so rounding never skips a node a ray touches.
-    pub fn new(rows: usize, cols: usize, heights: &[f32], slack: f32) -> Self {
+    pub fn new(rows: usize, cols: usize, cell: f32, heights: &[f32], slack: f32) -> Self {
         let (mut cr, mut cc) = (rows - 1, cols - 1);
         let mut bounds = Vec::with_capacity(cr * cc * 4 / 3 + 64);
         for r in 0..cr {
@@ -36,10 +54,22 @@ impl MinMaxPyramid {
                 bounds.push([lo - slack, hi + slack]);
             }
         }
+        let lo = heights.iter().copied().fold(f32::INFINITY, f32::min);
+        let hi = heights.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        let grid = GridConsts {
+            inv_cell: 1.0 / cell,
+            min_x: -0.5 * cc as f32 * cell,
+            min_y: -0.5 * cr as f32 * cell,
+            max_u: cc as f32,
+            max_v: cr as f32,
+            z_lo: lo - slack,
+            z_hi: hi + slack,
+        };
         let mut p = Self {
             bounds,
             info: [[0; 3]; MAX_LEVELS],
             levels: 1,
+            grid,
         };
         p.info[0] = [0, cc, cr];
         while cc > 1 || cr > 1 {
@@ -73,6 +103,13 @@ impl MinMaxPyramid {
         (self.info[k][1], self.info[k][2])
     }
 
+    /// Level 0 (the cells) as a slice, with its columns and rows.
+    #[inline(always)]
+    pub fn cells(&self) -> (&[[f32; 2]], usize, usize) {
+        let [_, cols, rows] = self.info[0];
+        (&self.bounds[..cols * rows], cols, rows)
+    }
+
     /// `[min, max]` (with slack) of node (row `j`, col `i`) at level `k`.
     #[inline(always)]
     pub fn node(&self, k: usize, i: usize, j: usize) -> [f32; 2] {
@@ -89,7 +126,7 @@ mod tests {
     fn top_node_holds_global_bounds() {
         // 4×5 samples → 3×4 cells → 2×2 → 1×1.
         let h: Vec<f32> = (0..20).map(|i| (i as f32 * 1.7).sin()).collect();
-        let p = MinMaxPyramid::new(4, 5, &h, 0.0);
+        let p = MinMaxPyramid::new(4, 5, 1.0, &h, 0.0);
         assert_eq!(p.levels(), 3);
         assert_eq!(p.dims(1), (2, 2));
         let lo = h.iter().copied().fold(f32::INFINITY, f32::min);

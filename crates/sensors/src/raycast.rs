@@ -40,6 +40,8 @@ pub(crate) struct TerrainHit {
     pub col: usize,
     /// The triangle on the `(r + 1, c)` side of the diagonal (else the `(r, c + 1)` side).
     pub upper: bool,
+    /// Row-major index of the sample nearest to the hit (for its surface class).
+    pub nearest: usize,
 }
 
 /// Slack (metres) on height-bound tests, so a ray that just touches a bound is
@@ -165,13 +167,28 @@ const START_LEVEL: usize = 2;
 
 /// The marcher behind [`cast_ray`]: walks the pyramid, skipping every node the
 /// ray clears, and tests the triangles of each cell it cannot skip.
+#[inline]
 pub(crate) fn march(hf: &Heightfield, o: Vector, d: Vector, max_t: f32) -> Option<TerrainHit> {
-    let inv_cs = 1.0 / hf.cell_size();
-    let (du, dv, dz) = (nonzero(d.x * inv_cs), nonzero(d.y * inv_cs), d.z);
+    march_from(hf, o, d, 0.0, max_t, START_LEVEL)
+}
+
+/// [`march`] over `min_t ≤ t ≤ max_t` only, starting at pyramid level `start`
+/// (0 when `min_t` is known to be close to the hit).
+pub(crate) fn march_from(
+    hf: &Heightfield,
+    o: Vector,
+    d: Vector,
+    min_t: f32,
+    max_t: f32,
+    start: usize,
+) -> Option<TerrainHit> {
+    let pyr = hf.pyramid();
+    let g = &pyr.grid;
+    let (du, dv, dz) = (nonzero(d.x * g.inv_cell), nonzero(d.y * g.inv_cell), d.z);
     let (iu, iv) = (1.0 / du, 1.0 / dv);
     let ray = GridRay {
-        u0: (o.x - hf.min_x()) * inv_cs,
-        v0: (o.y - hf.min_y()) * inv_cs,
+        u0: (o.x - g.min_x) * g.inv_cell,
+        v0: (o.y - g.min_y) * g.inv_cell,
         z0: o.z,
         du,
         dv,
@@ -179,15 +196,14 @@ pub(crate) fn march(hf: &Heightfield, o: Vector, d: Vector, max_t: f32) -> Optio
         inv_diag: 1.0 / (du - dv),
     };
     // Clip [0, max_t] to the grid's box (slabs in u, v and z).
-    let (a, b) = (-ray.u0 * iu, ((hf.cols() - 1) as f32 - ray.u0) * iu);
-    let (mut t0, mut t1) = (fmax(0.0, fmin(a, b)), fmin(max_t, fmax(a, b)));
-    let (a, b) = (-ray.v0 * iv, ((hf.rows() - 1) as f32 - ray.v0) * iv);
+    let (a, b) = (-ray.u0 * iu, (g.max_u - ray.u0) * iu);
+    let (mut t0, mut t1) = (fmax(min_t, fmin(a, b)), fmin(max_t, fmax(a, b)));
+    let (a, b) = (-ray.v0 * iv, (g.max_v - ray.v0) * iv);
     (t0, t1) = (fmax(t0, fmin(a, b)), fmin(t1, fmax(a, b)));
-    let (zlo, zhi) = (hf.min_height() - EPS, hf.max_height() + EPS);
     if dz != 0.0 {
-        let (a, b) = ((zlo - ray.z0) / dz, (zhi - ray.z0) / dz);
+        let (a, b) = ((g.z_lo - ray.z0) / dz, (g.z_hi - ray.z0) / dz);
         (t0, t1) = (fmax(t0, fmin(a, b)), fmin(t1, fmax(a, b)));
-    } else if !(zlo..=zhi).contains(&ray.z0) {
+    } else if !(g.z_lo..=g.z_hi).contains(&ray.z0) {
         return None;
     }
     if !(t0 <= t1) {
@@ -197,19 +213,56 @@ pub(crate) fn march(hf: &Heightfield, o: Vector, d: Vector, max_t: f32) -> Optio
     let (su, sv) = (2 * pu - 1, 2 * pv - 1); // index steps, ±1
     // Node exits as `index · (size · iu) + cu`.
     let (cu, cv) = (-ray.u0 * iu, -ray.v0 * iv);
-    let pyr = hf.pyramid();
     let top = pyr.levels() - 1;
     let mut t = t0;
     let mut za = ray.z0 + dz * t;
-    let mut k = START_LEVEL.min(top);
+    let mut k = start.min(top);
     let (mut i, mut j) = {
         let (nc, nr) = pyr.dims(k);
         let size = node_size(k);
         let (u, v) = (ray.u0 + du * t, ray.v0 + dv * t);
         (node_index(u / size, du, nc), node_index(v / size, dv, nr))
     };
-    let mut calm = 0u32;
     loop {
+        if k == 0 {
+            // Cells: an incremental DDA, far cheaper per step than the general one.
+            let (cells, nc, nr) = pyr.cells();
+            let (dtu, dtv) = (iu.abs(), iv.abs());
+            let mut tu = (i + pu) as f32 * iu + cu;
+            let mut tv = (j + pv) as f32 * iv + cv;
+            loop {
+                let step_u = tu <= tv;
+                let t_exit = fmax(fmin(if step_u { tu } else { tv }, t1), t);
+                let zb = ray.z0 + dz * t_exit;
+                let [lo, hi] = cells[j as usize * nc + i as usize];
+                let overlap = fmin(za, zb) <= hi && fmax(za, zb) >= lo;
+                if overlap {
+                    if let Some(hit) = cell_hit(hf, &ray, j as usize, i as usize, t, t_exit) {
+                        return Some(hit);
+                    }
+                }
+                if t_exit >= t1 {
+                    return None;
+                }
+                (t, za) = (t_exit, zb);
+                if step_u {
+                    (i, tu) = (i + su, tu + dtu);
+                } else {
+                    (j, tv) = (j + sv, tv + dtv);
+                }
+                if i as u32 >= nc as u32 || j as u32 >= nr as u32 {
+                    return None; // also catches stepping below 0
+                }
+                // In open space, entering a new parent (moving up an axis when the
+                // new index is even, down when odd): try skipping a level up.
+                let crossed = (if step_u { i ^ pu } else { j ^ pv }) & 1 == 1;
+                if !overlap && crossed && top > 0 {
+                    (k, i, j) = (1, i >> 1, j >> 1);
+                    break;
+                }
+            }
+            continue;
+        }
         let size = node_size(k);
         // Parameters where the ray leaves node (i, j) through its u and v sides.
         let tu = (i + pu) as f32 * (size * iu) + cu;
@@ -218,27 +271,18 @@ pub(crate) fn march(hf: &Heightfield, o: Vector, d: Vector, max_t: f32) -> Optio
         let t_exit = fmax(fmin(if step_u { tu } else { tv }, t1), t);
         let zb = ray.z0 + dz * t_exit;
         let [lo, hi] = pyr.node(k, i as usize, j as usize);
-        let overlap = fmin(za, zb) <= hi && fmax(za, zb) >= lo;
-        if overlap {
-            calm = 0;
-            if k > 0 {
-                // Descend into the child holding the ray at t; on a tie, the one ahead.
-                k -= 1;
-                let half = 0.5 * size;
-                let (u, v) = (ray.u0 + du * t, ray.v0 + dv * t);
-                let (mu, mv) = ((2 * i + 1) as f32 * half, (2 * j + 1) as f32 * half);
-                let right = (u > mu) | ((u == mu) & (pu == 1));
-                let up = (v > mv) | ((v == mv) & (pv == 1));
-                let (nc, nr) = pyr.dims(k);
-                i = (2 * i + right as i32).min(nc as i32 - 1);
-                j = (2 * j + up as i32).min(nr as i32 - 1);
-                continue;
-            }
-            if let Some(hit) = cell_hit(hf, &ray, j as usize, i as usize, t, t_exit) {
-                return Some(hit);
-            }
-        } else {
-            calm += 1;
+        if fmin(za, zb) <= hi && fmax(za, zb) >= lo {
+            // Descend into the child holding the ray at t; on a tie, the one ahead.
+            k -= 1;
+            let half = 0.5 * size;
+            let (u, v) = (ray.u0 + du * t, ray.v0 + dv * t);
+            let (mu, mv) = ((2 * i + 1) as f32 * half, (2 * j + 1) as f32 * half);
+            let right = (u > mu) | ((u == mu) & (pu == 1));
+            let up = (v > mv) | ((v == mv) & (pv == 1));
+            let (nc, nr) = pyr.dims(k);
+            i = (2 * i + right as i32).min(nc as i32 - 1);
+            j = (2 * j + up as i32).min(nr as i32 - 1);
+            continue;
         }
         if t_exit >= t1 {
             return None;
@@ -248,20 +292,15 @@ pub(crate) fn march(hf: &Heightfield, o: Vector, d: Vector, max_t: f32) -> Optio
         (i, j) = (i + di, j + dj);
         let (nc, nr) = pyr.dims(k);
         if i as u32 >= nc as u32 || j as u32 >= nr as u32 {
-            return None; // also catches stepping below 0
+            return None;
         }
-        // In open space, entering a new parent: try skipping at the coarser level.
-        // Moving up an axis that happens when the new index is even, moving down when odd.
         let crossed = (if step_u { i ^ pu } else { j ^ pv }) & 1 == 1;
-        let climb = ((calm >= CALM) & crossed & (k < top)) as u32;
+        let climb = (crossed & (k < top)) as u32;
         k += climb as usize;
         i >>= climb;
         j >>= climb;
     }
 }
-
-/// Consecutive skips before the marcher tries a coarser level.
-const CALM: u32 = 3;
 
 /// Side of a level-`k` node in cells: 2^k.
 #[inline(always)]
@@ -283,11 +322,15 @@ fn cell_hit(hf: &Heightfield, ray: &GridRay, r: usize, c: usize, ta: f32, tb: f3
         let s = if fu >= fv { lower } else { upper };
         ray.z0 + ray.dz * t - s
     };
-    let hit = |t: f32, tm: f32| TerrainHit {
-        t,
-        row: r,
-        col: c,
-        upper: cv + ray.dv * tm > cu + ray.du * tm,
+    let hit = |t: f32, tm: f32| {
+        let (fu, fv) = (cu + ray.du * t, cv + ray.dv * t);
+        TerrainHit {
+            t,
+            row: r,
+            col: c,
+            upper: cv + ray.dv * tm > cu + ray.du * tm,
+            nearest: (r + (fv >= 0.5) as usize) * hf.cols() + c + (fu >= 0.5) as usize,
+        }
     };
     let (ga, gb) = (gap(ta), gap(tb));
     // Where the ray crosses the diagonal fu = fv, the surface changes triangle.

@@ -45,7 +45,7 @@ impl World {
     pub fn snapshot(&self) -> Snapshot {
         Snapshot {
             terrain: Arc::clone(&self.terrain),
-            config: self.config,
+            config: self.config.clone(),
             physics: self.physics.clone(),
             control: self.control.clone(),
             handles: self.handles,
@@ -59,7 +59,7 @@ impl World {
         if !Arc::ptr_eq(&self.terrain, &snap.terrain) {
             self.terrain = Arc::clone(&snap.terrain);
         }
-        self.config = snap.config;
+        self.config.clone_from(&snap.config);
         self.physics.clone_from(&snap.physics);
         self.control.clone_from(&snap.control);
         self.handles = snap.handles;

@@ -14,7 +14,7 @@ use std::sync::Arc;
 
 use rapier3d::math::{Pose, Rotation, Vector};
 use rapier3d::prelude::*;
-use sensors::Heightfield;
+use sensors::{Heightfield, ImuAccumulator};
 
 use crate::collider::{self, ROBOT_GROUP, TERRAIN_GROUP};
 use crate::error::{check_range, Result, SimError};
@@ -42,7 +42,7 @@ pub enum JointModel {
 
 /// Physical and detector parameters of a [`World`]. Build with `WorldConfig::default()`
 /// and struct-update syntax; [`WorldConfig::validate`] names the first bad field.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct WorldConfig {
     /// Coulomb friction of wheels, chassis and terrain (the pair uses the average, so this is
     /// the wheel–ground coefficient). Default 0.5; range [0, 10].
@@ -83,7 +83,8 @@ pub struct WorldConfig {
 
 /// Physics substeps per control step in [`WorldConfig::default`]: 4 (a 25 ms physics step,
 /// each solved in 4 rapier solver iterations). The fewest that pass every validation test in
-/// `tests/physics.rs`: at 3 the front wheels climb a 4-wheel-radius step; 4 through 12 pass.
+/// `tests/physics.rs`: at 3 the robot walks up the 5-wheel-radius wall of the step test and
+/// flips over backwards; 4 through 10 pass them all.
 pub const DEFAULT_SUBSTEPS: u32 = 4;
 
 impl Default for WorldConfig {
@@ -355,8 +356,7 @@ impl World {
         let target = robot::clamp_action(action)?;
         let n = self.config.substeps;
         let dt = self.physics.params.dt;
-        let mut gyro = Vector::ZERO;
-        let mut accel = Vector::ZERO;
+        let mut imu = ImuAccumulator::new();
         for _ in 0..n {
             let [v, omega] = self.control.limiter.advance(target, dt);
             self.set_wheel_targets(robot::wheel_speeds(v, omega));
@@ -365,11 +365,12 @@ impl World {
             let rb = &self.physics.bodies[self.handles.chassis];
             let inv = rb.rotation().inverse();
             let a = (rb.linvel() - vel_before) / dt;
-            gyro += inv * rb.angvel();
-            accel += inv * (a - gravity());
+            imu.add(
+                (inv * rb.angvel()).to_array(),
+                (inv * (a - gravity())).to_array(),
+            );
         }
-        let inv_n = 1.0 / n as f32;
-        self.control.imu_mean = ((gyro * inv_n).to_array(), (accel * inv_n).to_array());
+        self.control.imu_mean = imu.mean();
         self.control.step += 1;
 
         let state = self.state();
@@ -477,7 +478,7 @@ impl World {
             wheel_speeds,
             wheels_in_contact,
             step: self.control.step,
-            time: self.control.step as f64 * CONTROL_DT as f64,
+            time: self.control.step as f64 * 0.1,
         }
     }
 
@@ -564,6 +565,9 @@ fn start_pose(hf: &Heightfield, x: f32, y: f32, yaw: f32) -> Pose {
         let c = pose.transform_point(Vector::new(cx * sx / 2.0, cy * sy / 2.0, 0.0));
         lift = lift.max(ground(c.x, c.y) - c.z);
     }
-    pose.translation.z += lift + 0.002;
+    pose.translation.z += lift + START_GAP;
     pose
 }
+
+/// Vertical clearance (m) left under the robot's lowest point when it is placed.
+const START_GAP: f32 = 0.002;

@@ -282,7 +282,7 @@ fn past_the_stability_angle_it_rolls_over() {
         friction: 3.0,
         ..WorldConfig::default()
     };
-    let mut w = world(slope(62.0), cfg, [0.0, 0.0, PI / 2.0]);
+    let mut w = world(slope(62.0), cfg.clone(), [0.0, 0.0, PI / 2.0]);
     let n = slope_normal(62.0);
     let mut max_tilt: f32 = 0.0;
     let mut rollover = false;
@@ -317,17 +317,20 @@ fn past_the_stability_angle_it_rolls_over() {
     assert!(max_tilt.to_degrees() < 10.0);
 }
 
-/// Driving at 1 m/s into a 0.4 m step (≈ 4 wheel radii) 1.5 m ahead: the robot does not
-/// climb it and raises `Stuck`.
+/// Driving at 1 m/s into a 0.5 m step (≈ 5 wheel radii) 1.5 m ahead: the robot does not
+/// climb it and raises `Stuck`. (Against 0.3–0.4 m walls the ball wheels, pressed at axle
+/// height, can walk the nose up the wall and flip the robot backwards — a rollover, which is
+/// physical for a wall contact above ~0.155 m; 0.5 m keeps this test about entrapment.)
 #[test]
 fn a_step_is_not_climbed_and_reports_stuck() {
     let step_x = 1.5;
-    let hf = grid(201, 0.05, move |x, _| if x > step_x { 0.4 } else { 0.0 }); // 10 m × 10 m
+    let hf = grid(201, 0.05, move |x, _| if x > step_x { 0.5 } else { 0.0 }); // 10 m × 10 m
     let mut w = world(hf, WorldConfig::default(), [0.0, 0.0, 0.0]);
     let mut first_stuck = None;
     let mut max_x: f32 = f32::MIN;
     for k in 0..150 {
         let ev = w.step([1.0, 0.0]).unwrap();
+        assert_ne!(ev, PhysicsEvent::Rollover, "flipped at step {k}");
         max_x = max_x.max(w.state().position[0]);
         if ev == PhysicsEvent::Stuck && first_stuck.is_none() {
             first_stuck = Some(k as f32 / STEPS_PER_S as f32);

@@ -55,6 +55,7 @@ class Expert:
         self._leg_ends: np.ndarray | None = None
         self._track: Track | None = None
         self._costmap: CostMap | None = None
+        self._segments: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     @classmethod
     def from_map(
@@ -74,7 +75,7 @@ class Expert:
     def _set_map(self, heights: np.ndarray, cell_size: float, route: Route) -> None:
         self._heights, self._cell_size, self._route = heights, cell_size, route
         self._key = _route_key(route)
-        self._path = self._leg_ends = self._track = None
+        self._path = self._leg_ends = self._track = self._segments = None
 
     def _sync(self) -> None:
         """Follow the bound env to its current route (cheap when nothing changed)."""
@@ -114,6 +115,7 @@ class Expert:
             )
             self._track = Track.build(path, leg_ends, slope_ratio, self.config.pursuit)
             self._path, self._leg_ends = path, leg_ends
+            self._segments = _segments(path)
         return self._path
 
     @property
@@ -147,22 +149,31 @@ class Expert:
         ``(x, y, h(x, y))``, as :mod:`scppl.evaluate` does, so a robot driving exactly on
         the path scores 0 whatever its chassis height.
         """
-        path = self.plan()
+        self.plan()
+        assert self._segments is not None and self._heights is not None
         p = np.asarray(position_xyz, dtype=np.float64).reshape(3).copy()
         if on_surface:
-            assert self._heights is not None
             p[2] = surface_height(self._heights, self._cell_size, p[None, :2])[0]
-        return polyline_distance(p, path)
+        return polyline_distance(p, *self._segments)
 
 
-def polyline_distance(p: np.ndarray, path: np.ndarray) -> float:
-    """Distance from point ``p`` (D,) to the polyline ``path`` (N, D)."""
+def _segments(path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Segment starts, vectors and squared lengths of a polyline (N, D), for
+    :func:`polyline_distance`."""
     if len(path) == 1:
-        return float(np.linalg.norm(p - path[0]))
-    a, ab = path[:-1], np.diff(path, axis=0)
+        return path, np.zeros_like(path), np.ones(1)
+    ab = np.diff(path, axis=0)
     den = np.einsum("ij,ij->i", ab, ab)
-    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(den > 0, den, 1.0), 0.0, 1.0)
-    return float(np.linalg.norm(a + t[:, None] * ab - p, axis=1).min())
+    return path[:-1], ab, np.where(den > 0, den, 1.0)
+
+
+def polyline_distance(p: np.ndarray, a: np.ndarray, ab: np.ndarray, den: np.ndarray) -> float:
+    """Distance from point ``p`` (D,) to the polyline of segments ``a + t·ab``, ``t ∈ [0, 1]``
+    (``den`` = squared segment lengths, 1 where zero); see :func:`_segments`."""
+    ap = p - a
+    t = np.clip(np.einsum("ij,ij->i", ap, ab) / den, 0.0, 1.0)
+    d = ap - t[:, None] * ab
+    return float(np.sqrt(np.einsum("ij,ij->i", d, d).min()))
 
 
 def _slope_under(costmap: CostMap, path: np.ndarray) -> np.ndarray:

@@ -88,6 +88,8 @@ class Track:
         kappa: (N,) unsigned path curvature (1/m).
         slope: (N,) terrain slope under each vertex over the cost map's critical slope.
         crest: (N,) change of the path's grade angle at each vertex (rad).
+        seg: (N−1, 2) segment vectors ``xy[i+1] − xy[i]``.
+        seg_len2: (N−1,) squared segment lengths (1 where zero, to divide by).
         leg_starts: (M,) first vertex of each leg.
         leg_ends: (M,) last vertex of each leg (at its goalpoint).
     """
@@ -99,6 +101,8 @@ class Track:
     crest: np.ndarray
     leg_starts: np.ndarray
     leg_ends: np.ndarray
+    seg: np.ndarray
+    seg_len2: np.ndarray
 
     @classmethod
     def build(
@@ -114,7 +118,10 @@ class Track:
         crest = grade_change(path[:, 2], s, cfg.crest_window)
         ends = np.asarray(leg_ends, dtype=np.int64)
         starts = np.concatenate([[0], ends[:-1]]).astype(np.int64)
-        return cls(xy, s, kappa, np.asarray(slope, dtype=np.float64), crest, starts, ends)
+        d = np.diff(xy, axis=0)
+        len2 = np.einsum("ij,ij->i", d, d)
+        slope = np.asarray(slope, dtype=np.float64)
+        return cls(xy, s, kappa, slope, crest, starts, ends, d, np.where(len2 > 0, len2, 1.0))
 
 
 def path_curvature(xy: np.ndarray, s: np.ndarray, window: float) -> np.ndarray:
@@ -156,19 +163,21 @@ def project(track: Track, leg: int, p: np.ndarray) -> tuple[float, float]:
     lo, hi = int(track.leg_starts[leg]), int(track.leg_ends[leg])
     if hi <= lo:
         return float(track.s[lo]), float(np.linalg.norm(p - track.xy[lo]))
-    a = track.xy[lo:hi]
-    ab = track.xy[lo + 1 : hi + 1] - a
-    den = np.einsum("ij,ij->i", ab, ab)
-    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(den > 0, den, 1.0), 0.0, 1.0)
-    d = np.linalg.norm(a + t[:, None] * ab - p, axis=1)
-    i = int(np.argmin(d))
-    return float(track.s[lo + i] + t[i] * math.sqrt(den[i])), float(d[i])
+    ap = p - track.xy[lo:hi]
+    ab = track.seg[lo:hi]
+    t = np.einsum("ij,ij->i", ap, ab) / track.seg_len2[lo:hi]
+    np.clip(t, 0.0, 1.0, out=t)
+    e = ap - t[:, None] * ab
+    d2 = np.einsum("ij,ij->i", e, e)
+    i = int(np.argmin(d2))
+    ds = t[i] * (track.s[lo + i + 1] - track.s[lo + i])
+    return float(track.s[lo + i] + ds), math.sqrt(float(d2[i]))
 
 
-def _window_max(track: Track, values: np.ndarray, s0: float, s1: float) -> float:
-    i0, i1 = np.searchsorted(track.s, [s0, s1])
-    i1 = max(int(i1), int(i0) + 1)
-    return float(values[int(i0) : i1].max()) if i0 < len(values) else float(values[-1])
+def _window_max(values: np.ndarray, i0: int, i1: int) -> float:
+    """Max of ``values[i0 : i1]`` (at least one element, clamped to the array)."""
+    i0 = min(i0, len(values) - 1)
+    return float(values[i0 : max(i1, i0 + 1)].max())
 
 
 def pursuit_action(track: Track, state: RobotState, cfg: PursuitConfig) -> np.ndarray:
@@ -200,13 +209,7 @@ def pursuit_action(track: Track, state: RobotState, cfg: PursuitConfig) -> np.nd
     w_meas = float(state.ang_vel_body[2])
     s_p, _ = project(track, m, p)
     s_end = float(track.s[track.leg_ends[m]])
-    look = float(
-        np.clip(
-            cfg.lookahead_min + cfg.lookahead_time * abs(v_meas),
-            cfg.lookahead_min,
-            cfg.lookahead_max,
-        )
-    )
+    look = min(cfg.lookahead_min + cfg.lookahead_time * abs(v_meas), cfg.lookahead_max)
     s_t = min(s_p + look, s_end)
     target = np.array(
         [np.interp(s_t, track.s, track.xy[:, 0]), np.interp(s_t, track.s, track.xy[:, 1])]
@@ -227,12 +230,16 @@ def pursuit_action(track: Track, state: RobotState, cfg: PursuitConfig) -> np.nd
     ak = abs(kappa)
     if ak > 1e-9:
         v = min(v, math.sqrt(cfg.max_lateral_accel / ak), cfg.omega_max / ak)
-    kp = _window_max(track, track.kappa, s_p, s_p + cfg.curvature_horizon)
+    i0, i_k, i_s, i_c = np.searchsorted(
+        track.s,
+        [s_p, s_p + cfg.curvature_horizon, s_p + cfg.slope_horizon, s_p + cfg.crest_horizon],
+    ).tolist()
+    kp = _window_max(track.kappa, i0, i_k)
     if kp > 1e-9:
         v = min(v, math.sqrt(cfg.max_lateral_accel / kp))
-    slope = _window_max(track, track.slope, s_p, s_p + cfg.slope_horizon)
+    slope = _window_max(track.slope, i0, i_s)
     v = min(v, cfg.v_max * (1.0 - cfg.slope_slowdown * min(slope, 1.0)))
-    crest = _window_max(track, track.crest, s_p, s_p + cfg.crest_horizon)
+    crest = _window_max(track.crest, i0, i_c)
     v = min(v, cfg.v_max * (1.0 - cfg.crest_slowdown * crest / math.radians(cfg.crest_ref_deg)))
     tilt = max(abs(float(state.rpy[0])), -float(state.rpy[1]))  # roll, nose-up pitch
     t_ref = math.radians(cfg.tilt_ref_deg)
@@ -250,5 +257,6 @@ def _limit(v: float, w: float, v_meas: float, w_meas: float, cfg: PursuitConfig)
     v = min(max(v, v_meas - cfg.dv_max), max(v_meas, 0.0) + cfg.dv_max)
     w = min(max(w, w_meas - cfg.dw_max), w_meas + cfg.dw_max)
     w = min(max(w, -cfg.omega_max), cfg.omega_max)
-    out = np.array([v, w], dtype=np.float32)
-    return np.clip(out, ACTION_LOW, ACTION_HIGH)
+    v = min(max(v, float(ACTION_LOW[0])), float(ACTION_HIGH[0]))
+    w = min(max(w, float(ACTION_LOW[1])), float(ACTION_HIGH[1]))
+    return np.array([v, w], dtype=np.float32)
