@@ -17,7 +17,6 @@ from collections.abc import Callable
 
 import numpy as np
 import torch
-
 from scppl.algorithms.base import bc_loss
 from scppl.policy import (
     EnsemblePolicy,

@@ -247,34 +247,14 @@ def _cli_env() -> dict[str, str]:
 @pytest.mark.parametrize("method", METHODS)
 def test_cli_smoke_300_steps(method: str, tmp_path: Path) -> None:
     out = tmp_path / method
-    args = [
-        sys.executable,
-        "-m",
-        "scppl.train",
-        "--method",
-        method,
-        "--steps",
-        "300",
-        "--seed",
-        "1",
-        "--out",
-        str(out),
-        "--batch-size",
-        "32",
-        "--grad-steps",
-        "4",
-        "--update-every",
-        "50",
-        "--log-every",
-        "50",
-        "--num-threads",
-        "1",
-        "--no-progress",
-        "--env-entry-point",
-        FAST_TRAIN_ARGS["env_entry_point"],
-        "--expert-entry-point",
-        FAST_TRAIN_ARGS["expert_entry_point"],
-    ]
+    flags = (
+        f"--method {method} --steps 300 --seed 1 --batch-size 32 --grad-steps 4 "
+        "--update-every 50 --log-every 50 --num-threads 1 --no-progress "
+        f"--env-entry-point {FAST_TRAIN_ARGS['env_entry_point']} "
+        f"--expert-entry-point {FAST_TRAIN_ARGS['expert_entry_point']}"
+    )
+    # Through the real ``scppl train`` entry point (scppl.cli), in a fresh interpreter.
+    args = [sys.executable, "-m", "scppl.cli", "train", *flags.split(), "--out", str(out)]
     proc = subprocess.run(
         args, cwd=REPO, env=_cli_env(), capture_output=True, text=True, timeout=300
     )

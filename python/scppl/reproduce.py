@@ -129,11 +129,23 @@ def build_config(spec: RunSpec, runs_dir: Path) -> tuple[Any, Path, str]:
     return config, run_dir, digest
 
 
+HASH_IGNORED = frozenset({"out", "progress", "tensorboard"})
+"""TrainConfig fields that do not change what a run learns (left out of the hash)."""
+
+
 def config_hash(argv: Sequence[str], config: Any = None) -> str:
-    """First 10 hex digits of the SHA-256 of the argv and the config's fields."""
+    """First 10 hex digits of the SHA-256 of the argv and the config's fields.
+
+    Every field counts except :data:`HASH_IGNORED`, so a changed default (or a new
+    field) of ``TrainConfig`` makes a new run instead of reusing a stale one.
+    """
     fields: Any = None
     if dataclasses.is_dataclass(config) and not isinstance(config, type):
-        fields = {k: v for k, v in dataclasses.asdict(config).items() if "@OUT@" not in str(v)}
+        fields = {
+            k: v
+            for k, v in dataclasses.asdict(config).items()
+            if k not in HASH_IGNORED and "@OUT@" not in str(v)
+        }
     blob = json.dumps({"argv": list(argv), "config": fields}, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:10]
 

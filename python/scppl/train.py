@@ -189,7 +189,7 @@ def resolve(entry_point: str) -> Callable[..., Any]:
     """Import ``MODULE:ATTR`` (dotted attribute allowed)."""
     module, _, attr = entry_point.partition(":")
     if not attr:
-        raise ValueError(f"entry point must look like MODULE:CALLABLE, got {entry_point!r}")
+        raise ConfigError(f"entry point must look like MODULE:CALLABLE, got {entry_point!r}")
     obj: Any = importlib.import_module(module)
     for part in attr.split("."):
         obj = getattr(obj, part)
@@ -265,13 +265,15 @@ class Trainer:
             "ep_expert": 0,
             "prev_expert": False,
             "grad_updates": 0,
+            "log_step": 0,
+            "log_expert": 0,
             "outcomes": dict.fromkeys(OUTCOMES, 0),
             "episodes": [],
         }
         self.last_losses: dict[str, float] = {}
         self.wall_before = 0.0
         self.t_start = time.perf_counter()
-        self.window = (0, self.t_start, 0)  # (step, time, expert steps) at last log row
+        self.rate_mark = (0, self.t_start)  # (step, time) of the last log row, for steps/s
         self.tb: Any = None
 
     # -- episodes --------------------------------------------------------------------------
@@ -309,7 +311,9 @@ class Trainer:
                 "event": event,
                 "steps": self.c["ep_steps"],
                 "expert_share": self.c["ep_expert"] / self.c["ep_steps"],
-                "route_completion": float(info.get("route_completion", float("nan"))),
+                "route_completion": (
+                    float(info["route_completion"]) if "route_completion" in info else None
+                ),
             }
         )
         self.episode += 1
@@ -392,7 +396,7 @@ class Trainer:
         saved, now = meta["config"], self.config.to_dict()
         diff = sorted(k for k in now if k not in RESUME_MUTABLE and saved.get(k) != now[k])
         if diff:
-            raise ValueError(f"cannot resume {self.run_dir}: config differs in {diff}")
+            raise ConfigError(f"cannot resume {self.run_dir}: config differs in {diff}")
         self.step, self.episode = int(meta["step"]), int(meta["episode"])
         self.episode_active = bool(meta["episode_active"])
         self.c = meta["counters"]
@@ -417,7 +421,7 @@ class Trainer:
         self.sw.totals.update(meta["timers"])
         self.last_losses = meta["last_losses"]
         self.wall_before, self.t_start = float(meta["wall_time_s"]), time.perf_counter()
-        self.window = (self.step, self.t_start, self.c["expert_steps"])
+        self.rate_mark = (self.step, self.t_start)
 
     # -- logging ---------------------------------------------------------------------------
     def csv_columns(self) -> list[str]:
@@ -450,15 +454,17 @@ class Trainer:
     def log_row(self) -> dict[str, Any]:
         """Append one row to ``metrics.csv`` (and TensorBoard); returns it."""
         now = time.perf_counter()
-        s0, t0, e0 = self.window
-        steps = max(self.step - s0, 1)
+        s0, t0 = self.rate_mark
+        window = max(self.step - self.c["log_step"], 1)
         row = {
             "step": self.step,
             "episode": self.episode,
             "wall_time_s": round(self.wall_time(), 3),
             "steps_per_s": round((self.step - s0) / max(now - t0, 1e-9), 2),
             "expert_share": round(self.c["expert_steps"] / max(self.step, 1), 4),
-            "window_expert_share": round((self.c["expert_steps"] - e0) / steps, 4),
+            "window_expert_share": round(
+                (self.c["expert_steps"] - self.c["log_expert"]) / window, 4
+            ),
             "interventions": self.c["interventions"],
             **self.c["outcomes"],
             "grad_updates": self.c["grad_updates"],
@@ -471,7 +477,8 @@ class Trainer:
             for k, v in row.items():
                 if k != "step" and isinstance(v, int | float):
                     self.tb.add_scalar(k, v, self.step)
-        self.window = (self.step, now, self.c["expert_steps"])
+        self.rate_mark = (self.step, now)
+        self.c.update(log_step=self.step, log_expert=self.c["expert_steps"])
         return row
 
     def summary(self) -> dict[str, Any]:

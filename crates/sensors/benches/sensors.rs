@@ -28,9 +28,15 @@ fn poses(scene: &Scene) -> Vec<Pose> {
 }
 
 fn scene() -> Scene {
-    let goal = |x: f32, y: f32| Sphere { center: Vector::new(x, y, 1.5), radius: 0.5 };
-    Scene::new(Arc::new(common::bumpy(256, 100.0 / 255.0)))
-        .with_spheres(vec![goal(10.0, 5.0), goal(-20.0, 12.0), goal(3.0, -25.0)])
+    let goal = |x: f32, y: f32| Sphere {
+        center: Vector::new(x, y, 1.5),
+        radius: 0.5,
+    };
+    Scene::new(Arc::new(common::bumpy(256, 100.0 / 255.0))).with_spheres(vec![
+        goal(10.0, 5.0),
+        goal(-20.0, 12.0),
+        goal(3.0, -25.0),
+    ])
 }
 
 fn bench(c: &mut Criterion) {
@@ -68,7 +74,12 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             let s = *next() * cfg.mount;
             for d in &beams {
-                black_box(cast_ray(&scene.terrain, s.translation, s.rotation * *d, 30.0));
+                black_box(cast_ray(
+                    &scene.terrain,
+                    s.translation,
+                    s.rotation * *d,
+                    30.0,
+                ));
             }
         })
     });

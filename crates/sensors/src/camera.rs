@@ -9,7 +9,7 @@ use parry3d::math::{Mat3, Pose, Rotation, Vector};
 use crate::error::{check_len, check_pose, check_range};
 use crate::horizon::Horizon;
 use crate::raycast::{march_from, ray_sphere, triangle_normal};
-use crate::{Scene, SensorError, SurfaceClass};
+use crate::{Scene, SensorError, Sphere, SurfaceClass};
 
 /// Sky colour at the horizon (RGB). Sky pixels are exactly
 /// `SKY_HORIZON + (SKY_ZENITH − SKY_HORIZON) · s`, rounded, with `s` = the world
@@ -81,7 +81,13 @@ impl CameraConfig {
             }
         }
         check_range("camera.hfov", self.hfov, 1e-3, 3.1, "[0.001, 3.1] rad")?;
-        check_range("camera.max_range", self.max_range, 1e-2, 1e4, "[0.01, 10000] m")?;
+        check_range(
+            "camera.max_range",
+            self.max_range,
+            1e-2,
+            1e4,
+            "[0.01, 10000] m",
+        )?;
         check_pose("camera.mount", &self.mount)
     }
 }
@@ -125,7 +131,12 @@ impl Camera {
     ///
     /// Writes RGB uint8 channel-first, `out[ch·H·W + row·W + col]`, row 0 at the
     /// top; `out.len()` must be [`Camera::buffer_len`]. Allocates nothing.
-    pub fn render(&self, scene: &Scene, body_pose: &Pose, out: &mut [u8]) -> Result<(), SensorError> {
+    pub fn render(
+        &self,
+        scene: &Scene,
+        body_pose: &Pose,
+        out: &mut [u8],
+    ) -> Result<(), SensorError> {
         check_len("camera", self.buffer_len(), out.len())?;
         check_pose("body_pose", body_pose)?;
         let cam = *body_pose * self.config.mount;
@@ -135,8 +146,9 @@ impl Camera {
         let (r, rest) = out.split_at_mut(n);
         let (g, b) = rest.split_at_mut(n);
         let mut horizon = Horizon::new(&scene.terrain, origin, self.config.max_range);
+        let goals = Goals::new(&scene.spheres, origin, self.config.max_range);
         for (p, d) in self.dirs.iter().enumerate() {
-            let c = self.shade(scene, &mut horizon, origin, rot * *d);
+            let c = self.shade(scene, &mut horizon, &goals, origin, rot * *d);
             // Colours are within [0, 255] by construction; the i32 step is the cheap conversion.
             r[p] = (c.x + 0.5) as i32 as u8;
             g[p] = (c.y + 0.5) as i32 as u8;
@@ -147,23 +159,29 @@ impl Camera {
 
     /// Colour (0–255 floats) seen along the unit world ray `origin + t·d`.
     #[inline]
-    fn shade(&self, scene: &Scene, horizon: &mut Horizon, origin: Vector, d: Vector) -> Vector {
+    fn shade(
+        &self,
+        scene: &Scene,
+        horizon: &mut Horizon,
+        goals: &Goals,
+        origin: Vector,
+        d: Vector,
+    ) -> Vector {
         let far = self.config.max_range;
         let hf = &*scene.terrain;
         let mut t_hit = far;
         let mut surf = None;
-        let hit = horizon.start(d).and_then(|t0| march_from(hf, origin, d, t0, far, 0));
+        let hit = horizon
+            .start(d)
+            .and_then(|t0| march_from::<false>(hf, origin, d, t0, far));
         if let Some(h) = hit {
             t_hit = h.t;
             let base = rgb(GROUND_COLOURS[hf.surface()[h.nearest] as usize]);
             surf = Some((base, triangle_normal(hf, &h), AMBIENT));
         }
-        for s in &scene.spheres {
-            if let Some(t) = ray_sphere(origin, d, s, t_hit) {
-                t_hit = t;
-                let normal = (origin + d * t - s.center) / s.radius;
-                surf = Some((rgb(GOAL_COLOUR), normal, GOAL_AMBIENT));
-            }
+        if let Some((t, normal)) = goals.hit(origin, d, t_hit) {
+            t_hit = t;
+            surf = Some((rgb(GOAL_COLOUR), normal, GOAL_AMBIENT));
         }
         let sky = sky_colour(d.z);
         match surf {
@@ -174,6 +192,63 @@ impl Camera {
                 lit + (sky - lit) * fog
             }
         }
+    }
+}
+
+/// Goal spheres that can show in a frame, with the per-frame half of the ray
+/// test done once (the first [`Goals::CAP`]; any beyond take the general test).
+struct Goals<'a> {
+    /// (origin − centre, |origin − centre|² − r², centre, 1 / r) per sphere kept.
+    near: [(Vector, f32, Vector, f32); Goals::CAP],
+    len: usize,
+    rest: &'a [Sphere],
+}
+
+impl<'a> Goals<'a> {
+    const CAP: usize = 16;
+
+    fn new(spheres: &'a [Sphere], origin: Vector, far: f32) -> Self {
+        let (first, rest) = spheres.split_at(spheres.len().min(Self::CAP));
+        let mut g = Self {
+            near: [(Vector::ZERO, 0.0, Vector::ZERO, 0.0); Self::CAP],
+            len: 0,
+            rest,
+        };
+        for s in first {
+            let oc = origin - s.center;
+            let c = oc.dot(oc) - s.radius * s.radius;
+            // Rays from inside never hit; spheres beyond the far plane never show.
+            if c >= 0.0 && oc.length() - s.radius <= far {
+                g.near[g.len] = (oc, c, s.center, 1.0 / s.radius);
+                g.len += 1;
+            }
+        }
+        g
+    }
+
+    /// Nearest sphere hit of the unit ray before `t_max`: (t, outward normal).
+    #[inline]
+    fn hit(&self, origin: Vector, d: Vector, t_max: f32) -> Option<(f32, Vector)> {
+        let mut best = None;
+        let mut t_max = t_max;
+        for &(oc, c, center, inv_r) in &self.near[..self.len] {
+            let b = oc.dot(d);
+            let disc = b * b - c;
+            if b < 0.0 && disc >= 0.0 {
+                let t = -b - disc.sqrt();
+                if t < t_max {
+                    t_max = t;
+                    best = Some((t, (origin + d * t - center) * inv_r));
+                }
+            }
+        }
+        for s in self.rest {
+            if let Some(t) = ray_sphere(origin, d, s, t_max) {
+                t_max = t;
+                best = Some((t, (origin + d * t - s.center) / s.radius));
+            }
+        }
+        best
     }
 }
 

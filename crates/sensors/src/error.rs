@@ -34,21 +34,35 @@ pub enum SensorError {
 }
 
 /// Errors unless `buf_len == expected`.
-pub(crate) fn check_len(what: &'static str, expected: usize, got: usize) -> Result<(), SensorError> {
+pub(crate) fn check_len(
+    what: &'static str,
+    expected: usize,
+    got: usize,
+) -> Result<(), SensorError> {
     if got == expected {
         Ok(())
     } else {
-        Err(SensorError::BufferLength { what, expected, got })
+        Err(SensorError::BufferLength {
+            what,
+            expected,
+            got,
+        })
     }
 }
 
 /// Errors unless the pose's translation and rotation are finite and the rotation is unit length.
-pub(crate) fn check_pose(what: &'static str, pose: &parry3d::math::Pose) -> Result<(), SensorError> {
+pub(crate) fn check_pose(
+    what: &'static str,
+    pose: &parry3d::math::Pose,
+) -> Result<(), SensorError> {
     let q = pose.rotation;
     if pose.is_finite() && (q.length() - 1.0).abs() < 1e-3 {
         Ok(())
     } else {
-        Err(SensorError::NonFinite { what, value: format!("{pose:?}") })
+        Err(SensorError::NonFinite {
+            what,
+            value: format!("{pose:?}"),
+        })
     }
 }
 
@@ -63,6 +77,10 @@ pub(crate) fn check_range(
     if value.is_finite() && (lo..=hi).contains(&value) {
         Ok(())
     } else {
-        Err(SensorError::InvalidConfig { field, value: value.to_string(), allowed })
+        Err(SensorError::InvalidConfig {
+            field,
+            value: value.to_string(),
+            allowed,
+        })
     }
 }

@@ -135,7 +135,12 @@ impl Heightfield {
     }
 
     /// A flat grid at height `z` (handy for tests).
-    pub fn flat(rows: usize, cols: usize, cell_size: f32, z: f32) -> Result<Self, HeightfieldError> {
+    pub fn flat(
+        rows: usize,
+        cols: usize,
+        cell_size: f32,
+        z: f32,
+    ) -> Result<Self, HeightfieldError> {
         Self::new(rows, cols, cell_size, vec![z; rows * cols])
     }
 
@@ -222,7 +227,10 @@ impl Heightfield {
 
     /// Continuous (col, row) coordinates of a world point.
     pub fn grid_coords(&self, x: f32, y: f32) -> (f32, f32) {
-        ((x - self.min_x()) / self.cell_size, (y - self.min_y()) / self.cell_size)
+        (
+            (x - self.min_x()) / self.cell_size,
+            (y - self.min_y()) / self.cell_size,
+        )
     }
 
     /// Cell (row, col) holding (x, y) and the fractions inside it, clamped to the grid.

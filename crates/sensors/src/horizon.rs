@@ -16,9 +16,9 @@ use crate::Heightfield;
 /// Azimuth wedges over the full circle (a multiple of 4, so no wedge straddles an axis).
 const WEDGES: usize = 256;
 /// Distance rings out to the range.
-const RINGS: usize = 24;
+const RINGS: usize = 18;
 /// Growth of ring radii: each ring is 25 % farther out than the last.
-const RING_GROWTH: f32 = 1.25;
+const RING_GROWTH: f32 = 1.35;
 
 /// Lazily filled sector bounds for one origin; lives on the caller's stack.
 pub(crate) struct Horizon<'a> {
@@ -41,7 +41,13 @@ impl<'a> Horizon<'a> {
             *e = s;
             s /= RING_GROWTH;
         }
-        Self { hf, origin, edge, slope: [[0.0; RINGS]; WEDGES], done: [false; WEDGES] }
+        Self {
+            hf,
+            origin,
+            edge,
+            slope: [[0.0; RINGS]; WEDGES],
+            done: [false; WEDGES],
+        }
     }
 
     /// Smallest `t` at which the unit ray `origin + t·d` can meet the terrain, or
@@ -58,7 +64,7 @@ impl<'a> Horizon<'a> {
         }
         let m = d.z / horiz;
         let bound = &self.slope[w];
-        if !(bound[RINGS - 1] >= m) {
+        if bound[RINGS - 1] < m {
             return None;
         }
         // The bounds are running maxima, so the first ring reaching m is a binary search.
@@ -89,7 +95,13 @@ impl<'a> Horizon<'a> {
             for c in &corners[1..] {
                 (lo, hi) = (lo.min(*c), hi.max(*c));
             }
-            let h = max_height_in(self.hf, self.origin.x + lo.x, self.origin.x + hi.x, self.origin.y + lo.y, self.origin.y + hi.y);
+            let h = max_height_in(
+                self.hf,
+                self.origin.x + lo.x,
+                self.origin.x + hi.x,
+                self.origin.y + lo.y,
+                self.origin.y + hi.y,
+            );
             let dz = h - z0;
             let bound = if dz >= 0.0 {
                 if s0 > 0.0 {
@@ -175,15 +187,64 @@ mod tests {
             assert!(q > last, "not monotone at {a}");
             last = q;
             let u = unit_of(q);
-            assert!((u.x - a.cos()).abs() < 1e-5 && (u.y - a.sin()).abs() < 1e-5, "{a}: {u:?}");
+            assert!(
+                (u.x - a.cos()).abs() < 1e-5 && (u.y - a.sin()).abs() < 1e-5,
+                "{a}: {u:?}"
+            );
         }
     }
 
     #[test]
+    fn starting_at_the_bound_changes_no_hit() {
+        // Bumpy 200 × 200 grid at 0.4 m; rays from three viewpoints in all directions.
+        let n = 200;
+        let h = (0..n * n)
+            .map(|i| {
+                let (x, y) = ((i % n) as f32 * 0.4 - 40.0, (i / n) as f32 * 0.4 - 40.0);
+                2.0 * (0.11 * x).sin() * (0.08 * y).cos() + 0.3 * (0.9 * x + 1.3 * y).sin()
+            })
+            .collect();
+        let hf = Heightfield::new(n, n, 0.4, h).unwrap();
+        let mut skipped = 0;
+        for (x, y) in [(0.0, 0.0), (-25.0, 13.0), (30.0, -31.0)] {
+            let origin = Vector::new(x, y, hf.height_at(x, y) + 0.4);
+            let mut hz = Horizon::new(&hf, origin, 60.0);
+            for k in 0..4000 {
+                let (az, el) = (
+                    k as f32 * 0.0157,
+                    ((k * 7919) % 1000) as f32 / 1000.0 * 1.2 - 0.8,
+                );
+                let d = Vector::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
+                let exact = crate::raycast::cast_ray(&hf, origin, d, 60.0);
+                let fast = hz
+                    .start(d)
+                    .inspect(|&t0| skipped += (t0 > 0.0) as usize)
+                    .and_then(|t0| crate::raycast::march_from::<false>(&hf, origin, d, t0, 60.0))
+                    .map(|h| h.t);
+                match (exact, fast) {
+                    (Some(a), Some(b)) => assert!((a - b).abs() < 1e-4, "{k}: {a} vs {b}"),
+                    (None, None) => {}
+                    _ => panic!("ray {k} from {origin:?}: exact {exact:?}, bounded {fast:?}"),
+                }
+            }
+        }
+        assert!(
+            skipped > 3000,
+            "the bound should let most rays start late ({skipped})"
+        );
+    }
+
+    #[test]
     fn box_maximum_covers_every_sample_inside() {
-        let h: Vec<f32> = (0..50 * 40).map(|i| ((i * 37 % 101) as f32).sin()).collect();
+        let h: Vec<f32> = (0..50 * 40)
+            .map(|i| ((i * 37 % 101) as f32).sin())
+            .collect();
         let hf = Heightfield::new(40, 50, 0.5, h).unwrap();
-        for (x0, x1, y0, y1) in [(-3.0, 2.0, -1.0, 4.0), (0.1, 0.2, 0.1, 0.2), (-20.0, 20.0, -9.0, 9.0)] {
+        for (x0, x1, y0, y1) in [
+            (-3.0, 2.0, -1.0, 4.0),
+            (0.1, 0.2, 0.1, 0.2),
+            (-20.0, 20.0, -9.0, 9.0),
+        ] {
             let bound = max_height_in(&hf, x0, x1, y0, y1);
             for r in 0..40 {
                 for c in 0..50 {
@@ -194,6 +255,9 @@ mod tests {
                 }
             }
         }
-        assert_eq!(max_height_in(&hf, 100.0, 101.0, 0.0, 1.0), f32::NEG_INFINITY);
+        assert_eq!(
+            max_height_in(&hf, 100.0, 101.0, 0.0, 1.0),
+            f32::NEG_INFINITY
+        );
     }
 }

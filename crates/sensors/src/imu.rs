@@ -22,7 +22,10 @@ impl Imu {
     /// An IMU with noise σ = `noise_std` (0 = exact readings), seeded with `seed`.
     pub fn new(noise_std: f32, seed: u64) -> Result<Self, SensorError> {
         check_range("imu.noise_std", noise_std, 0.0, 1e3, "[0, 1000]")?;
-        Ok(Self { noise_std, rng: ChaCha8Rng::seed_from_u64(seed) })
+        Ok(Self {
+            noise_std,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        })
     }
 
     /// The noise standard deviation.
@@ -43,7 +46,11 @@ impl Imu {
     /// One reading from the period's mean body-frame angular velocity (rad/s) and
     /// specific force (m/s², +9.81 on z at rest): `[ωx, ωy, ωz, ax, ay, az]`.
     /// With σ = 0 the means come back unchanged and the generator is not advanced.
-    pub fn read(&mut self, mean_gyro_body: [f32; 3], mean_specific_force_body: [f32; 3]) -> [f32; 6] {
+    pub fn read(
+        &mut self,
+        mean_gyro_body: [f32; 3],
+        mean_specific_force_body: [f32; 3],
+    ) -> [f32; 6] {
         let [gx, gy, gz] = mean_gyro_body;
         let [ax, ay, az] = mean_specific_force_body;
         let mut out = [gx, gy, gz, ax, ay, az];
@@ -72,7 +79,11 @@ impl ImuAccumulator {
 
     /// Adds one substep's body-frame angular velocity (rad/s) and specific force (m/s²).
     pub fn add(&mut self, gyro_body: [f32; 3], specific_force_body: [f32; 3]) {
-        for (s, v) in self.sum.iter_mut().zip(gyro_body.iter().chain(&specific_force_body)) {
+        for (s, v) in self
+            .sum
+            .iter_mut()
+            .zip(gyro_body.iter().chain(&specific_force_body))
+        {
             *s += f64::from(*v);
         }
         self.count += 1;

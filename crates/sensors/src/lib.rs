@@ -9,6 +9,8 @@
 //! All three sensors cast rays with [`cast_ray`], an exact marcher over parry's
 //! triangulation of the [`Heightfield`] that skips empty space with a min/max pyramid.
 
+#![warn(missing_docs)]
+
 pub mod camera;
 pub mod error;
 pub mod heightfield;

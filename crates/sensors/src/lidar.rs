@@ -48,8 +48,20 @@ impl LidarConfig {
                 allowed: "2..=100000",
             });
         }
-        check_range("lidar.fov", self.fov, 1e-6, std::f32::consts::TAU, "(0, 2π] rad")?;
-        check_range("lidar.max_range", self.max_range, 1e-3, 1e4, "[0.001, 10000] m")?;
+        check_range(
+            "lidar.fov",
+            self.fov,
+            1e-6,
+            std::f32::consts::TAU,
+            "(0, 2π] rad",
+        )?;
+        check_range(
+            "lidar.max_range",
+            self.max_range,
+            1e-3,
+            1e4,
+            "[0.001, 10000] m",
+        )?;
         check_range("lidar.noise_std", self.noise_std, 0.0, 1e3, "[0, 1000] m")?;
         check_pose("lidar.mount", &self.mount)
     }
@@ -81,7 +93,11 @@ impl Lidar {
                 Vector::new(c, s, 0.0)
             })
             .collect();
-        Ok(Self { config, dirs, rng: ChaCha8Rng::seed_from_u64(seed) })
+        Ok(Self {
+            config,
+            dirs,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        })
     }
 
     /// The configuration this LiDAR was built with.
@@ -104,7 +120,12 @@ impl Lidar {
     /// Writes range / max_range in [0, 1] per beam into `out` (`out.len() == rays`),
     /// 1.0 where nothing is hit within `max_range`. Beams tilt with the robot.
     /// Goal spheres are markers, not obstacles, and are not seen.
-    pub fn scan(&mut self, scene: &Scene, body_pose: &Pose, out: &mut [f32]) -> Result<(), SensorError> {
+    pub fn scan(
+        &mut self,
+        scene: &Scene,
+        body_pose: &Pose,
+        out: &mut [f32],
+    ) -> Result<(), SensorError> {
         check_len("lidar", self.config.rays, out.len())?;
         check_pose("body_pose", body_pose)?;
         let sensor = *body_pose * self.config.mount;

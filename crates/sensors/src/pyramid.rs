@@ -76,7 +76,8 @@ impl MinMaxPyramid {
             let (below, bc, br) = (p.info[p.levels - 1][0], cc, cr);
             (cc, cr) = (cc.div_ceil(2), cr.div_ceil(2));
             let start = p.bounds.len();
-            p.bounds.resize(start + cc * cr, [f32::INFINITY, f32::NEG_INFINITY]);
+            p.bounds
+                .resize(start + cc * cr, [f32::INFINITY, f32::NEG_INFINITY]);
             for r in 0..br {
                 for c in 0..bc {
                     let [lo, hi] = p.bounds[below + r * bc + c];
@@ -134,7 +135,10 @@ mod tests {
         assert_eq!(p.node(2, 0, 0), [lo, hi]);
         // Cell (row 1, col 2) spans samples rows 1–2, cols 2–3.
         let four = [h[7], h[8], h[12], h[13]];
-        assert_eq!(p.node(0, 2, 1)[1], four.iter().copied().fold(f32::NEG_INFINITY, f32::max));
+        assert_eq!(
+            p.node(0, 2, 1)[1],
+            four.iter().copied().fold(f32::NEG_INFINITY, f32::max)
+        );
         // Node (row 0, col 1) of level 1 covers cells rows 0–1, cols 2–3.
         let mut hi = f32::NEG_INFINITY;
         for r in 0..2 {

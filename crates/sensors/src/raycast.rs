@@ -71,7 +71,11 @@ pub fn cast_scene(scene: &Scene, origin: Vector, dir: Vector, max_t: f32) -> Opt
         let limit = best.map_or(max_t, |b| b.t);
         if let Some(t) = ray_sphere(origin, dir, s, limit) {
             let normal = (origin + dir * t - s.center) / s.radius;
-            best = Some(Hit { t, normal, kind: HitKind::Sphere(i) });
+            best = Some(Hit {
+                t,
+                normal,
+                kind: HitKind::Sphere(i),
+            });
         }
     }
     best
@@ -97,7 +101,11 @@ pub(crate) fn ray_sphere(o: Vector, d: Vector, s: &Sphere, max_t: f32) -> Option
 /// Upward unit normal of the triangle a terrain hit lies on.
 pub(crate) fn triangle_normal(hf: &Heightfield, hit: &TerrainHit) -> Vector {
     let [h00, h01, h10, h11] = corners(hf, hit.row, hit.col);
-    let (a, b) = if hit.upper { (h11 - h10, h10 - h00) } else { (h01 - h00, h11 - h01) };
+    let (a, b) = if hit.upper {
+        (h11 - h10, h10 - h00)
+    } else {
+        (h01 - h00, h11 - h01)
+    };
     Vector::new(-a, -b, hf.cell_size()).normalize()
 }
 
@@ -157,7 +165,11 @@ fn nonzero(d: f32) -> f32 {
 #[inline(always)]
 fn node_index(x: f32, d: f32, n: usize) -> i32 {
     let f = x.max(0.0) as i32; // floor, as x ≥ 0
-    let f = if d < 0.0 && f as f32 == x { (f - 1).max(0) } else { f };
+    let f = if d < 0.0 && f as f32 == x {
+        (f - 1).max(0)
+    } else {
+        f
+    };
     f.min(n as i32 - 1)
 }
 
@@ -169,18 +181,18 @@ const START_LEVEL: usize = 2;
 /// ray clears, and tests the triangles of each cell it cannot skip.
 #[inline]
 pub(crate) fn march(hf: &Heightfield, o: Vector, d: Vector, max_t: f32) -> Option<TerrainHit> {
-    march_from(hf, o, d, 0.0, max_t, START_LEVEL)
+    march_from::<true>(hf, o, d, 0.0, max_t)
 }
 
-/// [`march`] over `min_t ≤ t ≤ max_t` only, starting at pyramid level `start`
-/// (0 when `min_t` is known to be close to the hit).
-pub(crate) fn march_from(
+/// [`march`] over `min_t ≤ t ≤ max_t` only. Without `SKIP` it walks the cells
+/// one by one, never climbing the pyramid: cheapest when `min_t` is known to be
+/// close to the hit.
+pub(crate) fn march_from<const SKIP: bool>(
     hf: &Heightfield,
     o: Vector,
     d: Vector,
     min_t: f32,
     max_t: f32,
-    start: usize,
 ) -> Option<TerrainHit> {
     let pyr = hf.pyramid();
     let g = &pyr.grid;
@@ -206,17 +218,17 @@ pub(crate) fn march_from(
     } else if !(g.z_lo..=g.z_hi).contains(&ray.z0) {
         return None;
     }
-    if !(t0 <= t1) {
+    if t0.is_nan() || t1.is_nan() || t0 > t1 {
         return None; // empty, or NaN input
     }
     let (pu, pv) = ((du > 0.0) as i32, (dv > 0.0) as i32);
     let (su, sv) = (2 * pu - 1, 2 * pv - 1); // index steps, ±1
-    // Node exits as `index · (size · iu) + cu`.
+                                             // Node exits as `index · (size · iu) + cu`.
     let (cu, cv) = (-ray.u0 * iu, -ray.v0 * iv);
-    let top = pyr.levels() - 1;
+    let top = if SKIP { pyr.levels() - 1 } else { 0 };
     let mut t = t0;
     let mut za = ray.z0 + dz * t;
-    let mut k = start.min(top);
+    let mut k = START_LEVEL.min(top);
     let (mut i, mut j) = {
         let (nc, nr) = pyr.dims(k);
         let size = node_size(k);
@@ -310,7 +322,14 @@ fn node_size(k: usize) -> f32 {
 
 /// First zero of the gap `g` on the ray piece `[ta, tb]` inside cell (r, c).
 #[inline(always)]
-fn cell_hit(hf: &Heightfield, ray: &GridRay, r: usize, c: usize, ta: f32, tb: f32) -> Option<TerrainHit> {
+fn cell_hit(
+    hf: &Heightfield,
+    ray: &GridRay,
+    r: usize,
+    c: usize,
+    ta: f32,
+    tb: f32,
+) -> Option<TerrainHit> {
     let [h00, h01, h10, h11] = corners(hf, r, c);
     // Ray origin in the cell's local (fu, fv) coordinates.
     let (cu, cv) = (ray.u0 - c as f32, ray.v0 - r as f32);

@@ -31,7 +31,10 @@ pub struct Scene {
 impl Scene {
     /// A scene with this terrain and no spheres.
     pub fn new(terrain: Arc<Heightfield>) -> Self {
-        Self { terrain, spheres: Vec::new() }
+        Self {
+            terrain,
+            spheres: Vec::new(),
+        }
     }
 
     /// The same scene with these spheres.

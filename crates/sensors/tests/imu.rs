@@ -11,8 +11,14 @@ fn readings(sigma: f32, seed: u64) -> Vec<[f32; 6]> {
 
 #[test]
 fn same_seed_gives_same_noisy_readings() {
-    assert_eq!(readings(DEFAULT_IMU_NOISE_STD, 9), readings(DEFAULT_IMU_NOISE_STD, 9));
-    assert_ne!(readings(DEFAULT_IMU_NOISE_STD, 9), readings(DEFAULT_IMU_NOISE_STD, 10));
+    assert_eq!(
+        readings(DEFAULT_IMU_NOISE_STD, 9),
+        readings(DEFAULT_IMU_NOISE_STD, 9)
+    );
+    assert_ne!(
+        readings(DEFAULT_IMU_NOISE_STD, 9),
+        readings(DEFAULT_IMU_NOISE_STD, 10)
+    );
 }
 
 #[test]
@@ -60,6 +66,12 @@ fn accumulator_averages_substeps() {
 
 #[test]
 fn negative_sigma_is_an_error() {
-    assert!(matches!(Imu::new(-1.0, 0), Err(SensorError::InvalidConfig { field: "imu.noise_std", .. })));
+    assert!(matches!(
+        Imu::new(-1.0, 0),
+        Err(SensorError::InvalidConfig {
+            field: "imu.noise_std",
+            ..
+        })
+    ));
     assert!(Imu::new(f32::NAN, 0).is_err());
 }

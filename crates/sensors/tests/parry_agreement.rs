@@ -54,7 +54,10 @@ fn ten_thousand_random_rays_agree_with_parry_within_0_1_mm() {
             (Some(a), Some(b)) => {
                 hits += 1;
                 worst = worst.max((a - b).abs());
-                assert!((a - b).abs() < 1e-4, "ray {k}: ours {a} parry {b} o={o:?} d={d:?}");
+                assert!(
+                    (a - b).abs() < 1e-4,
+                    "ray {k}: ours {a} parry {b} o={o:?} d={d:?}"
+                );
             }
             (None, None) => {}
             _ => panic!("ray {k}: ours {ours:?} parry {theirs:?} o={o:?} d={d:?}"),

@@ -183,7 +183,8 @@ impl Sim {
             });
         }
         for g in &goals {
-            if !(g[0].is_finite() && g[1].is_finite()) || !terrain.contains(g[0], g[1]) {
+            let on_terrain = g[0].is_finite() && g[1].is_finite() && terrain.contains(g[0], g[1]);
+            if !on_terrain {
                 return Err(SimError::OffTerrain {
                     what: "goalpoint",
                     x: g[0],

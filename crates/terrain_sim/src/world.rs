@@ -360,14 +360,19 @@ impl World {
         for _ in 0..n {
             let [v, omega] = self.control.limiter.advance(target, dt);
             self.set_wheel_targets(robot::wheel_speeds(v, omega));
-            let vel_before = self.physics.bodies[self.handles.chassis].linvel();
+            let before = &self.physics.bodies[self.handles.chassis];
+            let (vel_before, rot_before) = (before.linvel(), *before.rotation());
             self.physics_step();
             let rb = &self.physics.bodies[self.handles.chassis];
-            let inv = rb.rotation().inverse();
+            let rot = *rb.rotation();
+            // Gyro: the rotation the chassis actually made over the substep, in its own
+            // frame (a rate-integrating gyro; the solver's residual body velocity at rest is
+            // not motion). Accelerometer: CoM velocity change minus gravity, body frame.
+            let turn = (rot_before.inverse() * rot).to_scaled_axis() / dt;
             let a = (rb.linvel() - vel_before) / dt;
             imu.add(
-                (inv * rb.angvel()).to_array(),
-                (inv * (a - gravity())).to_array(),
+                turn.to_array(),
+                (rot.inverse() * (a - gravity())).to_array(),
             );
         }
         self.control.imu_mean = imu.mean();
@@ -489,8 +494,9 @@ impl World {
     }
 
     /// IMU reading averaged over the last control step's physics substeps: body-frame angular
-    /// velocity (rad/s) and specific force `a − g` at the chassis centre of mass (m/s²;
-    /// ≈ (0, 0, +9.81) at rest). Before the first step: zero rates and the resting reading.
+    /// velocity (rad/s, from the rotation the chassis made in each substep) and specific force
+    /// `a − g` at the chassis centre of mass (m/s², from its velocity change; ≈ (0, 0, +9.81)
+    /// at rest). Before the first step: zero rates and the resting reading.
     pub fn imu_mean(&self) -> ([f32; 3], [f32; 3]) {
         self.control.imu_mean
     }

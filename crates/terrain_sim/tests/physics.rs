@@ -97,11 +97,35 @@ fn imu_reads_gravity_reaction_at_rest() {
     drive(&mut w, [0.0, 0.0], 2.0);
     let (g, a) = w.imu_mean();
     eprintln!("imu at rest: gyro {g:?}, specific force {a:?}");
-    assert!(g.iter().all(|v| v.abs() < 0.01), "{g:?}");
+    assert!(g.iter().all(|v| v.abs() < 1e-3), "{g:?}");
     assert!(
         a[0].abs() < 0.05 && a[1].abs() < 0.05 && (a[2] - 9.81).abs() < 0.05,
         "{a:?}"
     );
+}
+
+/// In a steady left turn the IMU reads the yaw rate on +z (equal to the heading change per
+/// step) and the centripetal specific force on +y (toward the centre, ≈ v·ω_z).
+#[test]
+fn imu_in_a_steady_turn() {
+    let mut w = world(flat(), WorldConfig::default(), [0.0, -3.0, 0.0]);
+    drive(&mut w, [1.0, 0.5], 3.0);
+    let yaw0 = w.state().rpy[2];
+    w.step([1.0, 0.5]).unwrap();
+    let s = w.state();
+    let (g, a) = w.imu_mean();
+    let yaw_rate = wrap(s.rpy[2] - yaw0) / 0.1;
+    let centripetal = s.lin_vel_body[0] * yaw_rate;
+    eprintln!("imu in turn: gyro z {:.4} vs heading rate {yaw_rate:.4}; a_y {:.4} vs v·ω {centripetal:.4}", g[2], a[1]);
+    assert!(
+        (g[2] - yaw_rate).abs() < 0.02 * yaw_rate,
+        "{g:?} vs {yaw_rate}"
+    );
+    assert!(
+        a[1] > 0.0 && (a[1] - centripetal).abs() < 0.15 * centripetal,
+        "{a:?} vs {centripetal}"
+    );
+    assert!((a[2] - 9.81).abs() < 0.1, "{a:?}");
 }
 
 // ---------------------------------------------------------------- flat ground driving

@@ -170,6 +170,11 @@ fn ten_thousand_snapshot_restores_leave_memory_flat() {
     }
     if let (Some(before), Some(after)) = (baseline, resident_pages()) {
         let growth = after.saturating_sub(before) * page;
+        eprintln!(
+            "10K snapshot/restores: resident {} KiB at cycle 1K, {} KiB at 10K",
+            before * page / 1024,
+            after * page / 1024
+        );
         assert!(
             growth < 2 << 20,
             "resident memory grew by {growth} bytes over 9K cycles"

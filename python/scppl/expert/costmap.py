@@ -87,17 +87,29 @@ class CostMap:
         return self.cost.shape  # type: ignore[return-value]
 
 
-def _shifted(a: np.ndarray, k: int) -> tuple[np.ndarray, list[tuple[int, int, np.ndarray]]]:
-    """Edge-padded ``a`` and, for every offset ``(dv, du)`` in ``[−k, k]²``, the view of the
-    padded array shifted by it, aligned with ``a``."""
-    rows, cols = a.shape
-    pad = np.pad(a, k, mode="edge")
-    views = [
-        (dv, du, pad[k + dv : k + dv + rows, k + du : k + du + cols])
-        for dv in range(-k, k + 1)
-        for du in range(-k, k + 1)
-    ]
-    return pad, views
+def _taps(a: np.ndarray, k: int, axis: int) -> list[tuple[int, np.ndarray]]:
+    """For each offset ``u`` in ``[−k, k]``, ``a`` shifted by ``u`` along ``axis`` (edge
+    values repeat past the border), aligned with ``a``."""
+    n = a.shape[axis]
+    pad = [(0, 0), (0, 0)]
+    pad[axis] = (k, k)
+    padded = np.pad(a, pad, mode="edge")
+    out = []
+    for u in range(-k, k + 1):
+        index = [slice(None), slice(None)]
+        index[axis] = slice(k + u, k + u + n)
+        out.append((u, padded[tuple(index)]))
+    return out
+
+
+def _box(a: np.ndarray, k: int, axis: int) -> np.ndarray:
+    """``Σ_u a[… + u …]`` over ``u ∈ [−k, k]`` along ``axis``."""
+    return sum((t for _, t in _taps(a, k, axis)), np.zeros_like(a))
+
+
+def _ramp(a: np.ndarray, k: int, axis: int) -> np.ndarray:
+    """``Σ_u u · a[… + u …]`` over ``u ∈ [−k, k]`` along ``axis``."""
+    return sum((u * t for u, t in _taps(a, k, axis) if u), np.zeros_like(a))
 
 
 def plane_fit(
@@ -106,28 +118,22 @@ def plane_fit(
     """Least-squares plane ``z = a + p·u + q·v`` over the ``(2k+1)²`` window at each cell.
 
     ``u, v`` are column and row offsets in cells; the window is symmetric, so the
-    normal equations decouple: ``a = Σz/n``, ``p = Σuz/Σu²``, ``q = Σvz/Σv²``.
+    normal equations decouple: ``a = Σz/n``, ``p = Σuz/Σu²``, ``q = Σvz/Σv²``, and the
+    residual sum of squares is ``Σz² − n·a² − Σu²·(p² + q²)``. The window sums are
+    separable (row pass, then column pass); heights repeat past the map edge.
 
     Returns:
         ``(dz_dx, dz_dy, rms)``: the plane's gradient (m/m) and the RMS residual (m).
     """
     z = heights.astype(np.float64)
-    # Subtract the cell's own height so sums of squares stay well conditioned.
-    _, views = _shifted(z, k)
+    z = z - z.mean()  # keeps Σz² − n·a² well conditioned
     n = (2 * k + 1) ** 2
     suu = (2 * k + 1) * sum(u * u for u in range(-k, k + 1))
-    sz = np.zeros_like(z)
-    suz = np.zeros_like(z)
-    svz = np.zeros_like(z)
-    szz = np.zeros_like(z)
-    for dv, du, view in views:
-        d = view - z
-        sz += d
-        szz += d * d
-        if du:
-            suz += du * d
-        if dv:
-            svz += dv * d
+    box_c = _box(z, k, axis=1)
+    sz = _box(box_c, k, axis=0)
+    suz = _box(_ramp(z, k, axis=1), k, axis=0)
+    svz = _ramp(box_c, k, axis=0)
+    szz = _box(_box(z * z, k, axis=1), k, axis=0)
     p = suz / suu
     q = svz / suu
     a = sz / n
@@ -139,44 +145,47 @@ def plane_fit(
 def step_height(heights: np.ndarray) -> np.ndarray:
     """Largest absolute height difference between each cell and its 8 neighbours (m)."""
     z = heights.astype(np.float64)
-    _, views = _shifted(z, 1)
     out = np.zeros_like(z)
-    for dv, du, view in views:
-        if dv or du:
-            np.maximum(out, np.abs(view - z), out=out)
+    # Each neighbour difference, computed once and credited to both of its cells.
+    for a, b in (
+        ((slice(None), slice(1, None)), (slice(None), slice(None, -1))),
+        ((slice(1, None), slice(None)), (slice(None, -1), slice(None))),
+        ((slice(1, None), slice(1, None)), (slice(None, -1), slice(None, -1))),
+        ((slice(1, None), slice(None, -1)), (slice(None, -1), slice(1, None))),
+    ):
+        d = np.abs(z[a] - z[b])
+        np.maximum(out[a], d, out=out[a])
+        np.maximum(out[b], d, out=out[b])
     return out
 
 
-def _disk_offsets(radius_cells: float) -> list[tuple[int, int, float]]:
-    """Integer offsets within ``radius_cells`` (excluding the origin), with their length."""
-    k = int(math.floor(radius_cells))
-    return [
-        (dv, du, math.hypot(dv, du))
-        for dv in range(-k, k + 1)
-        for du in range(-k, k + 1)
-        if (dv or du) and math.hypot(dv, du) <= radius_cells + 1e-9
-    ]
-
-
-def _shift(mask: np.ndarray, dv: int, du: int, fill: float) -> np.ndarray:
-    """``out[r, c] = mask[r + dv, c + du]`` (``fill`` outside the grid)."""
-    rows, cols = mask.shape
-    out = np.full_like(mask, fill)
-    r0, r1 = max(0, -dv), min(rows, rows - dv)
-    c0, c1 = max(0, -du), min(cols, cols - du)
-    if r0 < r1 and c0 < c1:
-        out[r0:r1, c0:c1] = mask[r0 + dv : r1 + dv, c0 + du : c1 + du]
-    return out
+def _row_distance(blocked: np.ndarray) -> np.ndarray:
+    """Distance (cells) along each row to the nearest blocked cell in that row (inf if none)."""
+    rows, cols = blocked.shape
+    idx = np.broadcast_to(np.arange(cols, dtype=np.float64), (rows, cols))
+    last = np.maximum.accumulate(np.where(blocked, idx, -np.inf), axis=1)
+    nxt = np.minimum.accumulate(np.where(blocked, idx, np.inf)[:, ::-1], axis=1)[:, ::-1]
+    return np.minimum(idx - last, nxt - idx)
 
 
 def obstacle_distance(blocked: np.ndarray, max_cells: float) -> np.ndarray:
-    """Euclidean distance (cells) from each cell to the nearest blocked cell, capped at
-    ``max_cells`` (cells farther away read ``inf``)."""
-    dist = np.where(blocked, 0.0, np.inf)
-    for dv, du, length in _disk_offsets(max_cells):
-        near = _shift(blocked, dv, du, False)
-        dist = np.where(near & (length < dist), length, dist)
-    return dist
+    """Euclidean distance (cells) from each cell to the nearest blocked cell, exact up to
+    ``max_cells`` (cells farther away read ``inf``).
+
+    Separable: the distance along each row, then the minimum over the rows within
+    ``max_cells`` of ``dv² + row_distance²``.
+    """
+    g2 = _row_distance(blocked) ** 2
+    rows = blocked.shape[0]
+    k = int(math.floor(max_cells))
+    best = g2.copy()
+    for dv in range(1, k + 1):
+        if dv >= rows:
+            break
+        np.minimum(best[:-dv], g2[dv:] + dv * dv, out=best[:-dv])
+        np.minimum(best[dv:], g2[:-dv] + dv * dv, out=best[dv:])
+    dist = np.sqrt(best)
+    return np.where(dist <= max_cells + 1e-9, dist, np.inf)
 
 
 def build_costmap(

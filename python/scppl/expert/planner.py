@@ -165,14 +165,16 @@ def resample(pts: np.ndarray, spacing: float) -> np.ndarray:
     return np.stack([np.interp(q, s, pts[:, 0]), np.interp(q, s, pts[:, 1])], axis=1)
 
 
-def smooth(costmap: CostMap, pts: np.ndarray, cfg: PlannerConfig) -> np.ndarray:
-    """Laplacian smoothing with fixed ends; a vertex never moves onto blocked ground."""
+def smooth(costmap: CostMap, pts: np.ndarray, fixed: np.ndarray, cfg: PlannerConfig) -> np.ndarray:
+    """Laplacian smoothing of a polyline (N, 2): the ends and the vertices flagged in
+    ``fixed`` (N,) stay put, and no vertex ever moves onto blocked ground."""
     p = pts.copy()
     if len(p) < 3:
         return p
+    free = ~np.asarray(fixed, dtype=bool)[1:-1]
     for _ in range(cfg.smoothing_iterations):
         target = p[1:-1] + cfg.smoothing_rate * (0.5 * (p[:-2] + p[2:]) - p[1:-1])
-        ok = np.isfinite(cost_at(costmap, target))
+        ok = free & np.isfinite(cost_at(costmap, target))
         p[1:-1] = np.where(ok[:, None], target, p[1:-1])
     return p
 
@@ -185,10 +187,10 @@ def path_is_clear(costmap: CostMap, pts: np.ndarray) -> bool:
     return bool(np.isfinite(cost_at(costmap, dense)).all())
 
 
-def _leg(
+def _shortcut_leg(
     costmap: CostMap, cells: np.ndarray, a: np.ndarray, b: np.ndarray, cfg: PlannerConfig
-) -> np.ndarray:
-    """Smoothed (x, y) polyline of one A* leg; ``a, b``: its exact end points."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """One A* leg as (x, y) with its exact end points ``a, b``: ``(raw, shortcut)``."""
     xy = cell_to_world(cells, costmap.shape, costmap.cell_size)
     if len(xy) >= 2:
         xy[0], xy[-1] = a, b
@@ -197,12 +199,34 @@ def _leg(
     c = cost_at(costmap, xy)
     step = np.linalg.norm(np.diff(xy, axis=0), axis=1) * 0.5 * (c[:-1] + c[1:])
     cum = np.concatenate([[0.0], np.cumsum(step)])
-    keep = shortcut(costmap, xy, cum, cfg)
-    fine = smooth(costmap, resample(xy[keep], cfg.spacing), cfg)
-    if path_is_clear(costmap, fine):
-        return fine
-    coarse = resample(xy[keep], cfg.spacing)
-    return coarse if path_is_clear(costmap, coarse) else resample(xy, cfg.spacing)
+    return xy, xy[shortcut(costmap, xy, cum, cfg)]
+
+
+def _join(pieces: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Concatenate legs that share their junction vertex: ``(points, leg_ends)``."""
+    out = [pieces[0]] + [p[1:] for p in pieces[1:]]
+    ends = np.cumsum([len(p) for p in out]) - 1
+    return np.concatenate(out, axis=0), ends.astype(np.int64)
+
+
+def _smooth_legs(
+    costmap: CostMap, legs: list[tuple[np.ndarray, np.ndarray]], cfg: PlannerConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Resample and smooth all legs together (goalpoints fixed); a leg whose smoothed
+    form is not clear falls back to its unsmoothed shortcut, then to its raw A* path."""
+    coarse = [resample(short, cfg.spacing) for _, short in legs]
+    pts, ends = _join(coarse)
+    fixed = np.zeros(len(pts), dtype=bool)
+    fixed[ends] = True
+    fine = smooth(costmap, pts, fixed, cfg)
+    starts = np.concatenate([[0], ends[:-1]])
+    pieces = []
+    for m, (lo, hi) in enumerate(zip(starts, ends, strict=True)):
+        for candidate in (fine[lo : hi + 1], coarse[m], resample(legs[m][0], cfg.spacing)):
+            if path_is_clear(costmap, candidate):
+                break
+        pieces.append(candidate)
+    return _join(pieces)
 
 
 def _goal_index(err: BaseException) -> int | None:
@@ -253,15 +277,14 @@ def plan_path(
         e if np.isfinite(cost_at(costmap, e[None]))[0] else s
         for e, s in zip(exact, ends, strict=True)
     ]
-    pieces, bounds, lo = [], [], 0
-    for m, hi in enumerate(leg_ends):
-        leg = _leg(costmap, cells[lo : hi + 1], ends[m], ends[m + 1], cfg)
-        pieces.append(leg if m == 0 else leg[1:])
-        bounds.append(sum(len(p) for p in pieces) - 1)
-        lo = int(hi)
-    xy = np.concatenate(pieces, axis=0)
+    starts = np.concatenate([[0], leg_ends[:-1]])
+    legs = [
+        _shortcut_leg(costmap, cells[lo : hi + 1], ends[m], ends[m + 1], cfg)
+        for m, (lo, hi) in enumerate(zip(starts, leg_ends, strict=True))
+    ]
+    xy, bounds = _smooth_legs(costmap, legs, cfg)
     z = surface_height(heights, costmap.cell_size, xy)
-    return PlannedPath(np.column_stack([xy, z]), np.asarray(bounds, dtype=np.int64))
+    return PlannedPath(np.column_stack([xy, z]), bounds)
 
 
 _CACHE: dict[tuple, CostMap] = {}

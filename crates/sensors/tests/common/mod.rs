@@ -23,5 +23,8 @@ pub fn bumpy(n: usize, cell: f32) -> Heightfield {
         .iter()
         .map(|&z: &f32| SurfaceClass::ALL[((z + 2.6) / 1.3).clamp(0.0, 3.0) as usize])
         .collect();
-    Heightfield::new(n, n, cell, h).unwrap().with_surface(surface).unwrap()
+    Heightfield::new(n, n, cell, h)
+        .unwrap()
+        .with_surface(surface)
+        .unwrap()
 }
