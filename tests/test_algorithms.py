@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -277,3 +278,58 @@ def test_random_obs_fixture_matches_env_shapes() -> None:
     env = FakeTerrainNavEnv()
     obs, _ = env.reset(seed=0)
     assert all(obs[k].shape == v.shape and obs[k].dtype == v.dtype for k, v in random_obs().items())
+
+
+# -- forecast reuse is an exact optimisation ----------------------------------------------------
+
+
+def _decisions(config: TrainConfig, steps: int, reuse: bool) -> tuple[Trainer, list[str]]:
+    trainer = Trainer(config)
+    rule = trainer.algo.takeover
+    rule.config = dataclasses.replace(rule.config, reuse_forecast=reuse)
+    reasons: list[str] = []
+    real_act = trainer.algo.act
+    trainer.algo.act = lambda ctx: reasons.append((d := real_act(ctx)).reason) or d
+    for _ in range(steps):
+        trainer.train_step()
+    return trainer, reasons
+
+
+@pytest.mark.parametrize("real", [False, True])
+def test_reusing_the_forecast_changes_no_decision(real: bool, tmp_path) -> None:
+    if real and not real_env_available():
+        pytest.skip("scppl.TerrainNavEnv / Expert not built yet")
+    base = {} if real else FAST_TRAIN_ARGS
+    kw = {**base, "progress": False, "num_threads": 1, "batch_size": 8, "grad_steps": 1}
+    steps = 120 if real else 240
+    runs = {}
+    for reuse in (True, False):
+        cfg = TrainConfig(
+            method="sc-ppl",
+            steps=steps,
+            out=str(tmp_path / str(reuse)),
+            update_every=40,
+            **{k: v for k, v in kw.items() if k != "update_every"},
+        )
+        runs[reuse] = _decisions(cfg, steps, reuse)
+    (fast, fast_reasons), (slow, slow_reasons) = runs[True], runs[False]
+    assert fast_reasons == slow_reasons
+    assert "" in fast_reasons and any(fast_reasons)  # both novice and expert steps occurred
+    assert fast.algo.takeover.rollouts["slid"] > 0 and slow.algo.takeover.rollouts["slid"] == 0
+    for k, v in fast.algo.prefs.data.items():
+        np.testing.assert_array_equal(
+            v[: len(fast.algo.prefs)], slow.algo.prefs.data[k][: len(slow.algo.prefs)]
+        )
+    for a, b in zip(fast.algo.policy.parameters(), slow.algo.policy.parameters(), strict=True):
+        assert torch.equal(a, b)
+
+
+def real_env_available() -> bool:
+    """True once the real simulator and expert are importable."""
+    try:
+        import scppl
+        import scppl.expert
+
+        return hasattr(scppl, "TerrainNavEnv") and hasattr(scppl.expert, "Expert")
+    except ImportError:
+        return False

@@ -75,8 +75,11 @@ class Sim:
     ) -> None: ...
     def step(self, action: npt.ArrayLike) -> str:
         """One 0.1 s control step holding ``(v, omega)``; returns the event name."""
-    def step_observe(self, action: npt.ArrayLike) -> tuple[dict[str, np.ndarray], str]:
-        """Steps, then observes: ``(obs, event)``."""
+    def step_observe(self, action: npt.ArrayLike) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Steps, then observes: ``(obs, info)`` with the dict of :meth:`info`."""
+    def info(self) -> dict[str, Any]:
+        """The last step's info: event, pose (x, y, z, roll, pitch, yaw), twist (6,),
+        waypoint_index, route_completion, step."""
     def observe(self) -> dict[str, np.ndarray]:
         """The observation of the current state (camera (3, H, W) uint8, lidar, imu, goal)."""
     def state(self) -> dict[str, Any]:
@@ -131,6 +134,8 @@ class VecSim:
         """Steps every active simulation with ``actions`` (n, 2); observes all."""
     def observe(self) -> dict[str, np.ndarray]:
         """Batched observations without stepping."""
+    def infos(self) -> dict[str, np.ndarray]:
+        """Batched info: pose (n, 6), twist (n, 6), waypoint_index (n,), route_completion (n,)."""
     def state(self, i: int) -> dict[str, Any]:
         """State of simulation ``i``."""
     def waypoint_index(self, i: int) -> int:

@@ -181,19 +181,18 @@ class TerrainNavEnv(gym.Env):
         self._last_action = np.zeros(2, np.float32)
         obs = self._sim.observe()
         self._last_obs = obs
-        return obs, self._info("running")
+        return obs, self._sim.info()
 
     def step(
         self, action: Any
     ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         sim = self._require_sim()
         a = check_action(action)
-        obs, event = sim.step_observe(a)
+        obs, info = sim.step_observe(a)
         self._last_action = a
         self._last_obs = obs
-        terminated = event in TERMINAL_EVENTS
-        truncated = event == "timeout"
-        return obs, 0.0, terminated, truncated, self._info(event)
+        event = info["event"]
+        return obs, 0.0, event in TERMINAL_EVENTS, event == "timeout", info
 
     def render(self) -> np.ndarray | None:
         """The robot's camera as an (H, W, 3) uint8 frame in ``rgb_array`` mode."""
@@ -232,20 +231,6 @@ class TerrainNavEnv(gym.Env):
             raise ConfigError(f"horizon must be an integer in [1, 1000], got {horizon!r}")
         steps = sim.predict(check_action(action), int(horizon))
         return [(obs, state_from_dict(st, wp)) for obs, st, _event, wp in steps]
-
-    def _info(self, event: str) -> dict[str, Any]:
-        sim = self._require_sim()
-        s = sim.state()
-        pose = np.concatenate([s["position"], s["rpy"]]).astype(np.float32)
-        twist = np.concatenate([s["lin_vel_body"], s["ang_vel_body"]]).astype(np.float32)
-        return {
-            "event": event,
-            "pose": pose,
-            "twist": twist,
-            "waypoint_index": sim.waypoint_index,
-            "route_completion": float(sim.route_completion),
-            "step": int(s["step"]),
-        }
 
     def _require_sim(self) -> _native.Sim:
         if self._sim is None:

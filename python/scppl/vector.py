@@ -124,15 +124,9 @@ class VecTerrainNavEnv(VectorEnv):
         return obs, rewards, terminated, truncated, self._infos(events)
 
     def _infos(self, events: list[str]) -> dict[str, Any]:
-        states = [self._vec.state(i) for i in range(self.num_envs)]
-        return {
-            "event": np.array(events, dtype=object),
-            "pose": np.stack([np.concatenate([s["position"], s["rpy"]]) for s in states]).astype(np.float32),
-            "waypoint_index": np.array([self._vec.waypoint_index(i) for i in range(self.num_envs)]),
-            "route_completion": np.array(
-                [self._vec.route_completion(i) for i in range(self.num_envs)], np.float32
-            ),
-        }
+        infos = self._vec.infos()
+        infos["event"] = np.array(events, dtype=object)
+        return infos
 
     def close_extras(self, **kwargs: Any) -> None:
         self.envs = []

@@ -3,7 +3,7 @@
 use numpy::{IntoPyArray, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use terrain_sim::{Observation, RobotState};
+use terrain_sim::{Event, Observation, RobotState, Sim};
 
 /// An observation as `{"camera": uint8 (3, H, W), "lidar": float32 (rays,), "imu": float32 (6,),
 /// "goal": float32 (2,)}`; the camera and LiDAR vectors are handed to numpy, not copied.
@@ -28,5 +28,21 @@ pub fn state<'py>(py: Python<'py>, s: &RobotState) -> PyResult<Bound<'py, PyDict
     d.set_item("wheels_in_contact", s.wheels_in_contact.to_vec())?;
     d.set_item("step", s.step)?;
     d.set_item("time", s.time)?;
+    Ok(d)
+}
+
+/// The step's `info` dict: event, pose (x, y, z, roll, pitch, yaw), twist (body linear and
+/// angular velocity), waypoint index, route completion and step count.
+pub fn info<'py>(py: Python<'py>, sim: &Sim, event: Event) -> PyResult<Bound<'py, PyDict>> {
+    let s = sim.state();
+    let pose: Vec<f32> = s.position.iter().chain(&s.rpy).copied().collect();
+    let twist: Vec<f32> = s.lin_vel_body.iter().chain(&s.ang_vel_body).copied().collect();
+    let d = PyDict::new(py);
+    d.set_item("event", event.as_str())?;
+    d.set_item("pose", pose.into_pyarray(py))?;
+    d.set_item("twist", twist.into_pyarray(py))?;
+    d.set_item("waypoint_index", sim.waypoint_index())?;
+    d.set_item("route_completion", sim.route_completion())?;
+    d.set_item("step", s.step)?;
     Ok(d)
 }

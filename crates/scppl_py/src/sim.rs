@@ -126,12 +126,12 @@ impl PySim {
         Ok(py.detach(|| guard(|| self.inner.step(a)))?.as_str())
     }
 
-    /// Steps and observes in one call: `(obs, event)`.
+    /// Steps and observes in one call: `(obs, info)` with the `info` dict of `info()`.
     fn step_observe<'py>(
         &mut self,
         py: Python<'py>,
         action: &Bound<'py, PyAny>,
-    ) -> PyResult<(Bound<'py, PyDict>, &'static str)> {
+    ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
         let a = parse_action(action)?;
         let (event, obs) = py.detach(|| {
             guard(|| {
@@ -139,7 +139,13 @@ impl PySim {
                 Ok::<_, SimError>((e, self.inner.observe()?))
             })
         })?;
-        Ok((self.obs_to_py(py, obs)?, event.as_str()))
+        Ok((self.obs_to_py(py, obs)?, convert::info(py, &self.inner, event)?))
+    }
+
+    /// The `info` dict of the last step: event, pose (6,), twist (6,), waypoint_index,
+    /// route_completion, step.
+    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        convert::info(py, &self.inner, self.inner.last_event())
     }
 
     /// The current observation (a pure function of the state: observing twice is identical).

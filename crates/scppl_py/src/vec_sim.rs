@@ -183,6 +183,28 @@ impl PyVecSim {
         self.batch_to_py(py, b)
     }
 
+    /// Batched info of every simulation: pose (n, 6) = (x, y, z, roll, pitch, yaw), twist
+    /// (n, 6), waypoint_index (n,) int64, route_completion (n,) float32.
+    fn infos<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let n = self.sims.len();
+        let (mut pose, mut twist): (Vec<f32>, Vec<f32>) = (Vec::with_capacity(6 * n), Vec::with_capacity(6 * n));
+        let (mut index, mut completion) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for i in 0..n {
+            let sim = self.sim(i)?;
+            let s = sim.state();
+            pose.extend(s.position.iter().chain(&s.rpy));
+            twist.extend(s.lin_vel_body.iter().chain(&s.ang_vel_body));
+            index.push(sim.waypoint_index() as i64);
+            completion.push(sim.route_completion());
+        }
+        let d = PyDict::new(py);
+        d.set_item("pose", pose.into_pyarray(py).reshape([n, 6])?)?;
+        d.set_item("twist", twist.into_pyarray(py).reshape([n, 6])?)?;
+        d.set_item("waypoint_index", index.into_pyarray(py))?;
+        d.set_item("route_completion", completion.into_pyarray(py))?;
+        Ok(d)
+    }
+
     /// State of simulation `i` as a dict.
     fn state<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
         crate::convert::state(py, &self.sim(i)?.state())

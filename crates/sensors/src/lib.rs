@@ -6,8 +6,10 @@
 //! Frames follow DESIGN.md §2: world ENU z-up, body x forward / y left / z up,
 //! poses map body → world, SI units.
 //!
-//! All three sensors cast rays with [`cast_ray`], an exact marcher over parry's
-//! triangulation of the [`Heightfield`] that skips empty space with a min/max pyramid.
+//! The LiDAR and the camera cast rays with [`cast_ray`]'s marcher: exact against
+//! parry's triangulation of the [`Heightfield`], skipping empty space with a
+//! min/max pyramid. The camera also bounds each frame's rays by a polar horizon
+//! around its viewpoint, so sky pixels cost no marching at all.
 
 #![warn(missing_docs)]
 

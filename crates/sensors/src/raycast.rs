@@ -222,8 +222,8 @@ pub(crate) fn march_from<const SKIP: bool>(
         return None; // empty, or NaN input
     }
     let (pu, pv) = ((du > 0.0) as i32, (dv > 0.0) as i32);
-    let (su, sv) = (2 * pu - 1, 2 * pv - 1); // index steps, ±1
-                                             // Node exits as `index · (size · iu) + cu`.
+    // Index steps (±1), and node exits as `index · (size · iu) + cu`.
+    let (su, sv) = (2 * pu - 1, 2 * pv - 1);
     let (cu, cv) = (-ray.u0 * iu, -ray.v0 * iv);
     let top = if SKIP { pyr.levels() - 1 } else { 0 };
     let mut t = t0;

@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -44,6 +45,9 @@ class TakeoverConfig:
         latch_steps: control steps a takeover lasts before the rule is re-checked (≥ 1).
         min_progress_m: least progress along ``expert.path`` over the H predicted steps
             (metres; 0.05 m in 0.5 s = 0.1 m/s); ≤ 0 disables the stall check.
+        reuse_forecast: slide the last verified forecast by one step while the novice keeps
+            driving with the same weights, instead of re-predicting all H steps (identical
+            decisions, see :class:`PredictiveTakeover`).
     """
 
     lookahead: int = 5
@@ -51,6 +55,7 @@ class TakeoverConfig:
     corridor_m: float = 1.5
     latch_steps: int = 5
     min_progress_m: float = 0.05
+    reuse_forecast: bool = True
 
     def __post_init__(self) -> None:
         if self.lookahead < 1 or self.latch_steps < 1:
@@ -89,16 +94,36 @@ def path_progress(path: np.ndarray, start_xyz: np.ndarray, end_xyz: np.ndarray) 
     return arc(np.asarray(end_xyz, np.float64)) - arc(np.asarray(start_xyz, np.float64))
 
 
+@dataclass
+class Forecast:
+    """A verified roll-out: positions of s_t … s_{t+H}, and the world and observation at s_{t+H}."""
+
+    version: int | None
+    positions: list[np.ndarray]
+    tail: Any
+    tail_obs: dict[str, np.ndarray]
+
+
 class PredictiveTakeover:
-    """Stateful rule: holds the latch counter of the current episode."""
+    """Stateful rule: the latch counter and the last forecast of the current episode.
+
+    While the novice keeps driving with unchanged weights (same ``version``) the world follows
+    the last forecast exactly (deterministic simulator and policy), so s_{t+1} … s_{t+H} are
+    already verified and only s_{t+H+1} is new: with ``reuse_forecast`` the rule restores the
+    forecast's tail, predicts that one step, and slides the window — the same decisions as a
+    full H-step roll-out at about 1/H of the cost.
+    """
 
     def __init__(self, config: TakeoverConfig) -> None:
         self.config = config
         self.latch_left = 0
+        self.forecast: Forecast | None = None
+        self.rollouts = {"full": 0, "slid": 0}
 
     def reset(self) -> None:
-        """Clear the latch (episode start)."""
+        """Clear the latch and the forecast (episode start)."""
         self.latch_left = 0
+        self.forecast = None
 
     def predict_failure(
         self,
@@ -106,28 +131,66 @@ class PredictiveTakeover:
         expert: ExpertLike,
         first_action: np.ndarray,
         policy: Callable[[dict], np.ndarray],
+        version: int | None = None,
     ) -> str:
-        """Roll the novice forward closed-loop; return the first violation's reason or ``""``."""
+        """Roll the novice forward H steps closed-loop; the first violation's reason or ``""``."""
         cfg = self.config
-        start = np.asarray(sim.state().position)
+        self.forecast, positions = None, [np.array(sim.state().position, np.float64)]
+        self.rollouts["full"] += 1
         snap = sim.snapshot()
         try:
             action = first_action
             for h in range(cfg.lookahead):
                 obs, _, terminated, truncated, info = sim.step(action)
                 state = sim.state()
+                positions.append(np.array(state.position, np.float64))
                 reason = violation(state, str(info.get("event", "")), expert, cfg)
                 if reason or terminated or truncated:
                     return reason
                 if h + 1 < cfg.lookahead:
                     action = policy(obs)
+            tail = sim.snapshot()
         finally:
             sim.restore(snap)
-        if cfg.min_progress_m > 0 and (
-            path_progress(expert.path, start, state.position) < cfg.min_progress_m
-        ):
+        return self._accept(expert, Forecast(version, positions, tail, _copy(obs)))
+
+    def _slide(self, sim: Sim, expert: ExpertLike, policy: Callable[[dict], np.ndarray]) -> str:
+        """Extend the current forecast by one predicted step (see the class docstring)."""
+        f, self.forecast = self.forecast, None
+        assert f is not None
+        self.rollouts["slid"] += 1
+        now = sim.snapshot()
+        try:
+            sim.restore(f.tail)
+            obs, _, terminated, truncated, info = sim.step(policy(f.tail_obs))
+            state = sim.state()
+            reason = violation(state, str(info.get("event", "")), expert, self.config)
+            if reason or terminated or truncated:
+                return reason
+            tail = sim.snapshot()
+        finally:
+            sim.restore(now)
+        positions = [*f.positions[1:], np.array(state.position, np.float64)]
+        return self._accept(expert, Forecast(f.version, positions, tail, _copy(obs)))
+
+    def _accept(self, expert: ExpertLike, forecast: Forecast) -> str:
+        """Stall check over the whole window; keeps the forecast if the novice may drive."""
+        cfg = self.config
+        start, end = forecast.positions[0], forecast.positions[-1]
+        if cfg.min_progress_m > 0 and path_progress(expert.path, start, end) < cfg.min_progress_m:
             return "stall"
+        if cfg.reuse_forecast:
+            self.forecast = forecast
         return ""
+
+    def _can_slide(self, sim: Sim, version: int | None) -> bool:
+        f = self.forecast
+        return (
+            f is not None
+            and version is not None
+            and f.version == version
+            and np.array_equal(np.asarray(sim.state().position, np.float64), f.positions[1])
+        )
 
     def decide(
         self,
@@ -135,12 +198,25 @@ class PredictiveTakeover:
         expert: ExpertLike,
         first_action: np.ndarray,
         policy: Callable[[dict], np.ndarray],
+        version: int | None = None,
     ) -> str:
-        """Reason the expert drives this step (``""``: the novice drives)."""
+        """Reason the expert drives this step (``""``: the novice drives).
+
+        ``version`` identifies the policy weights (e.g. the gradient-step count); a forecast
+        is reused only under the same version. ``None`` disables reuse.
+        """
         if self.latch_left > 0:
             self.latch_left -= 1
+            self.forecast = None
             return "latched"
-        reason = self.predict_failure(sim, expert, first_action, policy)
+        if self._can_slide(sim, version):
+            reason = self._slide(sim, expert, policy)
+        else:
+            reason = self.predict_failure(sim, expert, first_action, policy, version)
         if reason:
             self.latch_left = self.config.latch_steps - 1
         return reason
+
+
+def _copy(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    return {k: np.array(v, copy=True) for k, v in obs.items()}

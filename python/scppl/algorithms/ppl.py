@@ -88,7 +88,9 @@ class PredictivePreferenceLearning(Algorithm):
         with ctx.timer("inference"):
             a_n = self._novice(ctx.obs)
         with ctx.timer("prediction"):
-            reason = self.takeover.decide(ctx.sim, ctx.expert, a_n, self._novice)
+            reason = self.takeover.decide(
+                ctx.sim, ctx.expert, a_n, self._novice, version=self.learner.grad_steps
+            )
         if not reason:
             return Decision(action=a_n, expert_in_control=False, novice_action=a_n)
         self.reasons[reason] = self.reasons.get(reason, 0) + 1
