@@ -27,6 +27,17 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
+def real_env_available() -> bool:
+    """True once the real simulator (``scppl.TerrainNavEnv``) and expert are importable."""
+    try:
+        import scppl
+        import scppl.expert
+
+        return hasattr(scppl, "TerrainNavEnv") and hasattr(scppl.expert, "Expert")
+    except ImportError:
+        return False
+
+
 def random_obs(batch: int | None = None, seed: int = 0) -> dict[str, np.ndarray]:
     """A raw observation (or batch of them) with the env's shapes and dtypes."""
     r = np.random.default_rng(seed)

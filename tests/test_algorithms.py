@@ -9,7 +9,13 @@ from typing import Any
 import numpy as np
 import pytest
 import torch
-from fake_env import FAST_TRAIN_ARGS, FakeExpert, FakeTerrainNavEnv, random_obs
+from fake_env import (
+    FAST_TRAIN_ARGS,
+    FakeExpert,
+    FakeTerrainNavEnv,
+    random_obs,
+    real_env_available,
+)
 from scppl.algorithms import EnsembleDAgger, MixtureOfExperts, StepContext, TakeoverConfig
 from scppl.algorithms.base import bc_loss, gate, preference_loss
 from scppl.algorithms.intervention import PredictiveTakeover, path_progress, violation
@@ -299,18 +305,12 @@ def _decisions(config: TrainConfig, steps: int, reuse: bool) -> tuple[Trainer, l
 def test_reusing_the_forecast_changes_no_decision(real: bool, tmp_path) -> None:
     if real and not real_env_available():
         pytest.skip("scppl.TerrainNavEnv / Expert not built yet")
-    base = {} if real else FAST_TRAIN_ARGS
-    kw = {**base, "progress": False, "num_threads": 1, "batch_size": 8, "grad_steps": 1}
+    kw = dict(FAST_TRAIN_ARGS) if not real else {"progress": False, "num_threads": 1}
+    kw.update(batch_size=8, grad_steps=1, update_every=40)
     steps = 120 if real else 240
     runs = {}
     for reuse in (True, False):
-        cfg = TrainConfig(
-            method="sc-ppl",
-            steps=steps,
-            out=str(tmp_path / str(reuse)),
-            update_every=40,
-            **{k: v for k, v in kw.items() if k != "update_every"},
-        )
+        cfg = TrainConfig(method="sc-ppl", steps=steps, out=str(tmp_path / str(reuse)), **kw)
         runs[reuse] = _decisions(cfg, steps, reuse)
     (fast, fast_reasons), (slow, slow_reasons) = runs[True], runs[False]
     assert fast_reasons == slow_reasons
@@ -322,14 +322,3 @@ def test_reusing_the_forecast_changes_no_decision(real: bool, tmp_path) -> None:
         )
     for a, b in zip(fast.algo.policy.parameters(), slow.algo.policy.parameters(), strict=True):
         assert torch.equal(a, b)
-
-
-def real_env_available() -> bool:
-    """True once the real simulator and expert are importable."""
-    try:
-        import scppl
-        import scppl.expert
-
-        return hasattr(scppl, "TerrainNavEnv") and hasattr(scppl.expert, "Expert")
-    except ImportError:
-        return False

@@ -316,3 +316,13 @@ def test_real_env_expert_episode_on_a_heldout_route():
     assert trace.num_goalpoints >= 3
     assert np.isfinite(trace.metrics["mean_cte"])
     assert trace.metrics["route_completion"] > 0.0
+    assert trace.metrics["mean_cte"] == pytest.approx(trace.cte.mean())
+    # our CTE is the expert's own cross-track error (footprint on the surface vs its path)
+    scppl = _real_env()
+    env = Backend().make_env(heldout.heldout_routes()[0])
+    env.reset(seed=0)
+    expert = Backend().make_expert(env)
+    idx = np.linspace(0, len(trace.positions) - 1, 7).astype(int)
+    theirs = [expert.cross_track_error(trace.positions[i]) for i in idx]
+    np.testing.assert_allclose(trace.cte[idx], theirs, atol=1e-3)
+    assert isinstance(env.unwrapped, scppl.TerrainNavEnv)

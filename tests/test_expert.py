@@ -455,3 +455,13 @@ def test_smoothing_never_cuts_a_corner_into_blocked_ground():
     assert np.all(np.isfinite(cost_at(cm, resample(path[:, :2], 0.01))))
     # It hugs the block (no needless detour), so the smoothing is the part that is tested.
     assert np.hypot(path[:, 0], path[:, 1]).min() < 1.5
+
+
+def test_plan_route_cache_follows_the_heights():
+    flat = np.zeros((N, N), np.float32)
+    steep = hill(6.0, 4.0)
+    straight, _ = plan_route(flat, CELL, (-15.0, 0.0), [(15.0, 0.0)])
+    around, _ = plan_route(steep, CELL, (-15.0, 0.0), [(15.0, 0.0)])
+    again, _ = plan_route(flat, CELL, (-15.0, 0.0), [(15.0, 0.0)])
+    assert np.abs(straight[:, 1]).max() < 1e-6 and np.abs(around[:, 1]).max() > 5.0
+    np.testing.assert_array_equal(straight, again)

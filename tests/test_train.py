@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from fake_env import FAST_TRAIN_ARGS, random_obs
+from fake_env import FAST_TRAIN_ARGS, random_obs, real_env_available
 from scppl import checkpoint
 from scppl.algorithms import METHODS
 from scppl.train import TrainConfig, Trainer, add_train_arguments, config_from_args, train
@@ -281,17 +281,7 @@ def test_cli_smoke_300_steps(method: str, tmp_path: Path) -> None:
 # -- the real simulator (once it exists) --------------------------------------------------------
 
 
-def _real_env_available() -> bool:
-    try:
-        import scppl
-        import scppl.expert  # noqa: F401
-
-        return hasattr(scppl, "TerrainNavEnv") and hasattr(scppl.expert, "Expert")
-    except ImportError:
-        return False
-
-
-@pytest.mark.skipif(not _real_env_available(), reason="scppl.TerrainNavEnv / Expert not built yet")
+@pytest.mark.skipif(not real_env_available(), reason="scppl.TerrainNavEnv / Expert not built yet")
 @pytest.mark.parametrize("method", ["sc-ppl", "ensemble-dagger"])
 def test_real_env_smoke(method: str, tmp_path: Path) -> None:
     config = TrainConfig(

@@ -19,8 +19,9 @@ import json
 import multiprocessing as mp
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -345,6 +346,24 @@ def run_episode(
 _WORKER: dict[str, Any] = {}
 
 
+@contextmanager
+def single_threaded_torch() -> Iterator[None]:
+    """Batch-1 inference on one torch thread (restored afterwards).
+
+    A small policy runs ~10× faster on one thread than on two contended ones, and
+    the evaluation's parallelism is across episodes anyway.
+    """
+    torch = sys.modules.get("torch")
+    before = torch.get_num_threads() if torch is not None else None
+    if torch is not None:
+        torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        if torch is not None and before is not None:
+            torch.set_num_threads(before)
+
+
 def _init_worker(spec: AgentSpec, backend: Backend, max_steps: int | None) -> None:
     _WORKER.update(agent=spec.build(), backend=backend, max_steps=max_steps)
     if "torch" in sys.modules:  # one core per worker: the pool is the parallelism
@@ -380,10 +399,11 @@ def evaluate_routes(
     traces: dict[int, EpisodeTrace] = {}
     try:
         if workers <= 1 or len(routes) <= 1:
-            _init_worker(spec, backend, max_steps)
-            for i, route in enumerate(routes):
-                traces[i] = _worker_episode(route)
-                bar.update()
+            _WORKER.update(agent=spec.build(), backend=backend, max_steps=max_steps)
+            with single_threaded_torch():
+                for i, route in enumerate(routes):
+                    traces[i] = _worker_episode(route)
+                    bar.update()
         else:
             ctx = mp.get_context("spawn")
             with ProcessPoolExecutor(

@@ -32,7 +32,14 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from scppl.evaluate import Agent, Backend, EpisodeTrace, run_episode, surface_height
+from scppl.evaluate import (
+    Agent,
+    Backend,
+    EpisodeTrace,
+    run_episode,
+    single_threaded_torch,
+    surface_height,
+)
 from scppl.heldout import EvalRoute
 from scppl.metrics import CONTROL_DT
 
@@ -367,7 +374,10 @@ def record_episode(
         lidar_stride=lidar_stride,
     )
     try:
-        trace = run_episode(agent, route, backend=backend, max_steps=max_steps, observer=recorder)
+        with single_threaded_torch():
+            trace = run_episode(
+                agent, route, backend=backend, max_steps=max_steps, observer=recorder
+            )
         recorder.rec.log("events", rr.TextLog(f"episode end: {trace.final_event}", level="INFO"))
     finally:
         recorder.close()

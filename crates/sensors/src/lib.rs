@@ -6,10 +6,16 @@
 //! Frames follow DESIGN.md §2: world ENU z-up, body x forward / y left / z up,
 //! poses map body → world, SI units.
 //!
-//! The LiDAR and the camera cast rays with [`cast_ray`]'s marcher: exact against
-//! parry's triangulation of the [`Heightfield`], skipping empty space with a
-//! min/max pyramid. The camera also bounds each frame's rays by a polar horizon
-//! around its viewpoint, so sky pixels cost no marching at all.
+//! Everything sees the terrain as parry's triangulation of the [`Heightfield`]
+//! ([`Heightfield::to_parry`]), through a min/max pyramid over its cells:
+//! - [`cast_ray`] marches a ray exactly, skipping every node it clears;
+//! - the camera bounds each frame's rays by a polar horizon around its viewpoint,
+//!   so sky pixels cost no marching and ground pixels start next to their hit;
+//! - the LiDAR, whose beams share one plane, cuts the terrain with that plane once
+//!   and gives every beam its nearest crossing.
+//!
+//! Each shortcut is tested against plain per-ray casting, and the marcher against
+//! parry's own `HeightField` ray cast.
 
 #![warn(missing_docs)]
 
@@ -22,6 +28,7 @@ pub mod lidar;
 mod pyramid;
 pub mod raycast;
 pub mod scene;
+mod slice;
 
 pub use camera::{Camera, CameraConfig, GOAL_COLOUR, GROUND_COLOURS, SKY_HORIZON, SKY_ZENITH};
 pub use error::SensorError;

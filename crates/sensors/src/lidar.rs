@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use crate::error::{check_len, check_pose, check_range};
-use crate::raycast::cast_ray;
+use crate::slice::{crossings, Plane};
 use crate::{Scene, SensorError};
 
 /// LiDAR settings. Angles in radians, distances in metres.
@@ -132,17 +132,132 @@ impl Lidar {
         let rot = Mat3::from_quat(sensor.rotation);
         let origin = sensor.translation;
         let (max_range, sigma) = (self.config.max_range, self.config.noise_std);
-        let hf = &*scene.terrain;
-        for (o, d) in out.iter_mut().zip(self.dirs.iter()) {
-            *o = match cast_ray(hf, origin, rot * *d, max_range) {
-                Some(t) if sigma > 0.0 => {
-                    let n: f32 = StandardNormal.sample(&mut self.rng);
-                    (t + sigma * n).clamp(0.0, max_range) / max_range
-                }
-                Some(t) => t / max_range,
-                None => 1.0,
+        // All beams lie in the sensor's x–y plane: cut the terrain with it once and
+        // give each beam its nearest crossing (the same hit a ray cast finds).
+        out.fill(f32::INFINITY);
+        let (e1, e2) = (rot.x_axis, rot.y_axis);
+        let (half, step) = (
+            0.5 * self.config.fov,
+            self.config.fov / (self.config.rays - 1) as f32,
+        );
+        // Behind a fan wider than 180° lies a convex wedge no beam covers: the part
+        // counter-clockwise of the left edge and clockwise of the right one.
+        let hidden = (std::f32::consts::FRAC_PI_2..std::f32::consts::PI)
+            .contains(&half)
+            .then(|| {
+                let (s, c) = half.sin_cos();
+                let (left, right) = (e1 * c + e2 * s, e1 * c - e2 * s);
+                [rot.z_axis.cross(left), right.cross(rot.z_axis)]
+            });
+        let plane = Plane {
+            origin,
+            normal: rot.z_axis,
+            range: max_range,
+            hidden,
+        };
+        let fan = Fan {
+            dirs: &self.dirs,
+            half,
+            step,
+            frame: (origin, e1, e2),
+        };
+        crossings(&scene.terrain, &plane, |q0, q1| fan.record(q0, q1, out));
+        for o in out.iter_mut() {
+            *o = if *o > max_range {
+                1.0
+            } else if sigma > 0.0 {
+                let n: f32 = StandardNormal.sample(&mut self.rng);
+                (*o + sigma * n).clamp(0.0, max_range) / max_range
+            } else {
+                *o / max_range
             };
         }
         Ok(())
+    }
+}
+
+/// The beams of one scan, for handing each terrain crossing to the beams it meets.
+struct Fan<'a> {
+    /// Unit beam directions in the sensor frame (z = 0).
+    dirs: &'a [Vector],
+    /// Half the field of view and the angle between beams (rad).
+    half: f32,
+    step: f32,
+    /// Sensor origin and its x and y axes (world).
+    frame: (Vector, Vector, Vector),
+}
+
+impl Fan<'_> {
+    /// Lowers `out[i]` to the distance at which beam `i` meets segment `q0–q1`
+    /// (world points on the beam plane), for every beam that does.
+    #[inline]
+    fn record(&self, q0: Vector, q1: Vector, out: &mut [f32]) {
+        use std::f32::consts::{PI, TAU};
+        let (o, e1, e2) = self.frame;
+        let (d0, d1) = (q0 - o, q1 - o);
+        let (a0, b0, a1, b1) = (e1.dot(d0), e2.dot(d0), e1.dot(d1), e2.dot(d1));
+        // The segment misses the origin, so it subtends under 180°: the short way round.
+        let (t0, t1) = (atan2(b0, a0), atan2(b1, a1));
+        let span = t1 - t0;
+        let span = if span > PI {
+            span - TAU
+        } else if span < -PI {
+            span + TAU
+        } else {
+            span
+        };
+        // Beam-index window; the angles are approximate (≤ 1e-5 rad), so widen it
+        // and test each beam in it exactly. It may wrap past ±180°: try it a turn
+        // either way too.
+        let x0 = (t0 + self.half) / self.step;
+        let x1 = x0 + span / self.step;
+        let widen = 1.0 + 1e-4 / self.step;
+        let (lo, hi) = if x0 < x1 {
+            (x0 - widen, x1 + widen)
+        } else {
+            (x1 - widen, x0 + widen)
+        };
+        let last = (self.dirs.len() - 1) as f32;
+        let (ea, eb) = (a1 - a0, b1 - b0);
+        for shift in [-TAU / self.step, 0.0, TAU / self.step] {
+            let (l, h) = (lo + shift, hi + shift);
+            let (l, h) = (
+                if l > 0.0 { l } else { 0.0 },
+                if h < last { h } else { last },
+            );
+            if l > h {
+                continue;
+            }
+            let beams = l.ceil() as usize..=h as usize;
+            for (d, o) in self.dirs[beams.clone()].iter().zip(&mut out[beams]) {
+                // Solve t·dir = (q0 − sensor) + u·(q1 − q0) in the beam plane.
+                let denom = d.x * eb - d.y * ea;
+                let t = (a0 * eb - b0 * ea) / denom;
+                let u = (a0 * d.y - b0 * d.x) / denom;
+                if (0.0..=1.0).contains(&u) && t >= 0.0 && t < *o {
+                    *o = t;
+                }
+            }
+        }
+    }
+}
+
+/// `atan2(y, x)` to within 1e-5 rad, without a libm call.
+#[inline]
+fn atan2(y: f32, x: f32) -> f32 {
+    let (ax, ay) = (x.abs(), y.abs());
+    let a = ax.min(ay) / ax.max(ay).max(f32::MIN_POSITIVE);
+    let s = a * a;
+    let r = ((-0.046_496_475 * s + 0.159_314_22) * s - 0.327_622_76) * s * a + a;
+    let r = if ay > ax {
+        std::f32::consts::FRAC_PI_2 - r
+    } else {
+        r
+    };
+    let r = if x < 0.0 { std::f32::consts::PI - r } else { r };
+    if y < 0.0 {
+        -r
+    } else {
+        r
     }
 }

@@ -1,8 +1,10 @@
 //! LiDAR against geometry whose answer is computed by hand.
+mod common;
+
 use std::sync::Arc;
 
 use parry3d::math::{Pose, Rotation, Vector};
-use sensors::{Heightfield, Lidar, LidarConfig, Scene, SensorError};
+use sensors::{cast_ray, Heightfield, Lidar, LidarConfig, Scene, SensorError};
 
 const CELL: f32 = 0.25;
 /// Chassis origin height above the ground in these tests; the sensor is 0.25 m above it.
@@ -164,4 +166,62 @@ fn bad_config_and_buffer_are_errors() {
             got: 10
         })
     );
+}
+
+#[test]
+fn scan_equals_one_ray_cast_per_beam_on_bumpy_terrain() {
+    // The scan cuts the terrain with the beam plane; it must find exactly the hit
+    // an independent ray cast finds, for tilted poses all over a bumpy map.
+    let scene = Scene::new(Arc::new(common::bumpy(256, 100.0 / 255.0)));
+    let hf = &scene.terrain;
+    let cfg = LidarConfig {
+        fov: std::f32::consts::TAU,
+        rays: 721,
+        ..Default::default()
+    };
+    for (cfg, label) in [(LidarConfig::default(), "default"), (cfg, "full circle")] {
+        let mut lidar = Lidar::new(cfg, 0).unwrap();
+        let mut out = vec![0.0; cfg.rays];
+        let (mut hits, mut misses, mut worst, mut loose) = (0, 0, 0.0f32, 0);
+        for k in 0..40 {
+            let a = k as f32 * 0.77;
+            let (x, y) = (45.0 * (1.3 * a).sin(), 45.0 * (0.7 * a).cos());
+            let tilt = Rotation::from_euler(
+                parry3d::glamx::EulerRot::ZYX,
+                a,
+                0.3 * a.sin(),
+                0.4 * a.cos(),
+            );
+            let pose = Pose::from_parts(Vector::new(x, y, hf.height_at(x, y) + 0.1), tilt);
+            lidar.scan(&scene, &pose, &mut out).unwrap();
+            let sensor = pose * cfg.mount;
+            for (i, &r) in out.iter().enumerate() {
+                let (s, c) = cfg.beam_yaw(i).sin_cos();
+                let d = sensor.rotation * Vector::new(c, s, 0.0);
+                match cast_ray(hf, sensor.translation, d, cfg.max_range) {
+                    Some(t) => {
+                        hits += 1;
+                        let err = (r * cfg.max_range - t).abs();
+                        worst = worst.max(err);
+                        loose += (err > 1e-4) as usize;
+                        // Beams grazing the ground amplify rounding; 2 mm is still far below a cell.
+                        assert!(err < 2e-3, "{label} pose {k} beam {i}: {} vs {t}", r * 30.0);
+                    }
+                    None => {
+                        misses += 1;
+                        assert_eq!(r, 1.0, "{label} pose {k} beam {i}");
+                    }
+                }
+            }
+        }
+        eprintln!("{label}: {hits} hits, {misses} misses, worst {worst:e} m, {loose} over 0.1 mm");
+        assert!(
+            hits > 1000 && misses > 1000,
+            "{label}: {hits} hits, {misses} misses"
+        );
+        assert!(
+            loose * 1000 < hits,
+            "{label}: {loose} of {hits} hits off by over 0.1 mm"
+        );
+    }
 }

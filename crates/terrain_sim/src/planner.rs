@@ -23,7 +23,7 @@ pub type Cell = (usize, usize);
 /// Why a grid plan could not be made.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PlanError {
-    /// The grid is empty or `costs.len() != rows * cols`.
+    /// The grid is empty, has `u32::MAX` cells or more, or `costs.len() != rows * cols`.
     #[error("cost grid has {got} values, expected rows*cols = {rows}*{cols} (non-empty)")]
     BadGrid {
         /// Rows given.
@@ -112,9 +112,11 @@ pub struct CostGrid<'a> {
 }
 
 impl<'a> CostGrid<'a> {
-    /// Checks the grid: `rows * cols` values, each `>= 0` or non-finite positive (+inf).
+    /// Checks the grid: `rows * cols` values (fewer than `u32::MAX`), each `>= 0` or +inf.
     pub fn new(costs: &'a [f32], rows: usize, cols: usize) -> Result<Self, PlanError> {
-        if rows == 0 || cols == 0 || costs.len() != rows * cols {
+        let cells = rows.checked_mul(cols);
+        if rows == 0 || cols == 0 || cells != Some(costs.len()) || costs.len() >= NO_PARENT as usize
+        {
             return Err(PlanError::BadGrid {
                 rows,
                 cols,
@@ -326,8 +328,8 @@ impl Search {
 /// An optimal 8-connected path from `start` to `goal`, both ends included, and its
 /// cost (in cost × cells). See the module docs for the cost model.
 pub fn astar(grid: &CostGrid<'_>, start: Cell, goal: Cell) -> Result<(Vec<Cell>, f64), PlanError> {
-    let legs = plan_through(grid, start, &[goal])?;
-    Ok(legs.into_iter().next().expect("one goal gives one leg"))
+    let mut legs = plan_through(grid, start, &[goal])?;
+    legs.pop().ok_or(PlanError::NoGoals)
 }
 
 /// Plans from `start` through every cell of `goals` in order: one optimal leg per
