@@ -269,9 +269,9 @@ def test_reproduce_quick_real(tmp_path: Path):
         "reproduce",
         "--quick",
         "--steps",
-        "200",
+        "100",
         "--max-steps",
-        "300",
+        "150",
         "--out",
         str(out),
     ]

@@ -73,7 +73,7 @@ def _bars(ax: Any, agg: Mapping[str, MeanStd], key: str, title: str, ylabel: str
             xytext=(0, 2),
             textcoords="offset points",
         )
-    ax.set_xticks(x, names, rotation=20, ha="right")
+    ax.set_xticks(x, names, rotation=30, ha="right")
     ax.set_title(title)
     ax.set_ylabel(ylabel)
     ax.grid(axis="y", alpha=0.3)

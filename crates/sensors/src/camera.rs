@@ -171,9 +171,12 @@ impl Camera {
         let hf = &*scene.terrain;
         let mut t_hit = far;
         let mut surf = None;
+        let s0 = crate::raycast::STEPS.load(std::sync::atomic::Ordering::Relaxed);
         let hit = horizon
             .start(d)
             .and_then(|t0| march_from::<false>(hf, origin, d, t0, far));
+        let ns = crate::raycast::STEPS.load(std::sync::atomic::Ordering::Relaxed) - s0;
+        if ns > 0 { crate::raycast::HIST[(ns.min(63)) + 64 * hit.is_some() as usize].fetch_add(1, std::sync::atomic::Ordering::Relaxed); }
         if let Some(h) = hit {
             t_hit = h.t;
             let base = rgb(GROUND_COLOURS[hf.surface()[h.nearest] as usize]);
