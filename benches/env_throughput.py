@@ -50,14 +50,14 @@ def main() -> None:
 
     rows = [("TerrainNavEnv.step (physics + LiDAR + camera + IMU + info)", median_us(env_step, n))]
     sim = env.unwrapped._sim
-    rows.append(("Sim.step_observe (binding only)", median_us(lambda: sim.step_observe(next(it)), n)))
+    rows.append(
+        ("Sim.step_observe (binding only)", median_us(lambda: sim.step_observe(next(it)), n))
+    )
     rows.append(("Sim.observe (LiDAR + camera + IMU)", median_us(sim.observe, n)))
     env.reset()
     a = np.array([1.0, 0.2], np.float32)
     rows.append(("TerrainNavEnv.predict(horizon=2)", median_us(lambda: env.predict(a, 2), n // 2)))
-    rows.append(
-        ("snapshot + restore (Python)", median_us(lambda: env.restore(env.snapshot()), n))
-    )
+    rows.append(("snapshot + restore (Python)", median_us(lambda: env.restore(env.snapshot()), n)))
     t0 = time.perf_counter()
     _native.Terrain.generate(123)
     rows.append(("Terrain.generate (100 m at 0.25 m)", (time.perf_counter() - t0) * 1e6))
@@ -69,8 +69,10 @@ def main() -> None:
         per_call = median_us(lambda venv=venv, acts=acts: venv.step(acts), max(50, n // k))
         rows.append((f"VecTerrainNavEnv({k}).step, per env step", per_call / k))
 
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"Python {platform.python_version()}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"Python {platform.python_version()}"
+    )
     print("| operation | median (µs) | steps/s |")
     print("|---|---:|---:|")
     for name, us in rows:

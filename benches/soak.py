@@ -54,8 +54,10 @@ def main() -> int:
     env.restore(snap)
     after = rss_mib()
     growth = rss[-1] - rss[1] if len(rss) > 2 else 0.0
-    print(f"{args.steps} steps, {episodes} resets, {steps_s:.0f} steps/s; RSS {rss[1]:.1f} → "
-          f"{rss[-1]:.1f} MiB; {args.snapshots} snapshot/restores: RSS {before:.1f} → {after:.1f} MiB")
+    print(
+        f"{args.steps} steps, {episodes} resets, {steps_s:.0f} steps/s; RSS {rss[1]:.1f} → "
+        f"{rss[-1]:.1f} MiB; {args.snapshots} snapshot/restores: RSS {before:.1f} → {after:.1f} MiB"
+    )
     return 0 if growth < 32 and after - before < 32 else 1
 
 

@@ -113,8 +113,14 @@ def test_bad_actions_raise_action_error_and_leave_env_unchanged():
     env.step([0.5, 0.0])
     before = env.unwrapped.state().position.copy()
     bad_actions = (
-        [np.nan, 0.0], [0.0, np.inf], [1.0], [[1.0, 0.0]], "fast", np.array([1, 0]),
-        np.array([True, False]), [1.0, "x"],
+        [np.nan, 0.0],
+        [0.0, np.inf],
+        [1.0],
+        [[1.0, 0.0]],
+        "fast",
+        np.array([1, 0]),
+        np.array([True, False]),
+        [1.0, "x"],
     )
     for bad in bad_actions:
         with pytest.raises(ActionError):

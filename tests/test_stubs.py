@@ -15,7 +15,9 @@ def _stub_names() -> dict[str, set[str]]:
     for node in tree.body:
         if isinstance(node, ast.ClassDef):
             names[node.name] = {
-                n.name for n in node.body if isinstance(n, ast.FunctionDef) and not n.name.startswith("__")
+                n.name
+                for n in node.body
+                if isinstance(n, ast.FunctionDef) and not n.name.startswith("__")
             }
             names[""].add(node.name)
         elif isinstance(node, ast.FunctionDef):

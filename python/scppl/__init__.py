@@ -24,7 +24,7 @@ from scppl.errors import (
     SimulationError,
     TerrainError,
 )
-from scppl.types import Route, RobotState
+from scppl.types import RobotState, Route
 
 __version__ = _native.__version__
 

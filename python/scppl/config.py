@@ -98,7 +98,8 @@ class EnvConfig:
             or not all(isinstance(v, int) and 8 <= v <= 512 for v in self.camera_size)
         ):
             raise ConfigError(
-                f"camera_size must be (height, width) with ints in [8, 512], got {self.camera_size!r}"
+                "camera_size must be (height, width) with ints in [8, 512], "
+                f"got {self.camera_size!r}"
             )
         if self.render_mode not in (None, "rgb_array"):
             raise ConfigError(f"render_mode must be None or 'rgb_array', got {self.render_mode!r}")

@@ -18,7 +18,7 @@ from scppl import _native
 from scppl.config import EnvConfig
 from scppl.errors import ActionError, ConfigError
 from scppl.routes import route_length, sample_route
-from scppl.types import ACTION_HIGH, ACTION_LOW, Route, RobotState
+from scppl.types import ACTION_HIGH, ACTION_LOW, RobotState, Route
 
 CONTROL_DT = 0.1
 """Seconds per control step (10 Hz)."""
@@ -31,17 +31,27 @@ MAX_GOAL_DISTANCE = 1500.0
 
 
 @functools.lru_cache(maxsize=16)
-def procedural_terrain(seed: int, size: float, cell_size: float, difficulty: float) -> _native.Terrain:
+def procedural_terrain(
+    seed: int, size: float, cell_size: float, difficulty: float
+) -> _native.Terrain:
     """The procedural terrain for these parameters (cached: terrains are immutable)."""
     return _native.Terrain.generate(seed, size=size, cell_size=cell_size, difficulty=difficulty)
 
 
 @functools.lru_cache(maxsize=256)
 def _cached_route(
-    seed: int, size: float, cell_size: float, difficulty: float, route_seed: int, n: int | None, radius: float
+    seed: int,
+    size: float,
+    cell_size: float,
+    difficulty: float,
+    route_seed: int,
+    n: int | None,
+    radius: float,
 ) -> Route:
     terrain = procedural_terrain(seed, size, cell_size, difficulty)
-    return sample_route(terrain.heights, cell_size, route_seed, num_goalpoints=n, reach_radius=radius)
+    return sample_route(
+        terrain.heights, cell_size, route_seed, num_goalpoints=n, reach_radius=radius
+    )
 
 
 def default_max_steps(route: Route) -> int:
@@ -65,7 +75,7 @@ def state_from_dict(d: dict[str, Any], waypoint_index: int) -> RobotState:
 
 @dataclass(frozen=True)
 class EnvSnapshot:
-    """Everything :meth:`TerrainNavEnv.step` changes; restore it with :meth:`TerrainNavEnv.restore`."""
+    """Everything :meth:`TerrainNavEnv.step` changes (restore with :meth:`TerrainNavEnv.restore`)."""
 
     native: _native.SimSnapshot
     episode: int
@@ -97,7 +107,10 @@ class TerrainNavEnv(gym.Env):
             self.terrain = _native.Terrain.from_array(cfg.heightfield, cfg.cell_size)
         else:
             self.terrain = procedural_terrain(
-                cfg.terrain_seed, float(cfg.terrain_size), float(cfg.cell_size), float(cfg.difficulty)
+                cfg.terrain_seed,
+                float(cfg.terrain_size),
+                float(cfg.cell_size),
+                float(cfg.difficulty),
             )
         self.heightfield: np.ndarray = self.terrain.heights
         self.surface: np.ndarray = self.terrain.surface
@@ -129,16 +142,28 @@ class TerrainNavEnv(gym.Env):
             return Route(cfg.start_pose, np.asarray(cfg.goalpoints, np.float64), cfg.reach_radius)
         if cfg.heightfield is not None:
             route = sample_route(
-                self.heightfield, self.cell_size, route_seed,
-                num_goalpoints=cfg.num_goalpoints, reach_radius=cfg.reach_radius,
+                self.heightfield,
+                self.cell_size,
+                route_seed,
+                num_goalpoints=cfg.num_goalpoints,
+                reach_radius=cfg.reach_radius,
             )
         else:
             route = _cached_route(
-                cfg.terrain_seed, float(cfg.terrain_size), float(cfg.cell_size), float(cfg.difficulty),
-                route_seed, cfg.num_goalpoints, float(cfg.reach_radius),
+                cfg.terrain_seed,
+                float(cfg.terrain_size),
+                float(cfg.cell_size),
+                float(cfg.difficulty),
+                route_seed,
+                cfg.num_goalpoints,
+                float(cfg.reach_radius),
             )
         start = cfg.start_pose if cfg.start_pose is not None else route.start_pose
-        goals = np.asarray(cfg.goalpoints, np.float64) if cfg.goalpoints is not None else route.goalpoints
+        goals = (
+            np.asarray(cfg.goalpoints, np.float64)
+            if cfg.goalpoints is not None
+            else route.goalpoints
+        )
         return Route(start, goals, cfg.reach_radius, dict(route.meta))
 
     @property
@@ -157,7 +182,9 @@ class TerrainNavEnv(gym.Env):
         if "route" in options:
             route = options.pop("route")
             if not isinstance(route, Route):
-                raise ConfigError(f"options['route'] must be a scppl.Route, got {type(route).__name__}")
+                raise ConfigError(
+                    f"options['route'] must be a scppl.Route, got {type(route).__name__}"
+                )
             self.route = route
         if "route_seed" in options:
             self.route = self._make_route(int(options.pop("route_seed")))
@@ -183,9 +210,7 @@ class TerrainNavEnv(gym.Env):
         self._last_obs = obs
         return obs, self._sim.info()
 
-    def step(
-        self, action: Any
-    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+    def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         sim = self._require_sim()
         a = check_action(action)
         obs, info = sim.step_observe(a)
@@ -227,7 +252,11 @@ class TerrainNavEnv(gym.Env):
         the environment is unchanged afterwards.
         """
         sim = self._require_sim()
-        if isinstance(horizon, bool) or not isinstance(horizon, int | np.integer) or not 1 <= horizon <= 1000:
+        if (
+            isinstance(horizon, bool)
+            or not isinstance(horizon, int | np.integer)
+            or not 1 <= horizon <= 1000
+        ):
             raise ConfigError(f"horizon must be an integer in [1, 1000], got {horizon!r}")
         steps = sim.predict(check_action(action), int(horizon))
         return [(obs, state_from_dict(st, wp)) for obs, st, _event, wp in steps]

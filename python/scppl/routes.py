@@ -87,7 +87,9 @@ def _draw(
     lo_x, hi_x = -half_x + MARGIN_M, half_x - MARGIN_M
     lo_y, hi_y = -half_y + MARGIN_M, half_y - MARGIN_M
     if lo_x >= hi_x or lo_y >= hi_y:
-        raise TerrainError(f"terrain is too small for routes: needs more than {2 * MARGIN_M} m a side")
+        raise TerrainError(
+            f"terrain is too small for routes: needs more than {2 * MARGIN_M} m a side"
+        )
 
     def is_free(x: float, y: float) -> bool:
         if not (lo_x <= x <= hi_x and lo_y <= y <= hi_y):

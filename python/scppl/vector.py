@@ -43,14 +43,19 @@ class VecTerrainNavEnv(VectorEnv):
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or not 1 <= num_envs <= 4096:
             raise ConfigError(f"num_envs must be an integer in [1, 4096], got {num_envs!r}")
         base = EnvConfig.from_overrides(config, **overrides)
-        route_seeds = list(route_seeds) if route_seeds is not None else [
-            base.route_seed + i for i in range(num_envs)
-        ]
-        terrain_seeds = list(terrain_seeds) if terrain_seeds is not None else [base.terrain_seed] * num_envs
+        route_seeds = (
+            list(route_seeds)
+            if route_seeds is not None
+            else [base.route_seed + i for i in range(num_envs)]
+        )
+        terrain_seeds = (
+            list(terrain_seeds) if terrain_seeds is not None else [base.terrain_seed] * num_envs
+        )
         if len(route_seeds) != num_envs or len(terrain_seeds) != num_envs:
             raise ConfigError(f"route_seeds and terrain_seeds need {num_envs} entries each")
         self.envs = [
-            TerrainNavEnv(base, terrain_seed=t, route_seed=r) for t, r in zip(terrain_seeds, route_seeds, strict=True)
+            TerrainNavEnv(base, terrain_seed=t, route_seed=r)
+            for t, r in zip(terrain_seeds, route_seeds, strict=True)
         ]
         self.num_envs = num_envs
         self.single_observation_space = self.envs[0].observation_space
@@ -92,7 +97,9 @@ class VecTerrainNavEnv(VectorEnv):
         if options:
             raise ConfigError(f"VecTerrainNavEnv.reset takes no options, got {sorted(options)}")
         if seed is not None:
-            seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, int) else list(seed)
+            seeds = (
+                [seed + i for i in range(self.num_envs)] if isinstance(seed, int) else list(seed)
+            )
             if len(seeds) != self.num_envs:
                 raise ConfigError(f"seed list needs {self.num_envs} entries, got {len(seeds)}")
             self._sensor_seeds = [int(s) for s in seeds]
