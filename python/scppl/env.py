@@ -75,7 +75,7 @@ def state_from_dict(d: dict[str, Any], waypoint_index: int) -> RobotState:
 
 @dataclass(frozen=True)
 class EnvSnapshot:
-    """Everything :meth:`TerrainNavEnv.step` changes (restore with :meth:`TerrainNavEnv.restore`)."""
+    """Everything :meth:`TerrainNavEnv.step` changes; :meth:`TerrainNavEnv.restore` takes it."""
 
     native: _native.SimSnapshot
     episode: int
