@@ -174,7 +174,7 @@ impl Camera {
         let s0 = crate::raycast::STEPS.load(std::sync::atomic::Ordering::Relaxed);
         let hit = horizon
             .start(d)
-            .and_then(|t0| march_from::<false>(hf, origin, d, t0, far));
+            .and_then(|t0| march_from::<true>(hf, origin, d, t0, far));
         let ns = crate::raycast::STEPS.load(std::sync::atomic::Ordering::Relaxed) - s0;
         if ns > 0 { crate::raycast::HIST[(ns.min(63)) + 64 * hit.is_some() as usize].fetch_add(1, std::sync::atomic::Ordering::Relaxed); }
         if let Some(h) = hit {

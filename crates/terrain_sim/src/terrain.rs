@@ -186,21 +186,33 @@ fn coarse_layer(
 }
 
 /// Fractal Brownian motion in [-1, 1]-ish: octaves of Perlin noise at doubling frequency.
+/// Each octave is rotated against the last so the noise lattice never lines up into
+/// visible axis-parallel creases.
 fn fbm(p: &Perlin, x: f64, y: f64, octaves: u32) -> f64 {
-    let (mut sum, mut amp, mut freq, mut norm) = (0.0, 1.0, 1.0, 0.0);
+    let (mut sum, mut amp, mut norm) = (0.0, 1.0, 0.0);
+    let (mut u, mut v) = (x, y);
     for _ in 0..octaves {
-        sum += amp * p.get([x * freq, y * freq]);
+        sum += amp * p.get([u, v]);
         norm += amp;
         amp *= 0.5;
-        freq *= 2.0;
+        (u, v) = rotate(2.0 * u, 2.0 * v);
     }
     sum / norm
 }
 
+/// Rotation by ~36.87° (a 3-4-5 triangle) plus an offset off the integer lattice.
+fn rotate(x: f64, y: f64) -> (f64, f64) {
+    (0.8 * x - 0.6 * y + 0.317, 0.6 * x + 0.8 * y + 0.541)
+}
+
 /// Ridged noise in [0, 1]: sharp crests where the Perlin field crosses zero.
+///
+/// Perlin noise is zero on its integer lattice, so ridges pass through lattice points;
+/// the domain is rotated off the map axes so they do not form straight lines.
 fn ridged(p: &Perlin, x: f64, y: f64) -> f64 {
-    let v = 1.0 - p.get([x, y]).abs();
-    v * v
+    let (u, v) = rotate(x, y);
+    let r = 1.0 - p.get([u, v]).abs();
+    r * r
 }
 
 /// Adds `f(distance²)` to every sample within `radius` of (cx, cy).
