@@ -17,6 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 import torch
+
 from scppl.algorithms.base import bc_loss
 from scppl.policy import (
     EnsemblePolicy,

@@ -16,6 +16,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+
 from scppl.types import ACTION_HIGH, ACTION_LOW, RobotState, Route
 
 DT = 0.1

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 import torch
+
 from fake_env import (
     FAST_TRAIN_ARGS,
     FakeExpert,

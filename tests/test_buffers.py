@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from fake_env import random_obs
 from scppl.buffers import DemoBuffer, PreferenceBuffer
 

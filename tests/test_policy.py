@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+
 from fake_env import random_obs
 from scppl.policy import (
     EnsemblePolicy,

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+
 from fake_env import FAST_TRAIN_ARGS, random_obs, real_env_available
 from scppl import checkpoint
 from scppl.algorithms import METHODS

@@ -98,6 +98,8 @@ pub struct Camera {
     config: CameraConfig,
     /// Unit ray direction of every pixel in the camera frame, row-major from the top-left.
     dirs: Vec<Vector>,
+    /// Focal length in pixels.
+    focal: f32,
 }
 
 impl Camera {
@@ -114,7 +116,11 @@ impl Camera {
                 dirs.push(Vector::new(f, -px, -py).normalize());
             }
         }
-        Ok(Self { config, dirs })
+        Ok(Self {
+            config,
+            dirs,
+            focal: f,
+        })
     }
 
     /// The configuration this camera was built with.
@@ -146,24 +152,42 @@ impl Camera {
         let (r, rest) = out.split_at_mut(n);
         let (g, b) = rest.split_at_mut(n);
         let mut horizon = Horizon::new(&scene.terrain, origin, self.config.max_range);
-        let goals = Goals::new(&scene.spheres, origin, self.config.max_range);
-        for (p, d) in self.dirs.iter().enumerate() {
-            let c = self.shade(scene, &mut horizon, &goals, origin, rot * *d);
-            // Colours are within [0, 255] by construction; the i32 step is the cheap conversion.
-            r[p] = (c.x + 0.5) as i32 as u8;
-            g[p] = (c.y + 0.5) as i32 as u8;
-            b[p] = (c.z + 0.5) as i32 as u8;
+        let goals = Goals::new(&scene.spheres, origin, self.config.max_range, &rot, self);
+        let w = self.config.width;
+        for (row, dirs) in self.dirs.chunks_exact(w).enumerate() {
+            // The kept spheres whose pixel box spans this row.
+            let active = goals.active_in_row(row as i32);
+            for (col, d) in dirs.iter().enumerate() {
+                let c = self.shade(
+                    scene,
+                    &mut horizon,
+                    &goals,
+                    active,
+                    col as i32,
+                    origin,
+                    rot * *d,
+                );
+                // Colours are within [0, 255] by construction; the i32 step is the cheap conversion.
+                let p = row * w + col;
+                r[p] = (c.x + 0.5) as i32 as u8;
+                g[p] = (c.y + 0.5) as i32 as u8;
+                b[p] = (c.z + 0.5) as i32 as u8;
+            }
         }
         Ok(())
     }
 
-    /// Colour (0–255 floats) seen along the unit world ray `origin + t·d`.
+    /// Colour (0–255 floats) seen along the unit world ray `origin + t·d`, the
+    /// ray of pixel column `col` in a row where the spheres in mask `active` may show.
     #[inline]
+    #[allow(clippy::too_many_arguments)]
     fn shade(
         &self,
         scene: &Scene,
         horizon: &mut Horizon,
         goals: &Goals,
+        active: u32,
+        col: i32,
         origin: Vector,
         d: Vector,
     ) -> Vector {
@@ -171,18 +195,20 @@ impl Camera {
         let hf = &*scene.terrain;
         let mut t_hit = far;
         let mut surf = None;
-        let s0 = crate::raycast::STEPS.load(std::sync::atomic::Ordering::Relaxed);
         let hit = horizon
             .start(d)
-            .and_then(|t0| march_from::<true>(hf, origin, d, t0, far));
-        let ns = crate::raycast::STEPS.load(std::sync::atomic::Ordering::Relaxed) - s0;
-        if ns > 0 { crate::raycast::HIST[(ns.min(63)) + 64 * hit.is_some() as usize].fetch_add(1, std::sync::atomic::Ordering::Relaxed); }
+            .and_then(|t0| march_from::<false>(hf, origin, d, t0, far));
         if let Some(h) = hit {
             t_hit = h.t;
             let base = rgb(GROUND_COLOURS[hf.surface()[h.nearest] as usize]);
             surf = Some((base, triangle_normal(hf, &h), AMBIENT));
         }
-        if let Some((t, normal)) = goals.hit(origin, d, t_hit) {
+        let sphere = if active != 0 || !goals.rest.is_empty() {
+            goals.hit(active, col, origin, d, t_hit)
+        } else {
+            None
+        };
+        if let Some((t, normal)) = sphere {
             t_hit = t;
             surf = Some((rgb(GOAL_COLOUR), normal, GOAL_AMBIENT));
         }
@@ -200,9 +226,14 @@ impl Camera {
 
 /// Goal spheres that can show in a frame, with the per-frame half of the ray
 /// test done once (the first [`Goals::CAP`]; any beyond take the general test).
+///
+/// Each kept sphere also has a conservative box of the pixels it can cover
+/// (its exact image, widened by a pixel), so the per-pixel test runs only inside it.
 struct Goals<'a> {
     /// (origin − centre, |origin − centre|² − r², centre, 1 / r) per sphere kept.
     near: [(Vector, f32, Vector, f32); Goals::CAP],
+    /// Pixel box per sphere kept: first and last column, first and last row.
+    boxes: [[i32; 4]; Goals::CAP],
     len: usize,
     rest: &'a [Sphere],
 }
@@ -210,31 +241,65 @@ struct Goals<'a> {
 impl<'a> Goals<'a> {
     const CAP: usize = 16;
 
-    fn new(spheres: &'a [Sphere], origin: Vector, far: f32) -> Self {
+    /// Spheres seen from `origin` out to `far`, for a camera with rotation `rot`
+    /// (camera → world).
+    fn new(spheres: &'a [Sphere], origin: Vector, far: f32, rot: &Mat3, cam: &Camera) -> Self {
         let (first, rest) = spheres.split_at(spheres.len().min(Self::CAP));
         let mut g = Self {
             near: [(Vector::ZERO, 0.0, Vector::ZERO, 0.0); Self::CAP],
+            boxes: [[0; 4]; Self::CAP],
             len: 0,
             rest,
         };
+        let to_cam = rot.transpose();
         for s in first {
             let oc = origin - s.center;
             let c = oc.dot(oc) - s.radius * s.radius;
             // Rays from inside never hit; spheres beyond the far plane never show.
             if c >= 0.0 && oc.length() - s.radius <= far {
+                let Some(b) = pixel_box(to_cam * (s.center - origin), s.radius, cam) else {
+                    continue; // wholly behind the image plane
+                };
                 g.near[g.len] = (oc, c, s.center, 1.0 / s.radius);
+                g.boxes[g.len] = b;
                 g.len += 1;
             }
         }
         g
     }
 
-    /// Nearest sphere hit of the unit ray before `t_max`: (t, outward normal).
+    /// Bit `i` set where kept sphere `i`'s pixel box spans `row`.
     #[inline]
-    fn hit(&self, origin: Vector, d: Vector, t_max: f32) -> Option<(f32, Vector)> {
+    fn active_in_row(&self, row: i32) -> u32 {
+        let mut m = 0;
+        for (i, b) in self.boxes[..self.len].iter().enumerate() {
+            m |= ((b[2] <= row && row <= b[3]) as u32) << i;
+        }
+        m
+    }
+
+    /// Nearest sphere hit of the unit ray before `t_max`: (t, outward normal).
+    /// `active` and `col` say which kept spheres the pixel's box test lets through.
+    #[inline]
+    fn hit(
+        &self,
+        active: u32,
+        col: i32,
+        origin: Vector,
+        d: Vector,
+        t_max: f32,
+    ) -> Option<(f32, Vector)> {
         let mut best = None;
         let mut t_max = t_max;
-        for &(oc, c, center, inv_r) in &self.near[..self.len] {
+        let mut m = active;
+        while m != 0 {
+            let i = m.trailing_zeros() as usize;
+            m &= m - 1;
+            let [c0, c1, ..] = self.boxes[i];
+            if col < c0 || col > c1 {
+                continue;
+            }
+            let (oc, c, center, inv_r) = self.near[i];
             let b = oc.dot(d);
             let disc = b * b - c;
             if b < 0.0 && disc >= 0.0 {
@@ -253,6 +318,49 @@ impl<'a> Goals<'a> {
         }
         best
     }
+}
+
+/// Conservative pixel box `[col0, col1, row0, row1]` of a sphere with centre `q`
+/// (camera frame) and radius `r`; `None` when no pixel ray can reach it (every
+/// pixel ray points forward, +x). A sphere reaching behind the camera gets the
+/// whole image.
+fn pixel_box(q: Vector, r: f32, cam: &Camera) -> Option<[i32; 4]> {
+    let (w, h) = (cam.config.width as i32, cam.config.height as i32);
+    let whole = Some([0, w - 1, 0, h - 1]);
+    if q.x < -r {
+        return None;
+    }
+    // Keep a margin so rounding near the silhouette never drops a pixel.
+    if q.x <= 1.01 * r {
+        return whole;
+    }
+    // Image coordinate −f·a/x over the sphere is extreme on the rays from the
+    // camera tangent to the circle of the sphere in the (x, a) plane: at the
+    // angles atan2(a, x) ± asin(r / |(x, a)|), all inside (−π/2, π/2) here.
+    let f = cam.focal;
+    let range = |a: f32| {
+        let rho = (q.x * q.x + a * a).sqrt();
+        let (th, dl) = (a.atan2(q.x), (r / rho).min(1.0).asin());
+        let (lo, hi) = (-f * (th + dl).tan(), -f * (th - dl).tan());
+        // Pixel k's centre sits at k + 0.5 − n/2; one pixel of slack each side.
+        (lo, hi)
+    };
+    let to_index = |x: f32, n: i32, up: bool| {
+        let k = x + 0.5 * n as f32 - 0.5;
+        let k = if up { k.ceil() + 1.0 } else { k.floor() - 1.0 };
+        k.clamp(-1.0, n as f32) as i32
+    };
+    let (px0, px1) = range(q.y);
+    let (py0, py1) = range(q.z);
+    if !(px0.is_finite() && px1.is_finite() && py0.is_finite() && py1.is_finite()) {
+        return whole;
+    }
+    Some([
+        to_index(px0, w, false),
+        to_index(px1, w, true),
+        to_index(py0, h, false),
+        to_index(py1, h, true),
+    ])
 }
 
 /// Sky colour (0–255 floats) for a ray whose unit direction has world z `dz`.

@@ -194,7 +194,6 @@ pub(crate) fn march_from<const SKIP: bool>(
     min_t: f32,
     max_t: f32,
 ) -> Option<TerrainHit> {
-    RAYS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let pyr = hf.pyramid();
     let g = &pyr.grid;
     let (du, dv, dz) = (nonzero(d.x * g.inv_cell), nonzero(d.y * g.inv_cell), d.z);
@@ -244,14 +243,12 @@ pub(crate) fn march_from<const SKIP: bool>(
             let mut tu = (i + pu) as f32 * iu + cu;
             let mut tv = (j + pv) as f32 * iv + cv;
             loop {
-                STEPS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 let step_u = tu <= tv;
                 let t_exit = fmax(fmin(if step_u { tu } else { tv }, t1), t);
                 let zb = ray.z0 + dz * t_exit;
                 let [lo, hi] = cells[j as usize * nc + i as usize];
                 let overlap = fmin(za, zb) <= hi && fmax(za, zb) >= lo;
                 if overlap {
-                    HITS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                     if let Some(hit) = cell_hit(hf, &ray, j as usize, i as usize, t, t_exit) {
                         return Some(hit);
                     }
@@ -317,12 +314,6 @@ pub(crate) fn march_from<const SKIP: bool>(
     }
 }
 
-pub static STEPS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-pub static HITS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-#[allow(clippy::declare_interior_mutable_const)]
-const Z: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-pub static HIST: [std::sync::atomic::AtomicUsize; 128] = [Z; 128];
-pub static RAYS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 /// Side of a level-`k` node in cells: 2^k.
 #[inline(always)]
 fn node_size(k: usize) -> f32 {

@@ -34,8 +34,9 @@ fn rgb(c: [u8; 3]) -> Vector {
 
 /// Renders pixel by pixel with `cast_scene` from 0 to the far plane. Also
 /// flags the pixels whose ray grazes a sphere's silhouette, where the camera's unit-ray sphere test and
-/// `cast_scene`'s general one may round to opposite answers.
-fn reference(cam: &Camera, scene: &Scene, body: &Pose) -> (Vec<u8>, Vec<bool>) {
+/// `cast_scene`'s general one may round to opposite answers. Counts the pixels
+/// that see a sphere.
+fn reference(cam: &Camera, scene: &Scene, body: &Pose) -> (Vec<u8>, Vec<bool>, usize) {
     let cfg = cam.config();
     let (w, h, far) = (cfg.width, cfg.height, cfg.max_range);
     let pose = *body * cfg.mount;
@@ -46,6 +47,7 @@ fn reference(cam: &Camera, scene: &Scene, body: &Pose) -> (Vec<u8>, Vec<bool>) {
     let n = w * h;
     let mut out = vec![0u8; 3 * n];
     let mut grazing = vec![false; n];
+    let mut on_spheres = 0;
     for row in 0..h {
         for col in 0..w {
             let px = col as f32 + 0.5 - 0.5 * w as f32;
@@ -62,7 +64,10 @@ fn reference(cam: &Camera, scene: &Scene, body: &Pose) -> (Vec<u8>, Vec<bool>) {
                             let class = hf.surface_at(p.x, p.y);
                             (rgb(GROUND_COLOURS[class as usize]), AMBIENT)
                         }
-                        HitKind::Sphere(_) => (rgb(GOAL_COLOUR), GOAL_AMBIENT),
+                        HitKind::Sphere(_) => {
+                            on_spheres += 1;
+                            (rgb(GOAL_COLOUR), GOAL_AMBIENT)
+                        }
                     };
                     let lit = base * (ambient + (1.0 - ambient) * hit.normal.dot(SUN).max(0.0));
                     let fog = (hit.t / far).min(1.0).powi(2);
@@ -82,7 +87,7 @@ fn reference(cam: &Camera, scene: &Scene, body: &Pose) -> (Vec<u8>, Vec<bool>) {
             out[2 * n + p] = (c.z + 0.5) as i32 as u8;
         }
     }
-    (out, grazing)
+    (out, grazing, on_spheres)
 }
 
 /// Tiny deterministic generator (xorshift), uniform in [0, 1).
@@ -131,9 +136,11 @@ fn poses(scene: &Scene, extra: usize) -> Vec<Pose> {
 fn diff(a: &[u8], b: &[u8], skip: &[bool], n: usize) -> (usize, u8) {
     let (mut count, mut worst) = (0, 0);
     for p in (0..n).filter(|&p| !skip[p]) {
-        let d = (0..3).map(|c| a[c * n + p].abs_diff(b[c * n + p])).max().unwrap();
+        let d = (0..3)
+            .map(|c| a[c * n + p].abs_diff(b[c * n + p]))
+            .max()
+            .unwrap();
         count += (d > 0) as usize;
-        if d > 0 { eprintln!("DBG p={p} d={d} {:?} vs {:?}", [a[p], a[n + p], a[2 * n + p]], [b[p], b[n + p], b[2 * n + p]]); }
         worst = worst.max(d);
     }
     (count, worst)
@@ -160,28 +167,41 @@ fn render_matches_per_pixel_cast_scene() {
         .unwrap(),
     ];
     let poses = poses(&scene, 40);
-    let (mut total, mut worst, mut pixels) = (0, 0, 0);
+    let (mut shade, mut other, mut pixels, mut on_spheres) = (0, 0, 0, 0);
     for cam in &cams {
         let n = cam.config().width * cam.config().height;
         let mut img = vec![0u8; 3 * n];
         for (k, pose) in poses.iter().enumerate() {
             cam.render(&scene, pose, &mut img).unwrap();
-            if let Ok(path) = std::env::var("CAMREF_DUMP") {
-                use std::io::Write;
-                let mut f = std::fs::OpenOptions::new().append(true).create(true).open(path).unwrap();
-                f.write_all(&img).unwrap();
-            }
-            let (want, grazing) = reference(cam, &scene, pose);
+            let (want, grazing, seen) = reference(cam, &scene, pose);
+            on_spheres += seen;
             let (count, d) = diff(&img, &want, &grazing, n);
-            if count > 0 { eprintln!("DBG pose {k} w={}", cam.config().width); }
-            assert!(true || count <= 2 && d <= 1, "pose {k}: {count} pixels differ, by up to {d}");
-            (total, worst, pixels) = (total + count, worst.max(d), pixels + n);
+            assert!(count <= 1, "pose {k}: {count} pixels differ, by up to {d}");
+            if d == 1 {
+                shade += count;
+            } else if d > 1 {
+                other += count;
+            }
+            pixels += n;
         }
     }
-    eprintln!("{total} of {pixels} pixels differ, by at most {worst}");
-    // Rounding where two paths split a ray differently may flip a grazing pixel
-    // by one shade; anything more is a real difference.
-    assert!(total * 10_000 <= pixels, "{total} of {pixels} pixels differ");
+    eprintln!("of {pixels} pixels, {shade} differ by one shade and {other} by more; {on_spheres} see a sphere");
+    // The goal spheres' pixel boxes are exercised too.
+    assert!(on_spheres > 200, "only {on_spheres} sphere pixels");
+    // The camera starts each ray at its horizon bound and `cast_scene` at 0, so
+    // the two split a ray at different, differently rounded cell-edge
+    // parameters. That may flip a pixel by one shade of fog, or, for a ray that
+    // grazes a ridge or lands on the edge between two samples' surface classes,
+    // turn it into the neighbouring colour. Both are rare (2 + 2 of the 673 792
+    // pixels here); anything more is a real difference.
+    assert!(
+        shade * 20_000 <= pixels,
+        "{shade} of {pixels} pixels differ by one shade"
+    );
+    assert!(
+        other * 100_000 <= pixels,
+        "{other} of {pixels} pixels differ by more"
+    );
 }
 
 /// 160 frames of the bench's scene and poses, for instruction counts:
@@ -199,7 +219,4 @@ fn profile_frames() {
         sum += img.iter().map(|&b| b as u64).sum::<u64>();
     }
     std::hint::black_box(sum);
-    use std::sync::atomic::Ordering::Relaxed;
-    for hit in 0..2 { let h: Vec<usize> = (0..64).map(|i| sensors::raycast::HIST[i + 64 * hit].load(Relaxed) / 160).collect(); let tot: usize = h.iter().sum(); let st: usize = h.iter().enumerate().map(|(i, n)| i * n).sum(); eprintln!("hit={hit} rays {tot} steps {st} hist {h:?}"); }
-    eprintln!("per frame: rays {} steps {} cellhits {}", sensors::raycast::RAYS.load(Relaxed) / 160, sensors::raycast::STEPS.load(Relaxed) / 160, sensors::raycast::HITS.load(Relaxed) / 160);
 }
