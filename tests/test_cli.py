@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from scppl import cli, evaluate, reproduce
 from scppl.heldout import HELDOUT_TERRAIN_SEEDS, EvalRoute
 from test_evaluate import FakeBackend

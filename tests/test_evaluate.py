@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from scppl import evaluate, heldout, metrics
 from scppl.evaluate import AgentSpec, Backend, EvalRoute, run_episode
 from scppl.types import RobotState, Route

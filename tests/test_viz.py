@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from scppl import viz
 from scppl.evaluate import AgentSpec, EvalRoute
 from test_evaluate import FakeBackend, FakeEnv

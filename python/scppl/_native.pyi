@@ -23,7 +23,7 @@ class Terrain:
         """Procedural terrain: ``size`` and ``cell_size`` in metres, ``difficulty`` in [0, 1]."""
     @staticmethod
     def from_array(heights: npt.NDArray[np.float32], cell_size: float) -> Terrain:
-        """Terrain from a float32 (rows, cols) array of heights in metres; ``cell_size`` in metres."""
+        """Terrain from a float32 (rows, cols) array of heights in metres; cell size in metres."""
     @property
     def heights(self) -> npt.NDArray[np.float32]:
         """Heights (rows, cols) in metres (a copy)."""
