@@ -7,9 +7,17 @@ use terrain_sim::{Event, Observation, RobotState, Sim};
 
 /// An observation as `{"camera": uint8 (3, H, W), "lidar": float32 (rays,), "imu": float32 (6,),
 /// "goal": float32 (2,)}`; the camera and LiDAR vectors are handed to numpy, not copied.
-pub fn observation<'py>(py: Python<'py>, obs: Observation, height: usize, width: usize) -> PyResult<Bound<'py, PyDict>> {
+pub fn observation<'py>(
+    py: Python<'py>,
+    obs: Observation,
+    height: usize,
+    width: usize,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("camera", obs.camera.into_pyarray(py).reshape([3, height, width])?)?;
+    d.set_item(
+        "camera",
+        obs.camera.into_pyarray(py).reshape([3, height, width])?,
+    )?;
     d.set_item("lidar", obs.lidar.into_pyarray(py))?;
     d.set_item("imu", obs.imu.to_vec().into_pyarray(py))?;
     d.set_item("goal", obs.goal.to_vec().into_pyarray(py))?;
@@ -36,7 +44,12 @@ pub fn state<'py>(py: Python<'py>, s: &RobotState) -> PyResult<Bound<'py, PyDict
 pub fn info<'py>(py: Python<'py>, sim: &Sim, event: Event) -> PyResult<Bound<'py, PyDict>> {
     let s = sim.state();
     let pose: Vec<f32> = s.position.iter().chain(&s.rpy).copied().collect();
-    let twist: Vec<f32> = s.lin_vel_body.iter().chain(&s.ang_vel_body).copied().collect();
+    let twist: Vec<f32> = s
+        .lin_vel_body
+        .iter()
+        .chain(&s.ang_vel_body)
+        .copied()
+        .collect();
     let d = PyDict::new(py);
     d.set_item("event", event.as_str())?;
     d.set_item("pose", pose.into_pyarray(py))?;

@@ -75,7 +75,10 @@ pub fn guard<T>(f: impl FnOnce() -> Result<T, SimError>) -> PyResult<T> {
                 .map(|s| s.to_string())
                 .or_else(|| panic.downcast_ref::<String>().cloned())
                 .unwrap_or_else(|| "unknown panic".into());
-            Err(raise(Kind::Simulation, format!("internal error in the simulator core: {what}")))
+            Err(raise(
+                Kind::Simulation,
+                format!("internal error in the simulator core: {what}"),
+            ))
         }
     }
 }

@@ -41,12 +41,22 @@ pub fn parse_action(action: &Bound<'_, PyAny>) -> PyResult<[f32; 2]> {
                 .call_method1("reshape", (-1,))?
                 .extract()
         })
-        .map_err(|_| raise(Kind::Action, "action must be an array-like of 2 numbers (v, omega)"))?;
-    let a = arr.as_slice().map_err(|_| raise(Kind::Action, "action must be contiguous"))?;
+        .map_err(|_| {
+            raise(
+                Kind::Action,
+                "action must be an array-like of 2 numbers (v, omega)",
+            )
+        })?;
+    let a = arr
+        .as_slice()
+        .map_err(|_| raise(Kind::Action, "action must be contiguous"))?;
     if a.len() != 2 {
         return Err(raise(
             Kind::Action,
-            format!("action must have shape (2,) = (v, omega), got {} values", a.len()),
+            format!(
+                "action must have shape (2,) = (v, omega), got {} values",
+                a.len()
+            ),
         ));
     }
     Ok([a[0], a[1]])
@@ -82,7 +92,11 @@ impl PySim {
         self.obs_to_py(py, obs)
     }
 
-    fn obs_to_py<'py>(&self, py: Python<'py>, obs: terrain_sim::Observation) -> PyResult<Bound<'py, PyDict>> {
+    fn obs_to_py<'py>(
+        &self,
+        py: Python<'py>,
+        obs: terrain_sim::Observation,
+    ) -> PyResult<Bound<'py, PyDict>> {
         let c = &self.inner.config().camera;
         convert::observation(py, obs, c.height, c.width)
     }
@@ -110,7 +124,13 @@ impl PySim {
         camera_width: usize,
     ) -> PyResult<Self> {
         let cfg = sim_config(
-            friction, imu_noise, lidar_noise, sensor_seed, reach_radius, max_steps, camera_height,
+            friction,
+            imu_noise,
+            lidar_noise,
+            sensor_seed,
+            reach_radius,
+            max_steps,
+            camera_height,
             camera_width,
         );
         let goals = goalpoints.into_iter().map(|(x, y)| [x, y]).collect();
@@ -139,7 +159,10 @@ impl PySim {
                 Ok::<_, SimError>((e, self.inner.observe()?))
             })
         })?;
-        Ok((self.obs_to_py(py, obs)?, convert::info(py, &self.inner, event)?))
+        Ok((
+            self.obs_to_py(py, obs)?,
+            convert::info(py, &self.inner, event)?,
+        ))
     }
 
     /// The `info` dict of the last step: event, pose (6,), twist (6,), waypoint_index,
@@ -168,7 +191,10 @@ impl PySim {
     ) -> PyResult<Bound<'py, PyList>> {
         let a = parse_action(action)?;
         if !(1..=1000).contains(&horizon) {
-            return Err(raise(Kind::Config, format!("horizon must be in [1, 1000], got {horizon}")));
+            return Err(raise(
+                Kind::Config,
+                format!("horizon must be in [1, 1000], got {horizon}"),
+            ));
         }
         let start_index = self.inner.waypoint_index();
         let goals = self.inner.goals().len();
@@ -179,7 +205,12 @@ impl PySim {
             if matches!(event, Event::Waypoint | Event::Success) {
                 index = (index + 1).min(goals);
             }
-            let item = (self.obs_to_py(py, obs)?, convert::state(py, &state)?, event.as_str(), index);
+            let item = (
+                self.obs_to_py(py, obs)?,
+                convert::state(py, &state)?,
+                event.as_str(),
+                index,
+            );
             out.append(item)?;
         }
         Ok(out)
@@ -187,13 +218,18 @@ impl PySim {
 
     /// Captures the whole mutable state.
     fn snapshot(&self) -> PySimSnapshot {
-        PySimSnapshot { inner: self.inner.snapshot() }
+        PySimSnapshot {
+            inner: self.inner.snapshot(),
+        }
     }
 
     /// Returns to a snapshot of this simulation.
     fn restore(&mut self, snapshot: &PySimSnapshot) -> PyResult<()> {
         if snapshot.inner.step() > self.inner.config().max_steps {
-            return Err(raise(Kind::Config, "snapshot does not belong to this simulation"));
+            return Err(raise(
+                Kind::Config,
+                "snapshot does not belong to this simulation",
+            ));
         }
         self.inner.restore(&snapshot.inner);
         Ok(())

@@ -16,7 +16,11 @@ pub struct PyTerrain {
     pub(crate) inner: Arc<Heightfield>,
 }
 
-fn grid<'py, T: numpy::Element>(py: Python<'py>, hf: &Heightfield, v: Vec<T>) -> Bound<'py, PyArray2<T>> {
+fn grid<'py, T: numpy::Element>(
+    py: Python<'py>,
+    hf: &Heightfield,
+    v: Vec<T>,
+) -> Bound<'py, PyArray2<T>> {
     v.into_pyarray(py)
         .reshape([hf.rows(), hf.cols()])
         .expect("rows*cols matches the grid")
@@ -27,10 +31,22 @@ impl PyTerrain {
     /// Procedural terrain from a seed (`size` and `cell_size` in metres, `difficulty` in [0, 1]).
     #[staticmethod]
     #[pyo3(signature = (seed, *, size=100.0, cell_size=0.25, difficulty=0.5))]
-    fn generate(py: Python<'_>, seed: u64, size: f32, cell_size: f32, difficulty: f32) -> PyResult<Self> {
-        let cfg = TerrainConfig { size, cell_size, difficulty };
+    fn generate(
+        py: Python<'_>,
+        seed: u64,
+        size: f32,
+        cell_size: f32,
+        difficulty: f32,
+    ) -> PyResult<Self> {
+        let cfg = TerrainConfig {
+            size,
+            cell_size,
+            difficulty,
+        };
         let hf = py.detach(|| guard(|| generate(seed, &cfg)))?;
-        Ok(Self { inner: Arc::new(hf) })
+        Ok(Self {
+            inner: Arc::new(hf),
+        })
     }
 
     /// Terrain from a user array of heights in metres, `cell_size` in metres.
@@ -41,7 +57,9 @@ impl PyTerrain {
         let (rows, cols) = view.dim();
         let data: Vec<f32> = view.iter().copied().collect();
         let hf = guard(|| Ok(Heightfield::new(rows, cols, cell_size, data)?))?;
-        Ok(Self { inner: Arc::new(hf) })
+        Ok(Self {
+            inner: Arc::new(hf),
+        })
     }
 
     /// Heights (rows, cols) float32 in metres (a copy).

@@ -38,10 +38,12 @@ struct Batch {
 
 impl PyVecSim {
     fn sim(&self, i: usize) -> PyResult<&Sim> {
-        self.sims
-            .get(i)
-            .and_then(Option::as_ref)
-            .ok_or_else(|| raise(Kind::Config, format!("index {i} has no simulation; call set({i}, ...) first")))
+        self.sims.get(i).and_then(Option::as_ref).ok_or_else(|| {
+            raise(
+                Kind::Config,
+                format!("index {i} has no simulation; call set({i}, ...) first"),
+            )
+        })
     }
 
     fn rays(&self) -> usize {
@@ -49,9 +51,16 @@ impl PyVecSim {
     }
 
     /// Steps (when `actions` is given) and observes every simulation in parallel.
-    fn run(&mut self, actions: Option<Vec<Option<[f32; 2]>>>) -> Result<(Batch, Vec<&'static str>), SimError> {
+    fn run(
+        &mut self,
+        actions: Option<Vec<Option<[f32; 2]>>>,
+    ) -> Result<(Batch, Vec<&'static str>), SimError> {
         let n = self.sims.len();
-        let (h, w, rays) = (self.kwargs.camera_height, self.kwargs.camera_width, self.rays());
+        let (h, w, rays) = (
+            self.kwargs.camera_height,
+            self.kwargs.camera_width,
+            self.rays(),
+        );
         let mut b = Batch {
             camera: vec![0; n * 3 * h * w],
             lidar: vec![0.0; n * rays],
@@ -114,10 +123,24 @@ impl PyVecSim {
         camera_width: usize,
     ) -> PyResult<Self> {
         if !(1..=4096).contains(&n) {
-            return Err(raise(Kind::Config, format!("n must be in [1, 4096], got {n}")));
+            return Err(raise(
+                Kind::Config,
+                format!("n must be in [1, 4096], got {n}"),
+            ));
         }
-        let kwargs = Kwargs { friction, imu_noise, lidar_noise, reach_radius, max_steps, camera_height, camera_width };
-        Ok(Self { sims: (0..n).map(|_| None).collect(), kwargs })
+        let kwargs = Kwargs {
+            friction,
+            imu_noise,
+            lidar_noise,
+            reach_radius,
+            max_steps,
+            camera_height,
+            camera_width,
+        };
+        Ok(Self {
+            sims: (0..n).map(|_| None).collect(),
+            kwargs,
+        })
     }
 
     /// (Re)builds simulation `i` on `terrain` with a start pose, goalpoints and sensor seed.
@@ -131,12 +154,21 @@ impl PyVecSim {
         sensor_seed: u64,
     ) -> PyResult<()> {
         if i >= self.sims.len() {
-            return Err(raise(Kind::Config, format!("index must be in [0, {}), got {i}", self.sims.len())));
+            return Err(raise(
+                Kind::Config,
+                format!("index must be in [0, {}), got {i}", self.sims.len()),
+            ));
         }
         let k = self.kwargs;
         let cfg = sim_config(
-            k.friction, k.imu_noise, k.lidar_noise, sensor_seed, k.reach_radius, k.max_steps,
-            k.camera_height, k.camera_width,
+            k.friction,
+            k.imu_noise,
+            k.lidar_noise,
+            sensor_seed,
+            k.reach_radius,
+            k.max_steps,
+            k.camera_height,
+            k.camera_width,
         );
         let goals = goalpoints.into_iter().map(|(x, y)| [x, y]).collect();
         let terrain = terrain.inner.clone();
@@ -161,18 +193,39 @@ impl PyVecSim {
         if view.dim() != (self.sims.len(), 2) {
             return Err(raise(
                 Kind::Action,
-                format!("actions must have shape ({}, 2), got {:?}", self.sims.len(), view.dim()),
+                format!(
+                    "actions must have shape ({}, 2), got {:?}",
+                    self.sims.len(),
+                    view.dim()
+                ),
             ));
         }
         let acts: Vec<[f32; 2]> = view.outer_iter().map(|r| [r[0], r[1]]).collect();
-        if let Some(i) = acts.iter().position(|a| !(a[0].is_finite() && a[1].is_finite())) {
-            return Err(raise(Kind::Action, format!("actions[{i}] is not finite: {:?}", acts[i])));
+        if let Some(i) = acts
+            .iter()
+            .position(|a| !(a[0].is_finite() && a[1].is_finite()))
+        {
+            return Err(raise(
+                Kind::Action,
+                format!("actions[{i}] is not finite: {:?}", acts[i]),
+            ));
         }
         let active = active.unwrap_or_else(|| vec![true; acts.len()]);
         if active.len() != acts.len() {
-            return Err(raise(Kind::Config, format!("active must have {} entries, got {}", acts.len(), active.len())));
+            return Err(raise(
+                Kind::Config,
+                format!(
+                    "active must have {} entries, got {}",
+                    acts.len(),
+                    active.len()
+                ),
+            ));
         }
-        let acts = acts.into_iter().zip(active).map(|(a, on)| on.then_some(a)).collect();
+        let acts = acts
+            .into_iter()
+            .zip(active)
+            .map(|(a, on)| on.then_some(a))
+            .collect();
         let (b, events) = py.detach(|| guard(|| self.run(Some(acts))))?;
         Ok((self.batch_to_py(py, b)?, events))
     }
@@ -187,7 +240,8 @@ impl PyVecSim {
     /// (n, 6), waypoint_index (n,) int64, route_completion (n,) float32.
     fn infos<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let n = self.sims.len();
-        let (mut pose, mut twist): (Vec<f32>, Vec<f32>) = (Vec::with_capacity(6 * n), Vec::with_capacity(6 * n));
+        let (mut pose, mut twist): (Vec<f32>, Vec<f32>) =
+            (Vec::with_capacity(6 * n), Vec::with_capacity(6 * n));
         let (mut index, mut completion) = (Vec::with_capacity(n), Vec::with_capacity(n));
         for i in 0..n {
             let sim = self.sim(i)?;
@@ -222,7 +276,9 @@ impl PyVecSim {
 
     /// Snapshot of simulation `i`.
     fn snapshot(&self, i: usize) -> PyResult<PySimSnapshot> {
-        Ok(PySimSnapshot { inner: self.sim(i)?.snapshot() })
+        Ok(PySimSnapshot {
+            inner: self.sim(i)?.snapshot(),
+        })
     }
 
     fn __len__(&self) -> usize {
