@@ -57,6 +57,7 @@ class Result:
     plan_s: float
     wall_s: float
     steps: int
+    w_jitter: float
 
 
 def naive_action(state: object, goal: np.ndarray) -> np.ndarray:
@@ -73,6 +74,7 @@ def run(job: Job) -> Result | None:
     """Drive one route; None when no route can be sampled on that terrain."""
     import scppl
     from scppl.expert import Expert
+    from scppl.expert.planner import _CACHE
 
     try:
         env = scppl.TerrainNavEnv(
@@ -82,6 +84,7 @@ def run(job: Job) -> Result | None:
         print(f"skip {job}: {err}", file=sys.stderr)
         return None
     u = env.unwrapped
+    _CACHE.clear()  # time the cost map too (the route sampler left it cached)
     t0 = time.perf_counter()
     expert = Expert(u)
     try:
@@ -92,7 +95,7 @@ def run(job: Job) -> Result | None:
     plan_s = time.perf_counter() - t0
     env.reset(seed=job.route_seed)
     goals = np.asarray(u.route.goalpoints, dtype=np.float64)
-    event, steps, cte, rp = "running", 0, [], []
+    event, steps, cte, rp, acts = "running", 0, [], [], []
     t0 = time.perf_counter()
     info: dict = {}
     while True:
@@ -102,6 +105,7 @@ def run(job: Job) -> Result | None:
         else:
             a = naive_action(s, goals[min(s.waypoint_index, len(goals) - 1)])
         _, _, term, trunc, info = env.step(a)
+        acts.append(a)
         steps += 1
         pose = np.asarray(info["pose"], dtype=np.float64)
         cte.append(expert.cross_track_error(pose[:3]))
@@ -126,10 +130,20 @@ def run(job: Job) -> Result | None:
         plan_s,
         wall_s,
         steps,
+        float(np.abs(np.diff(np.asarray(acts)[:, 1])).mean() / 0.1) if len(acts) > 1 else 0.0,
     )
 
 
-NUM = ("success", "completion", "mean_cte", "max_roll_deg", "max_pitch_deg", "plan_s", "wall_s")
+NUM = (
+    "success",
+    "completion",
+    "mean_cte",
+    "max_roll_deg",
+    "max_pitch_deg",
+    "plan_s",
+    "wall_s",
+    "w_jitter",
+)
 
 
 def summary_table(results: list[Result], title: str) -> str:
@@ -141,8 +155,9 @@ def summary_table(results: list[Result], title: str) -> str:
         f"### {title}",
         "",
         "| controller | routes | success | route completion | mean CTE (m) | "
-        "max abs roll (deg) | max abs pitch (deg) | plan (ms) | wall per route (s) | failures |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "max abs roll (deg) | max abs pitch (deg) | W-jitter (rad/s²) | plan incl. cost map (ms) | "
+        "wall per route (s) | failures |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, rs in sorted(by.items()):
         fails = defaultdict(int)
@@ -156,7 +171,7 @@ def summary_table(results: list[Result], title: str) -> str:
         lines.append(
             f"| {name} | {len(rs)} | {mean['success']:.1%} | {mean['completion']:.3f} | "
             f"{mean['mean_cte']:.3f} | {mean['max_roll_deg']:.1f} (worst {worst_roll:.1f}) | "
-            f"{mean['max_pitch_deg']:.1f} (worst {worst_pitch:.1f}) | "
+            f"{mean['max_pitch_deg']:.1f} (worst {worst_pitch:.1f}) | {mean['w_jitter']:.2f} | "
             f"{1e3 * mean['plan_s']:.0f} | {mean['wall_s']:.2f} | {fail_text} |"
         )
     return "\n".join(lines)

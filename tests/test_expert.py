@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+
 from scppl import _native
 from scppl.errors import PlanningError
 from scppl.expert import (
@@ -103,7 +104,16 @@ def test_step_is_untraversable_and_inflated():
     assert np.isinf(cm.cost[80, 80]) and np.isinf(cm.cost[80, 81])
     assert np.isinf(cm.cost[80, 78])  # within the 0.5 m inflation
     assert np.isfinite(cm.cost[80, 70])
-    assert cm.step[80, 80] == pytest.approx(0.3)
+    assert cm.step[80, 80] >= 0.1  # the local plane explains at most half of the cliff
+
+
+def test_a_small_rock_blocks_but_a_smooth_slope_has_no_step():
+    x, _ = grid_xy()
+    h = (np.tan(math.radians(15)) * x).astype(np.float32)
+    assert build_costmap(h, CELL).step[20:-20, 20:-20].max() < 1e-4
+    h[80, 80] += 0.08  # a rock taller than the chassis clearance (0.0635 m)
+    cm = build_costmap(h, CELL)
+    assert not cm.traversable[80, 80] and np.isfinite(cm.cost[80, 90])
 
 
 def test_costmap_rejects_bad_heights():

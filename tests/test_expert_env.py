@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 import scppl
 from scppl.expert import Expert, build_costmap
 from scppl.expert.planner import cost_at, resample

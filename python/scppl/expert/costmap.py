@@ -26,9 +26,10 @@ class CostmapConfig:
 
     Attributes:
         critical_slope_deg: cells steeper than this are untraversable (20°).
-        max_step: cells whose largest height difference to an 8-neighbour exceeds this
-            are untraversable (m). A smooth slope ``s`` reads ``√2·cell_size·tan s`` here
-            (0.129 m at 20° on 0.25 m cells), so keep it above that for your grid.
+        max_step: cells with a step (see :func:`step_height`) above this are
+            untraversable (m): about the Jackal's ground clearance (0.0635 m under the
+            chassis) and well under its wheel radius (0.098 m), so it neither high-centres
+            on a rock nor stalls against a ledge.
         max_roughness: cells whose plane-fit RMS residual exceeds this are
             untraversable (m).
         fit_radius: half-size of the square window of the local plane fit (m); the window
@@ -46,7 +47,7 @@ class CostmapConfig:
     """
 
     critical_slope_deg: float = 20.0
-    max_step: float = 0.15
+    max_step: float = 0.06
     max_roughness: float = 0.08
     fit_radius: float = 0.25
     slope_weight: float = 4.0
@@ -66,7 +67,8 @@ class CostMap:
         cost: float32 (rows, cols), ≥ 1 per cell, ``inf`` = untraversable.
         slope: float32 (rows, cols), slope of the local plane fit (rad).
         roughness: float32 (rows, cols), RMS residual of the local plane fit (m).
-        step: float32 (rows, cols), largest height difference to an 8-neighbour (m).
+        step: float32 (rows, cols), largest height difference to an 8-neighbour not
+            explained by the local plane (m); see :func:`step_height`.
         cell_size: grid spacing (m).
     """
 
@@ -142,20 +144,30 @@ def plane_fit(
     return p / cell_size, q / cell_size, rms
 
 
-def step_height(heights: np.ndarray) -> np.ndarray:
-    """Largest absolute height difference between each cell and its 8 neighbours (m)."""
+def step_height(
+    heights: np.ndarray, dz_dx: np.ndarray, dz_dy: np.ndarray, cell_size: float
+) -> np.ndarray:
+    """Largest height difference between each cell and its 8 neighbours beyond what the
+    local plane predicts: ``max_n |z_n − z_c − (∂z/∂x·Δx_n + ∂z/∂y·Δy_n)|`` (m).
+
+    A smooth slope of any steepness reads ~0 (the slope term handles it); a rock, ledge
+    or pit edge reads about its height. Neighbours past the map edge are skipped.
+    """
     z = heights.astype(np.float64)
+    gx = dz_dx * cell_size  # per cell of offset
+    gy = dz_dy * cell_size
+    rows, cols = z.shape
     out = np.zeros_like(z)
-    # Each neighbour difference, computed once and credited to both of its cells.
-    for a, b in (
-        ((slice(None), slice(1, None)), (slice(None), slice(None, -1))),
-        ((slice(1, None), slice(None)), (slice(None, -1), slice(None))),
-        ((slice(1, None), slice(1, None)), (slice(None, -1), slice(None, -1))),
-        ((slice(1, None), slice(None, -1)), (slice(None, -1), slice(1, None))),
-    ):
-        d = np.abs(z[a] - z[b])
-        np.maximum(out[a], d, out=out[a])
-        np.maximum(out[b], d, out=out[b])
+    for dv in (-1, 0, 1):
+        for du in (-1, 0, 1):
+            if not (dv or du):
+                continue
+            r0, r1 = max(0, -dv), min(rows, rows - dv)
+            c0, c1 = max(0, -du), min(cols, cols - du)
+            here = (slice(r0, r1), slice(c0, c1))
+            there = (slice(r0 + dv, r1 + dv), slice(c0 + du, c1 + du))
+            d = np.abs(z[there] - z[here] - (gx[here] * du + gy[here] * dv))
+            np.maximum(out[here], d, out=out[here])
     return out
 
 
@@ -198,7 +210,8 @@ def build_costmap(
 
     - slope ``s = arccos(n_z) = atan(‖∇z‖)`` with ``n`` the fitted plane's unit normal;
     - roughness ``ρ`` = RMS residual of the fit (m);
-    - step ``h`` = max |z(neighbour) − z(cell)| over the 8 neighbours (m).
+    - step ``h`` = max over the 8 neighbours of the height difference not explained by
+      the fitted plane (m; :func:`step_height`): rocks, ledges and pit edges.
 
     Untraversable (cost ``inf``): ``s > s_c`` or ``h > h_max`` or ``ρ > ρ_max``, or
     within ``border`` of the map edge; that set is then grown by ``inflation_radius``.
@@ -231,7 +244,7 @@ def build_costmap(
     k = max(1, int(round(cfg.fit_radius / cell_size)))
     gx, gy, rough = plane_fit(h, cell_size, k)
     slope = np.arctan(np.hypot(gx, gy))
-    step = step_height(h)
+    step = step_height(h, gx, gy, cell_size)
     s_c = math.radians(cfg.critical_slope_deg)
     blocked = (slope > s_c) | (step > cfg.max_step) | (rough > cfg.max_roughness)
     b = int(math.ceil(cfg.border / cell_size - 1e-9))

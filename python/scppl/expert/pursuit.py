@@ -56,9 +56,9 @@ class PursuitConfig:
 
     v_max: float = 1.5
     v_min: float = 0.3
-    lookahead_min: float = 0.6
-    lookahead_max: float = 2.0
-    lookahead_time: float = 0.7
+    lookahead_min: float = 0.5
+    lookahead_max: float = 1.5
+    lookahead_time: float = 0.5
     max_lateral_accel: float = 1.0
     curvature_horizon: float = 2.0
     curvature_window: float = 0.5
