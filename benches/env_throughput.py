@@ -49,11 +49,19 @@ def main() -> None:
             env.reset()
 
     rows = [("TerrainNavEnv.step (physics + LiDAR + camera + IMU + info)", median_us(env_step, n))]
-    sim = env.unwrapped._sim
-    rows.append(
-        ("Sim.step_observe (binding only)", median_us(lambda: sim.step_observe(next(it)), n))
-    )
-    rows.append(("Sim.observe (LiDAR + camera + IMU)", median_us(sim.observe, n)))
+
+    # The same action sequence from the same start through the binding alone, so the
+    # difference is the Python layer's overhead.
+    env.reset()
+    raw = iter(actions)
+
+    def raw_step():
+        _, info = env.unwrapped._sim.step_observe(next(raw))
+        if info["event"] in ("success", "rollover", "stuck", "timeout"):
+            env.reset()
+
+    rows.append(("Sim.step_observe (binding only, same actions)", median_us(raw_step, n)))
+    rows.append(("Sim.observe (LiDAR + camera + IMU)", median_us(env.unwrapped._sim.observe, n)))
     env.reset()
     a = np.array([1.0, 0.2], np.float32)
     rows.append(("TerrainNavEnv.predict(horizon=2)", median_us(lambda: env.predict(a, 2), n // 2)))
