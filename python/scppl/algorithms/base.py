@@ -204,6 +204,23 @@ class Learner:
         self.grad_steps = int(meta["grad_steps"])
 
 
+def bc_updates(
+    learner: Learner, buffer: Any, batch_size: int, grad_steps: int, rng: np.random.Generator
+) -> dict[str, float]:
+    """``grad_steps`` BC steps on batches sampled uniformly from ``buffer`` (a
+    :class:`~scppl.buffers.DemoBuffer`); the mean loss, or ``{}`` while it is empty."""
+    if len(buffer) == 0:
+        return {}
+    total = 0.0
+    for _ in range(grad_steps):
+        obs, (a,) = batch_tensors(buffer.sample(batch_size, rng), learner.device, "action")
+        loss = bc_loss(learner.module(obs), a)
+        learner.step(loss)
+        total += loss.item()
+    mean = total / grad_steps
+    return {"loss": mean, "bc_loss": mean}
+
+
 class Algorithm(ABC):
     """Base class of the five learners (keyword-only constructors, explicit ``rng``)."""
 

@@ -18,8 +18,7 @@ from scppl.algorithms.base import (
     Decision,
     Learner,
     StepContext,
-    batch_tensors,
-    bc_loss,
+    bc_updates,
 )
 from scppl.buffers import DemoBuffer
 from scppl.policy import MultimodalPolicy, PolicyConfig
@@ -56,18 +55,7 @@ class BehaviorCloning(Algorithm):
 
     def update(self) -> dict[str, float]:
         """``grad_steps`` BC steps on uniformly sampled batches."""
-        if len(self.demos) == 0:
-            return {}
-        total = 0.0
-        for _ in range(self.grad_steps):
-            obs, (a,) = batch_tensors(
-                self.demos.sample(self.batch_size, self.rng), self.learner.device, "action"
-            )
-            loss = bc_loss(self.learner.module(obs), a)
-            self.learner.step(loss)
-            total += loss.item()
-        mean = total / self.grad_steps
-        return {"loss": mean, "bc_loss": mean}
+        return bc_updates(self.learner, self.demos, self.batch_size, self.grad_steps, self.rng)
 
     def stats(self) -> dict[str, Any]:
         """Buffer size."""

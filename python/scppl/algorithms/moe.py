@@ -20,8 +20,7 @@ from scppl.algorithms.base import (
     Decision,
     Learner,
     StepContext,
-    batch_tensors,
-    bc_loss,
+    bc_updates,
     gated_act,
 )
 from scppl.buffers import DemoBuffer
@@ -66,18 +65,7 @@ class MixtureOfExperts(Algorithm):
 
     def update(self) -> dict[str, float]:
         """``grad_steps`` BC steps on the mixture output."""
-        if len(self.data) == 0:
-            return {}
-        total = 0.0
-        for _ in range(self.grad_steps):
-            obs, (a,) = batch_tensors(
-                self.data.sample(self.batch_size, self.rng), self.learner.device, "action"
-            )
-            loss = bc_loss(self.learner.module(obs), a)
-            self.learner.step(loss)
-            total += loss.item()
-        mean = total / self.grad_steps
-        return {"loss": mean, "bc_loss": mean}
+        return bc_updates(self.learner, self.data, self.batch_size, self.grad_steps, self.rng)
 
     def stats(self) -> dict[str, Any]:
         """Buffer size."""
