@@ -26,6 +26,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from scppl.config import EnvConfig
+
 TERRAIN_SEED_BASE = 5000
 """Bench terrains: seeds 5000…, outside the training (0–99) and held-out (1000–1009) sets."""
 
@@ -201,7 +203,9 @@ def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--seeds", type=int, default=10, help="terrain seeds at the default difficulty")
     p.add_argument("--routes", type=int, default=10, help="routes per terrain seed")
-    p.add_argument("--difficulty", type=float, default=0.5, help="the default difficulty")
+    p.add_argument(
+        "--difficulty", type=float, default=EnvConfig.difficulty, help="the default difficulty"
+    )
     p.add_argument("--sweep", type=float, nargs="*", default=[0.0, 0.25, 0.5, 0.75, 1.0])
     p.add_argument("--sweep-seeds", type=int, default=5, help="terrain seeds per sweep level")
     p.add_argument("--sweep-routes", type=int, default=4, help="routes per seed per sweep level")

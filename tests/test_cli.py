@@ -180,6 +180,13 @@ def test_run_specs_and_hash_are_stable():
     assert reproduce.config_hash(["a", "1"]) != reproduce.config_hash(["a", "2"])
 
 
+def test_horizon_study_splits_by_method():
+    s = reproduce.Setting(seeds=3, study="horizon", methods=("sc-ppl",))
+    specs = reproduce.run_specs(s)
+    assert {spec.method for spec in specs} == {"sc-ppl"}
+    assert len(specs) == 3 * len(reproduce.HORIZONS)
+
+
 def test_build_config_uses_train_parser_and_checks_split(tmp_path: Path):
     pytest.importorskip("scppl.train")
     config, run_dir, digest = reproduce.build_config(reproduce.RunSpec("sc-ppl", 1, 300), tmp_path)

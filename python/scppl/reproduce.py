@@ -396,6 +396,7 @@ def run_specs(setting: Setting) -> list[RunSpec]:
         return [
             RunSpec(m, s, setting.steps, None if h == DEFAULT_HORIZON else h)
             for m in ("ppl", "sc-ppl")
+            if m in setting.methods  # lets two processes split the sweep by method
             for h in HORIZONS
             for s in seeds
         ]

@@ -44,11 +44,12 @@ def sample_route(
     Raises:
         TerrainError: when no feasible route is found in ``MAX_ATTEMPTS`` draws.
     """
-    from scppl.expert import build_costmap, plan_route
+    from scppl.expert import plan_route
+    from scppl.expert.planner import cached_costmap
 
     rng = np.random.default_rng(route_seed)
-    costmap = build_costmap(heights, cell_size)
-    free = np.isfinite(costmap.cost if hasattr(costmap, "cost") else costmap)
+    # The same cached map plan_route uses below, so each terrain pays for it once.
+    free = np.isfinite(cached_costmap(heights, cell_size, None).cost)
     last_error: Exception | None = None
     for _ in range(MAX_ATTEMPTS):
         n = int(num_goalpoints) if num_goalpoints is not None else int(rng.integers(3, 9))
@@ -57,7 +58,7 @@ def sample_route(
             continue
         start, goals = candidate
         try:
-            plan_route(heights, cell_size, start[:2], goals)
+            planned = plan_route(heights, cell_size, start[:2], goals)
         except PlanningError as exc:
             last_error = exc
             continue
@@ -65,7 +66,7 @@ def sample_route(
             start_pose=start,
             goalpoints=np.asarray(goals, dtype=np.float64),
             reach_radius=reach_radius,
-            meta={"route_seed": route_seed},
+            meta={"route_seed": route_seed, "path_length": path_length(planned.path)},
         )
     raise TerrainError(
         f"no feasible route found on this terrain after {MAX_ATTEMPTS} draws "
@@ -124,6 +125,18 @@ def _draw(
 
 
 def route_length(route: Route) -> float:
-    """Straight-line length of a route from its start through every goalpoint (m)."""
+    """Length of a route (m): its planned path when sampled, else the straight line.
+
+    Routes from :func:`sample_route` carry the expert's planned 3-D path length in
+    ``meta["path_length"]``; detours round hills make it longer than the straight line,
+    and step limits derived from the straight line time out the expert on hard terrain.
+    Explicit goalpoints have no plan, so their straight-line length is used.
+    """
     pts = np.vstack([np.asarray(route.start_pose[:2])[None], route.goalpoints])
-    return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+    straight = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+    return max(straight, float(route.meta.get("path_length", 0.0)))
+
+
+def path_length(path: np.ndarray) -> float:
+    """Length of a polyline ``(N, 3)`` in metres."""
+    return float(np.linalg.norm(np.diff(np.asarray(path), axis=0), axis=1).sum())
