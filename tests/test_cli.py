@@ -180,6 +180,21 @@ def test_run_specs_and_hash_are_stable():
     assert reproduce.config_hash(["a", "1"]) != reproduce.config_hash(["a", "2"])
 
 
+def test_hash_follows_env_defaults(monkeypatch):
+    import dataclasses
+
+    import scppl.config
+
+    before = reproduce.config_hash(["a"])
+
+    @dataclasses.dataclass
+    class Harder(scppl.config.EnvConfig):
+        difficulty: float = 0.9
+
+    monkeypatch.setattr(scppl.config, "EnvConfig", Harder)
+    assert reproduce.config_hash(["a"]) != before
+
+
 def test_horizon_study_splits_by_method():
     s = reproduce.Setting(seeds=3, study="horizon", methods=("sc-ppl",))
     specs = reproduce.run_specs(s)

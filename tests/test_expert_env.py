@@ -15,7 +15,7 @@ FIXED_ROUTES = [
     (2, 2),
     (3, 3),
     (4, 4),
-]  # (terrain_seed, route_seed), difficulty 0.5
+]  # (terrain_seed, route_seed), at the default difficulty
 
 
 def drive(env: scppl.TerrainNavEnv, expert: Expert) -> tuple[str, list[float], float]:

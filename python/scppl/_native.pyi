@@ -18,7 +18,7 @@ class Terrain:
 
     @staticmethod
     def generate(
-        seed: int, *, size: float = 100.0, cell_size: float = 0.25, difficulty: float = 0.75
+        seed: int, *, size: float = 100.0, cell_size: float = 0.25, difficulty: float = 1.0
     ) -> Terrain:
         """Procedural terrain: ``size`` and ``cell_size`` in metres, ``difficulty`` in [0, 1]."""
     @staticmethod

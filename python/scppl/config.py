@@ -23,7 +23,7 @@ class EnvConfig:
     Attributes:
         terrain_seed: seed of the procedural terrain (ignored when ``heightfield`` is given).
         difficulty: terrain difficulty in [0, 1]: 0 gentle rolling ground, 1 steep hills,
-            ridges, pits and many rocks. The default 0.75 is the one the study runs use:
+            ridges, pits and many rocks. The default 1.0 is the one the study runs use:
             hard enough that driving straight at the goalpoints fails often.
         terrain_size: side of the square procedural map in metres.
         heightfield: optional user height array in metres, ``heights[row, col]`` with
@@ -45,7 +45,7 @@ class EnvConfig:
     """
 
     terrain_seed: int = 0
-    difficulty: float = 0.75
+    difficulty: float = 1.0
     terrain_size: float = 100.0
     heightfield: np.ndarray | None = None
     cell_size: float = 0.25

@@ -136,8 +136,9 @@ HASH_IGNORED = frozenset({"out", "progress", "tensorboard"})
 def config_hash(argv: Sequence[str], config: Any = None) -> str:
     """First 10 hex digits of the SHA-256 of the argv and the config's fields.
 
-    Every field counts except :data:`HASH_IGNORED`, so a changed default (or a new
-    field) of ``TrainConfig`` makes a new run instead of reusing a stale one.
+    Every field counts except :data:`HASH_IGNORED`, and so do the defaults of
+    :class:`~scppl.config.EnvConfig`, so a changed default (or a new field) of either
+    makes a new run instead of reusing a stale one.
     """
     fields: Any = None
     if dataclasses.is_dataclass(config) and not isinstance(config, type):
@@ -146,7 +147,13 @@ def config_hash(argv: Sequence[str], config: Any = None) -> str:
             for k, v in dataclasses.asdict(config).items()
             if k not in HASH_IGNORED and "@OUT@" not in str(v)
         }
-    blob = json.dumps({"argv": list(argv), "config": fields}, sort_keys=True, default=str)
+    # The env's defaults shape every run too (a training config leaves most at None).
+    from scppl.config import EnvConfig
+
+    env_defaults = dataclasses.asdict(EnvConfig())
+    blob = json.dumps(
+        {"argv": list(argv), "config": fields, "env": env_defaults}, sort_keys=True, default=str
+    )
     return hashlib.sha256(blob.encode()).hexdigest()[:10]
 
 

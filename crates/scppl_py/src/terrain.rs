@@ -30,7 +30,7 @@ fn grid<'py, T: numpy::Element>(
 impl PyTerrain {
     /// Procedural terrain from a seed (`size` and `cell_size` in metres, `difficulty` in [0, 1]).
     #[staticmethod]
-    #[pyo3(signature = (seed, *, size=100.0, cell_size=0.25, difficulty=0.75))]
+    #[pyo3(signature = (seed, *, size=100.0, cell_size=0.25, difficulty=1.0))]
     fn generate(
         py: Python<'_>,
         seed: u64,

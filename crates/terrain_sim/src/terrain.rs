@@ -28,7 +28,7 @@ impl Default for TerrainConfig {
         Self {
             size: 100.0,
             cell_size: 0.25,
-            difficulty: 0.75,
+            difficulty: 1.0,
         }
     }
 }
