@@ -14,7 +14,7 @@ use parry3d::math::Vector;
 use crate::Heightfield;
 
 /// Azimuth wedges over the full circle (a multiple of 4, so no wedge straddles an axis).
-const WEDGES: usize = 256;
+const WEDGES: usize = 64;
 /// Distance rings out to the range.
 const RINGS: usize = 18;
 /// Growth of ring radii: each ring is 25 % farther out than the last.

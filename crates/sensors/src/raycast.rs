@@ -32,16 +32,15 @@ pub struct Hit {
     pub kind: HitKind,
 }
 
-/// A terrain hit with the triangle it lies on, for shading.
+/// A terrain hit with what shading needs of the triangle it lies on.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct TerrainHit {
     pub t: f32,
-    pub row: usize,
-    pub col: usize,
-    /// The triangle on the `(r + 1, c)` side of the diagonal (else the `(r, c + 1)` side).
-    pub upper: bool,
     /// Row-major index of the sample nearest to the hit (for its surface class).
     pub nearest: usize,
+    /// The hit triangle's height gradient (dz/du, dz/dv) per cell: the triangle on the
+    /// `(r + 1, c)` side of the diagonal, else the `(r, c + 1)` side.
+    pub grad: [f32; 2],
 }
 
 /// Slack (metres) on height-bound tests, so a ray that just touches a bound is
@@ -100,12 +99,7 @@ pub(crate) fn ray_sphere(o: Vector, d: Vector, s: &Sphere, max_t: f32) -> Option
 
 /// Upward unit normal of the triangle a terrain hit lies on.
 pub(crate) fn triangle_normal(hf: &Heightfield, hit: &TerrainHit) -> Vector {
-    let [h00, h01, h10, h11] = corners(hf, hit.row, hit.col);
-    let (a, b) = if hit.upper {
-        (h11 - h10, h10 - h00)
-    } else {
-        (h01 - h00, h11 - h01)
-    };
+    let [a, b] = hit.grad;
     Vector::new(-a, -b, hf.cell_size()).normalize()
 }
 
@@ -343,12 +337,15 @@ fn cell_hit(
     };
     let hit = |t: f32, tm: f32| {
         let (fu, fv) = (cu + ray.du * t, cv + ray.dv * t);
+        let upper = cv + ray.dv * tm > cu + ray.du * tm;
         TerrainHit {
             t,
-            row: r,
-            col: c,
-            upper: cv + ray.dv * tm > cu + ray.du * tm,
             nearest: (r + (fv >= 0.5) as usize) * hf.cols() + c + (fu >= 0.5) as usize,
+            grad: if upper {
+                [h11 - h10, h10 - h00]
+            } else {
+                [h01 - h00, h11 - h01]
+            },
         }
     };
     let (ga, gb) = (gap(ta), gap(tb));
