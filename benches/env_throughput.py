@@ -1,6 +1,6 @@
 """Environment throughput: medians of a full step, predict(horizon=2), snapshot/restore and
 the Rust-batched vector env, through Python, on the default terrain (100 m at 0.25 m,
-difficulty 0.5).
+difficulty 1.0).
 
     .venv/bin/python benches/env_throughput.py [--steps 2000]
 
@@ -11,6 +11,7 @@ machine; the criterion benches (``cargo bench``) measure the Rust parts without 
 from __future__ import annotations
 
 import argparse
+import multiprocessing as mp
 import os
 import platform
 import statistics
@@ -29,6 +30,37 @@ def median_us(fn, n: int) -> float:
         fn()
         times.append(time.perf_counter() - t0)
     return statistics.median(times) * 1e6
+
+
+def solo_step_us(n: int, seed: int = 0) -> float:
+    """Median TerrainNavEnv.step in this process (µs), random actions, resets included."""
+    rng = np.random.default_rng(seed)
+    acts = rng.uniform([-0.5, -1.0], [1.5, 1.0], size=(n, 2)).astype(np.float32)
+    env = scppl.TerrainNavEnv(terrain_seed=0, route_seed=seed)
+    env.reset(seed=seed)
+    it = iter(acts)
+
+    def step():
+        _, _, term, trunc, _ = env.step(next(it))
+        if term or trunc:
+            env.reset()
+
+    return median_us(step, n)
+
+
+def process_ceiling(n: int) -> tuple[float, float]:
+    """(one process alone, each of two processes at once): median step time in µs.
+
+    Two independent processes share nothing, so their slowdown against one alone is
+    the machine's own limit on running two simulations at once (shared caches, memory
+    bandwidth, clock), which no vector env can beat.
+    """
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(1) as pool:
+        alone = pool.apply(solo_step_us, (n, 0))
+    with ctx.Pool(2) as pool:
+        both = pool.starmap(solo_step_us, [(n, 0), (n, 1)])
+    return alone, statistics.mean(both)
 
 
 def main() -> None:
@@ -77,6 +109,10 @@ def main() -> None:
         per_call = median_us(lambda venv=venv, acts=acts: venv.step(acts), max(50, n // k))
         rows.append((f"VecTerrainNavEnv({k}).step, per env step", per_call / k))
 
+    alone, both = process_ceiling(n)
+    rows.append(("TerrainNavEnv.step, 1 process alone", alone))
+    rows.append(("TerrainNavEnv.step, each of 2 processes at once", both))
+
     print(
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
         f"Python {platform.python_version()}"
@@ -85,6 +121,11 @@ def main() -> None:
     print("|---|---:|---:|")
     for name, us in rows:
         print(f"| {name} | {us:,.0f} | {1e6 / us:,.0f} |")
+    single = rows[0][1]
+    for name, us in rows:
+        if name.startswith("VecTerrainNavEnv"):
+            print(f"{name.split('.')[0]}: {single / us:.2f}x one env")
+    print(f"two processes at once: {2 * alone / both:.2f}x one alone (the machine's ceiling)")
 
 
 if __name__ == "__main__":
