@@ -195,9 +195,15 @@ impl Camera {
         let hf = &*scene.terrain;
         let mut t_hit = far;
         let mut surf = None;
-        let hit = horizon
-            .start(d)
-            .and_then(|t0| march_from::<false>(hf, origin, d, t0, far));
+        let hit = horizon.start(d).and_then(|t0| {
+            // Rays near the horizon pass over long stretches of open terrain, where
+            // climbing the pyramid pays; steeper rays hit within a few cells.
+            if d.z > -0.05 {
+                march_from::<true>(hf, origin, d, t0, far)
+            } else {
+                march_from::<false>(hf, origin, d, t0, far)
+            }
+        });
         if let Some(h) = hit {
             t_hit = h.t;
             let base = rgb(GROUND_COLOURS[hf.surface()[h.nearest] as usize]);

@@ -16,9 +16,9 @@ use crate::Heightfield;
 /// Azimuth wedges over the full circle (a multiple of 4, so no wedge straddles an axis).
 const WEDGES: usize = 64;
 /// Distance rings out to the range.
-const RINGS: usize = 18;
-/// Growth of ring radii: each ring is 25 % farther out than the last.
-const RING_GROWTH: f32 = 1.35;
+const RINGS: usize = 37;
+/// Growth of ring radii: each ring is 15 % farther out than the last.
+const RING_GROWTH: f32 = 1.15;
 
 /// Lazily filled sector bounds for one origin; lives on the caller's stack.
 pub(crate) struct Horizon<'a> {

@@ -232,8 +232,10 @@ pub(crate) fn march_from<const SKIP: bool>(
     loop {
         if k == 0 {
             // Cells: an incremental DDA, far cheaper per step than the general one.
+            // Cell exits are computed afresh from the cell index, never accumulated, so
+            // a cell's [t, t_exit] (and so the hit) does not depend on where the march
+            // started: a start bound only saves work.
             let (cells, nc, nr) = pyr.cells();
-            let (dtu, dtv) = (iu.abs(), iv.abs());
             let mut tu = (i + pu) as f32 * iu + cu;
             let mut tv = (j + pv) as f32 * iv + cv;
             loop {
@@ -252,9 +254,11 @@ pub(crate) fn march_from<const SKIP: bool>(
                 }
                 (t, za) = (t_exit, zb);
                 if step_u {
-                    (i, tu) = (i + su, tu + dtu);
+                    i += su;
+                    tu = (i + pu) as f32 * iu + cu;
                 } else {
-                    (j, tv) = (j + sv, tv + dtv);
+                    j += sv;
+                    tv = (j + pv) as f32 * iv + cv;
                 }
                 if i as u32 >= nc as u32 || j as u32 >= nr as u32 {
                     return None; // also catches stepping below 0
