@@ -96,6 +96,19 @@ def test_monitor_judges_the_closed_loop_rollout():
     assert monitor.check(env, np.zeros(2), expert, straight)[1] == ""
 
 
+def test_monitor_flags_a_stalling_novice_as_training_does():
+    from scppl.algorithms.intervention import TakeoverConfig
+
+    backend = FakeBackend()
+    env = backend.make_env(ROUTE)
+    env.reset()
+    expert = backend.make_expert(env)
+    parked = lambda obs: np.zeros(2, np.float32)  # noqa: E731
+    monitor = viz.PredictiveMonitor(TakeoverConfig(lookahead=4, corridor_m=1.5))
+    pos, reason = monitor.check(env, np.zeros(2), expert, parked)
+    assert reason == "stall" and pos.shape == (4, 3)
+
+
 def test_record_cli_on_the_real_env(tmp_path: Path):
     scppl = pytest.importorskip("scppl")
     if not hasattr(scppl, "TerrainNavEnv"):

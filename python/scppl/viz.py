@@ -114,22 +114,20 @@ def lidar_points(lidar: np.ndarray) -> np.ndarray:
 class PredictiveMonitor:
     """The PPL/SC-PPL predictive takeover rule, run alongside an episode for the recording.
 
-    At each step the novice is rolled forward closed-loop for ``config.lookahead``
-    control steps (``snapshot`` → ``step`` … → ``restore``; the world is unchanged) and
-    every predicted state is judged by :func:`scppl.algorithms.intervention.violation`
-    (tilt, corridor around the expert path, rollover, stuck) with the same thresholds
-    as training (:class:`~scppl.algorithms.intervention.TakeoverConfig`); a takeover
-    latches for ``config.latch_steps`` steps.
+    The very rule training uses (:class:`~scppl.algorithms.intervention.PredictiveTakeover`:
+    the novice rolled forward closed-loop for ``config.lookahead`` steps, judged for tilt,
+    corridor, rollover, stuck and stall, a takeover latched for ``config.latch_steps``),
+    with the same thresholds, so a recording shows the decisions training would make.
 
     Args:
         config: the run's ``TakeoverConfig`` (default: the training defaults).
     """
 
     def __init__(self, config: Any = None) -> None:
-        from scppl.algorithms.intervention import TakeoverConfig
+        from scppl.algorithms.intervention import PredictiveTakeover, TakeoverConfig
 
         self.config = config if config is not None else TakeoverConfig()
-        self.latch_left = 0
+        self.rule = PredictiveTakeover(self.config)
 
     @classmethod
     def from_run(cls, run_dir: str | Path | None) -> PredictiveMonitor:
@@ -142,36 +140,23 @@ class PredictiveMonitor:
         import json
 
         cfg = json.loads(path.read_text())
-        names = ("lookahead", "max_tilt_deg", "corridor_m", "latch_steps")
+        names = ("lookahead", "max_tilt_deg", "corridor_m", "latch_steps", "min_progress_m")
         return cls(TakeoverConfig(**{k: cfg[k] for k in names if k in cfg}))
 
     def check(
         self, env: Any, action: np.ndarray, expert: Any, policy: Any
     ) -> tuple[np.ndarray, str]:
-        """``(predicted positions (≤ H, 3), reason)``; reason ``""`` when the novice may drive."""
-        from scppl.algorithms.intervention import violation
+        """``(predicted positions (≤ H, 3), reason)``; reason ``""`` when the novice may drive.
 
-        u = env.unwrapped
-        snap, positions, reason = u.snapshot(), [], ""
-        try:
-            a = np.asarray(action, np.float32)
-            for _ in range(self.config.lookahead):
-                obs, _, terminated, truncated, info = u.step(a)
-                state = u.state()
-                positions.append(np.asarray(state.position, np.float64))
-                if expert is not None:
-                    reason = violation(state, str(info.get("event", "")), expert, self.config)
-                if reason or terminated or truncated:
-                    break
-                a = np.asarray(policy(obs), np.float32)
-        finally:
-            u.restore(snap)
-        if self.latch_left > 0:
-            self.latch_left -= 1
-            return np.array(positions).reshape(-1, 3), reason or "latched"
-        if reason:
-            self.latch_left = self.config.latch_steps - 1
-        return np.array(positions).reshape(-1, 3), reason
+        No positions while a takeover is latched (the rule predicts nothing then).
+        """
+        reason = self.rule.decide(
+            env.unwrapped,
+            expert,
+            np.asarray(action, np.float32),
+            lambda obs: np.asarray(policy(obs), np.float32),
+        )
+        return np.array(self.rule.last_positions[1:]).reshape(-1, 3), reason
 
 
 class Recorder:

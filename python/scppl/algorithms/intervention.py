@@ -119,6 +119,8 @@ class PredictiveTakeover:
         self.latch_left = 0
         self.forecast: Forecast | None = None
         self.rollouts = {"full": 0, "slid": 0}
+        self.last_positions: list[np.ndarray] = []
+        """Positions of the last roll-out checked, s_t first (for recordings)."""
 
     def reset(self) -> None:
         """Clear the latch and the forecast (episode start)."""
@@ -136,6 +138,7 @@ class PredictiveTakeover:
         """Roll the novice forward H steps closed-loop; the first violation's reason or ``""``."""
         cfg = self.config
         self.forecast, positions = None, [np.array(sim.state().position, np.float64)]
+        self.last_positions = positions
         self.rollouts["full"] += 1
         snap = sim.snapshot()
         try:
@@ -164,13 +167,14 @@ class PredictiveTakeover:
             sim.restore(f.tail)
             obs, _, terminated, truncated, info = sim.step(policy(f.tail_obs))
             state = sim.state()
+            positions = [*f.positions[1:], np.array(state.position, np.float64)]
+            self.last_positions = positions
             reason = violation(state, str(info.get("event", "")), expert, self.config)
             if reason or terminated or truncated:
                 return reason
             tail = sim.snapshot()
         finally:
             sim.restore(now)
-        positions = [*f.positions[1:], np.array(state.position, np.float64)]
         return self._accept(expert, Forecast(f.version, positions, tail, _copy(obs)))
 
     def _accept(self, expert: ExpertLike, forecast: Forecast) -> str:
@@ -207,7 +211,7 @@ class PredictiveTakeover:
         """
         if self.latch_left > 0:
             self.latch_left -= 1
-            self.forecast = None
+            self.forecast, self.last_positions = None, []
             return "latched"
         if self._can_slide(sim, version):
             reason = self._slide(sim, expert, policy)
