@@ -164,6 +164,8 @@ def test_horizon_study_outputs(tmp_path: Path, fake_policies):
     rows = {(r["method"], r["L"]): r for r in result["horizon"]}
     assert set(rows) == {(m, h) for m in ("PPL", "SC-PPL") for h in reproduce.HORIZONS}
     assert rows[("SC-PPL", 8)]["label_error"][0] == 0.0
+    assert rows[("SC-PPL", 8)]["seeds"] == 1  # the table says how many seeds each row has
+    assert "| Seeds |" in (out / "horizon.md").read_text()
     assert rows[("PPL", 8)]["label_error"][0] == pytest.approx(0.45)
     assert sorted(trainer.calls) == sorted(
         f"{m}-s0" + ("" if h == 2 else f"-L{h}")

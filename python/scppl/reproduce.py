@@ -517,6 +517,7 @@ def horizon_outputs(out: Path, done: dict[RunSpec, tuple[Path, dict]]) -> list[d
                 {
                     "method": DISPLAY[method],
                     "L": h,
+                    "seeds": len(per_seed),
                     "success": a["success"],
                     "label_error": a.get("label_error", (np.nan, np.nan)),
                     "mean_cte": a.get("mean_cte", (np.nan, np.nan)),
@@ -525,11 +526,12 @@ def horizon_outputs(out: Path, done: dict[RunSpec, tuple[Path, dict]]) -> list[d
     _md(
         out / "horizon.md",
         "Horizon study — PPL vs SC-PPL against the preference horizon L",
-        ["Method", "L", "Success rate", "Label error", "Mean CTE (m)"],
+        ["Method", "L", "Seeds", "Success rate", "Label error", "Mean CTE (m)"],
         [
             [
                 r["method"],
                 r["L"],
+                r["seeds"],
                 _fmt(r["success"], 2),
                 _fmt(r["label_error"]),
                 _fmt(r["mean_cte"]),
@@ -542,6 +544,7 @@ def horizon_outputs(out: Path, done: dict[RunSpec, tuple[Path, dict]]) -> list[d
         [
             "method",
             "L",
+            "seeds",
             "success_mean",
             "success_std",
             "label_error_mean",
@@ -549,7 +552,10 @@ def horizon_outputs(out: Path, done: dict[RunSpec, tuple[Path, dict]]) -> list[d
             "mean_cte_mean",
             "mean_cte_std",
         ],
-        [[r["method"], r["L"], *r["success"], *r["label_error"], *r["mean_cte"]] for r in rows],
+        [
+            [r["method"], r["L"], r["seeds"], *r["success"], *r["label_error"], *r["mean_cte"]]
+            for r in rows
+        ],
     )
     figures.horizon_study(rows, out / "fig_horizon.png")
     return rows
