@@ -102,12 +102,24 @@ def main() -> None:
     _native.Terrain.generate(123)
     rows.append(("Terrain.generate (100 m at 0.25 m)", (time.perf_counter() - t0) * 1e6))
 
+    # The vector env against the same k routes stepped one after another through the
+    # binding, with the same actions: the speed-up of batching alone.
+    speedups = []
     for k in (2, 8):
         venv = scppl.VecTerrainNavEnv(k, terrain_seed=0, route_seed=0)
         venv.reset(seed=0)
+        singles = [scppl.TerrainNavEnv(terrain_seed=0, route_seed=i) for i in range(k)]
+        for e in singles:
+            e.reset(seed=0)
         acts = np.tile(a, (k, 1))
-        per_call = median_us(lambda venv=venv, acts=acts: venv.step(acts), max(50, n // k))
+        calls = max(50, n // k)
+        per_call = median_us(lambda venv=venv, acts=acts: venv.step(acts), calls)
+        one_by_one = median_us(
+            lambda singles=singles: [e.unwrapped._sim.step_observe(a) for e in singles], calls
+        )
         rows.append((f"VecTerrainNavEnv({k}).step, per env step", per_call / k))
+        rows.append((f"{k} single envs stepped in turn, per env step", one_by_one / k))
+        speedups.append((k, one_by_one / per_call))
 
     alone, both = process_ceiling(n)
     rows.append(("TerrainNavEnv.step, 1 process alone", alone))
@@ -121,10 +133,8 @@ def main() -> None:
     print("|---|---:|---:|")
     for name, us in rows:
         print(f"| {name} | {us:,.0f} | {1e6 / us:,.0f} |")
-    single = rows[0][1]
-    for name, us in rows:
-        if name.startswith("VecTerrainNavEnv"):
-            print(f"{name.split('.')[0]}: {single / us:.2f}x one env")
+    for k, x in speedups:
+        print(f"VecTerrainNavEnv({k}): {x:.2f}x the same {k} envs stepped in turn")
     print(f"two processes at once: {2 * alone / both:.2f}x one alone (the machine's ceiling)")
 
 

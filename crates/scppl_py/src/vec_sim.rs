@@ -4,7 +4,6 @@
 use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use rayon::prelude::*;
 use terrain_sim::{Sim, SimError};
 
 use crate::errors::{guard, raise, Kind};
@@ -27,6 +26,41 @@ struct Kwargs {
     max_steps: u64,
     camera_height: usize,
     camera_width: usize,
+}
+
+/// One simulation's share of a batched step: its outputs are disjoint slices.
+struct Job<'a> {
+    i: usize,
+    action: Option<[f32; 2]>,
+    sim: &'a mut Option<Sim>,
+    camera: &'a mut [u8],
+    lidar: &'a mut [f32],
+    imu: &'a mut [f32],
+    goal: &'a mut [f32],
+    event: &'a mut &'static str,
+    result: Result<(), SimError>,
+}
+
+impl Job<'_> {
+    fn run(&mut self) {
+        self.result = self.step_and_observe();
+    }
+
+    fn step_and_observe(&mut self) -> Result<(), SimError> {
+        let sim = self.sim.as_mut().ok_or_else(|| SimError::Config {
+            field: "index",
+            message: format!("simulation {} was never set", self.i),
+        })?;
+        if let Some(a) = self.action {
+            *self.event = sim.step(a)?.as_str();
+        }
+        let mut imu6 = [0.0; 6];
+        let mut goal2 = [0.0; 2];
+        sim.observe_slices(self.camera, self.lidar, &mut imu6, &mut goal2)?;
+        self.imu.copy_from_slice(&imu6);
+        self.goal.copy_from_slice(&goal2);
+        Ok(())
+    }
 }
 
 struct Batch {
@@ -68,29 +102,41 @@ impl PyVecSim {
             goal: vec![0.0; n * 2],
         };
         let mut events = vec!["running"; n];
-        self.sims
-            .par_iter_mut()
-            .zip(b.camera.par_chunks_mut(3 * h * w))
-            .zip(b.lidar.par_chunks_mut(rays))
-            .zip(b.imu.par_chunks_mut(6))
-            .zip(b.goal.par_chunks_mut(2))
-            .zip(events.par_iter_mut())
+        let mut jobs: Vec<Job> = self
+            .sims
+            .iter_mut()
+            .zip(b.camera.chunks_mut(3 * h * w))
+            .zip(b.lidar.chunks_mut(rays))
+            .zip(b.imu.chunks_mut(6))
+            .zip(b.goal.chunks_mut(2))
+            .zip(events.iter_mut())
             .enumerate()
-            .try_for_each(|(i, (((((sim, cam), lid), imu), goal), ev))| {
-                let sim = sim.as_mut().ok_or_else(|| SimError::Config {
-                    field: "index",
-                    message: format!("simulation {i} was never set"),
-                })?;
-                if let Some(Some(a)) = actions.as_ref().map(|a| a[i]) {
-                    *ev = sim.step(a)?.as_str();
+            .map(|(i, (((((sim, camera), lidar), imu), goal), event))| Job {
+                i,
+                action: actions.as_ref().and_then(|a| a[i]),
+                sim,
+                camera,
+                lidar,
+                imu,
+                goal,
+                event,
+                result: Ok(()),
+            })
+            .collect();
+        // The calling thread steps the first simulation itself while the pool takes the
+        // rest: it never sits idle, and the first job pays no thread wake-up (costly on
+        // virtual CPUs).
+        if let Some((first, rest)) = jobs.split_first_mut() {
+            rayon::in_place_scope(|scope| {
+                for job in rest.iter_mut() {
+                    scope.spawn(move |_| job.run());
                 }
-                let mut imu6 = [0.0; 6];
-                let mut goal2 = [0.0; 2];
-                sim.observe_slices(cam, lid, &mut imu6, &mut goal2)?;
-                imu.copy_from_slice(&imu6);
-                goal.copy_from_slice(&goal2);
-                Ok::<(), SimError>(())
-            })?;
+                first.run();
+            });
+        }
+        jobs.into_iter()
+            .map(|j| j.result)
+            .collect::<Result<Vec<()>, SimError>>()?;
         Ok((b, events))
     }
 
