@@ -4,44 +4,18 @@
 //! `cargo bench -p sensors`; each iteration renders from the next of 16 poses
 //! spread over the terrain, the body tilted to the local ground normal.
 use std::hint::black_box;
-use std::sync::Arc;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use parry3d::math::{Pose, Rotation, Vector};
+use parry3d::math::Vector;
 use parry3d::query::{Ray, RayCast};
-use sensors::{cast_ray, Camera, CameraConfig, Lidar, LidarConfig, Scene, Sphere};
+use sensors::{cast_ray, Camera, CameraConfig, Lidar, LidarConfig};
 
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-fn poses(scene: &Scene) -> Vec<Pose> {
-    let hf = &scene.terrain;
-    (0..16)
-        .map(|k| {
-            let a = k as f32 * 0.39;
-            let (x, y) = (30.0 * (1.7 * a).cos(), 30.0 * (1.1 * a).sin());
-            let tilt = Rotation::from_rotation_arc(Vector::Z, hf.normal_at(x, y));
-            let p = Vector::new(x, y, hf.height_at(x, y) + 0.1);
-            Pose::from_parts(p, tilt * Rotation::from_rotation_z(a * 2.3))
-        })
-        .collect()
-}
-
-fn scene() -> Scene {
-    let goal = |x: f32, y: f32| Sphere {
-        center: Vector::new(x, y, 1.5),
-        radius: 0.5,
-    };
-    Scene::new(Arc::new(common::bumpy(256, 100.0 / 255.0))).with_spheres(vec![
-        goal(10.0, 5.0),
-        goal(-20.0, 12.0),
-        goal(3.0, -25.0),
-    ])
-}
-
 fn bench(c: &mut Criterion) {
-    let scene = scene();
-    let poses = poses(&scene);
+    let scene = common::bench_scene();
+    let poses = common::bench_poses(&scene.terrain);
     let mut k = 0;
     let mut next = || {
         k = (k + 1) % poses.len();

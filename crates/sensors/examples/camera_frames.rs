@@ -6,10 +6,8 @@
 //! ```
 //!
 //! Prints a checksum of every frame so two builds can be compared pixel for pixel.
-use std::sync::Arc;
 
-use parry3d::math::{Pose, Rotation, Vector};
-use sensors::{Camera, CameraConfig, Scene, Sphere};
+use sensors::{Camera, CameraConfig};
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -18,25 +16,8 @@ fn main() {
     let frames: usize = std::env::args()
         .nth(1)
         .map_or(64, |a| a.parse().expect("frames: a positive integer"));
-    let goal = |x: f32, y: f32| Sphere {
-        center: Vector::new(x, y, 1.5),
-        radius: 0.5,
-    };
-    let scene = Scene::new(Arc::new(common::bumpy(256, 100.0 / 255.0))).with_spheres(vec![
-        goal(10.0, 5.0),
-        goal(-20.0, 12.0),
-        goal(3.0, -25.0),
-    ]);
-    let hf = &scene.terrain;
-    let poses: Vec<Pose> = (0..16)
-        .map(|k| {
-            let a = k as f32 * 0.39;
-            let (x, y) = (30.0 * (1.7 * a).cos(), 30.0 * (1.1 * a).sin());
-            let tilt = Rotation::from_rotation_arc(Vector::Z, hf.normal_at(x, y));
-            let p = Vector::new(x, y, hf.height_at(x, y) + 0.1);
-            Pose::from_parts(p, tilt * Rotation::from_rotation_z(a * 2.3))
-        })
-        .collect();
+    let scene = common::bench_scene();
+    let poses = common::bench_poses(&scene.terrain);
     let camera = Camera::new(CameraConfig::default()).unwrap();
     let mut image = vec![0u8; camera.buffer_len()];
     let mut sum = 0u64;

@@ -1,11 +1,10 @@
 //! The camera's shortcuts (per-frame horizon bounds, column coherence) against
 //! the straightforward renderer: one `cast_scene` per pixel, shaded the same way.
-use std::sync::Arc;
 
 use parry3d::math::{Mat3, Pose, Rotation, Vector};
 use sensors::{
-    cast_scene, Camera, CameraConfig, HitKind, Scene, Sphere, GOAL_COLOUR, GROUND_COLOURS,
-    SKY_HORIZON, SKY_ZENITH,
+    cast_scene, Camera, CameraConfig, HitKind, Scene, GOAL_COLOUR, GROUND_COLOURS, SKY_HORIZON,
+    SKY_ZENITH,
 };
 
 mod common;
@@ -17,15 +16,7 @@ const GOAL_AMBIENT: f32 = 0.8;
 
 /// The bench's scene: 256 × 256 bumpy samples over 100 m, three goal spheres.
 fn scene() -> Scene {
-    let goal = |x: f32, y: f32| Sphere {
-        center: Vector::new(x, y, 1.5),
-        radius: 0.5,
-    };
-    Scene::new(Arc::new(common::bumpy(256, 100.0 / 255.0))).with_spheres(vec![
-        goal(10.0, 5.0),
-        goal(-20.0, 12.0),
-        goal(3.0, -25.0),
-    ])
+    common::bench_scene()
 }
 
 fn rgb(c: [u8; 3]) -> Vector {
@@ -106,15 +97,7 @@ impl Rng {
 /// to ±20° of extra roll and pitch.
 fn poses(scene: &Scene, extra: usize) -> Vec<Pose> {
     let hf = &scene.terrain;
-    let mut out: Vec<Pose> = (0..16)
-        .map(|k| {
-            let a = k as f32 * 0.39;
-            let (x, y) = (30.0 * (1.7 * a).cos(), 30.0 * (1.1 * a).sin());
-            let tilt = Rotation::from_rotation_arc(Vector::Z, hf.normal_at(x, y));
-            let p = Vector::new(x, y, hf.height_at(x, y) + 0.1);
-            Pose::from_parts(p, tilt * Rotation::from_rotation_z(a * 2.3))
-        })
-        .collect();
+    let mut out = common::bench_poses(hf);
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
     for _ in 0..extra {
         let (x, y) = (90.0 * rng.next() - 45.0, 90.0 * rng.next() - 45.0);
