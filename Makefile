@@ -10,11 +10,13 @@ export PATH := $(abspath $(VENV))/bin:$(PATH)
 
 $(PY):
 	python3 -m venv $(VENV)
-	$(PIP) install --upgrade pip
+	$(PIP) install --no-cache-dir --upgrade pip
 
 # Python deps are pinned in requirements.txt; the stamp makes re-runs instant.
+# --no-cache-dir: PyPI's Linux torch pulls ~3.5 GB of CUDA wheels; caching them
+# as well as installing them doubled the peak disk use and filled CI's disk.
 $(VENV)/.deps: requirements.txt | $(PY)
-	$(PIP) install -r requirements.txt
+	$(PIP) install --no-cache-dir -r requirements.txt
 	touch $@
 
 venv: $(VENV)/.deps
