@@ -13,9 +13,11 @@ $(PY):
 	$(PIP) install --no-cache-dir --upgrade pip
 
 # Python deps are pinned in requirements.txt; the stamp makes re-runs instant.
-# --no-cache-dir: PyPI's Linux torch pulls ~3.5 GB of CUDA wheels; caching them
-# as well as installing them doubled the peak disk use and filled CI's disk.
+# PyPI's Linux torch pulls ~3.5 GB of CUDA wheels (4.4 GB installed), which filled
+# CI's disk once. So: no wheel cache, and torch first, on its own, so its
+# downloaded wheels are deleted before the rest arrive.
 $(VENV)/.deps: requirements.txt | $(PY)
+	$(PIP) install --no-cache-dir "$$(sed -n 's/^\(torch==[^ ]*\).*/\1/p' requirements.txt)"
 	$(PIP) install --no-cache-dir -r requirements.txt
 	touch $@
 
