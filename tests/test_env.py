@@ -185,21 +185,31 @@ def test_sync_and_async_vector_envs_agree_with_a_single_env():
         asyn.close()
 
 
-def test_rust_vector_env_matches_single_envs_bit_for_bit():
-    venv = scppl.VecTerrainNavEnv(2, heightfield=FLAT, imu_noise=0.01, **ROUTE)
-    obs, _ = venv.reset(seed=[4, 5])
-    singles = [flat_env(imu_noise=0.01) for _ in range(2)]
-    for env, s in zip(singles, (4, 5), strict=True):
+@pytest.mark.parametrize(("n", "spin_us"), [(2, 200), (5, 0)])
+def test_rust_vector_env_matches_single_envs_bit_for_bit(n, spin_us):
+    # n = 5 is more simulations than threads: whichever thread takes a job, same result.
+    venv = scppl.VecTerrainNavEnv(n, heightfield=FLAT, imu_noise=0.01, spin_us=spin_us, **ROUTE)
+    seeds = [4 + i for i in range(n)]
+    obs, _ = venv.reset(seed=seeds)
+    singles = [flat_env(imu_noise=0.01) for _ in range(n)]
+    for env, s in zip(singles, seeds, strict=True):
         env.reset(seed=s)
-    acts = np.array([[1.0, 0.2], [0.3, -0.5]], np.float32)
+    rng = np.random.default_rng(n)
+    acts = rng.uniform([-0.5, -1.0], [1.5, 1.0], size=(n, 2)).astype(np.float32)
     for _ in range(4):
         obs, rew, term, trunc, info = venv.step(acts)
         for i, env in enumerate(singles):
             o, *_ = env.step(acts[i])
             for k in o:
                 assert np.array_equal(obs[k][i], o[k]), k
-    assert obs["camera"].shape == (2, 3, 64, 64)
+    assert obs["camera"].shape == (n, 3, 64, 64)
     assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+
+
+@pytest.mark.parametrize("spin_us", [-1, 100_001, 2.5, True])
+def test_rust_vector_env_rejects_a_bad_spin_window(spin_us):
+    with pytest.raises(scppl.ConfigError, match="spin_us"):
+        scppl.VecTerrainNavEnv(2, heightfield=FLAT, spin_us=spin_us, **ROUTE)
 
 
 def test_rust_vector_env_autoresets_on_the_next_step():

@@ -118,7 +118,9 @@ class VecSim:
         max_steps: int = 2000,
         camera_height: int = 64,
         camera_width: int = 64,
-    ) -> None: ...
+        spin_us: int = 200,
+    ) -> None:
+        """``spin_us`` in [0, 100000]: how long pool workers stay awake after a step."""
     def set(
         self,
         i: int,

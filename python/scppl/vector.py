@@ -27,6 +27,11 @@ class VecTerrainNavEnv(VectorEnv):
         config: base :class:`EnvConfig` (``overrides`` replace fields by name).
         route_seeds: one route seed per sub-environment (default ``route_seed + i``).
         terrain_seeds: one terrain seed per sub-environment (default all ``terrain_seed``).
+        spin_us: after each step, the worker threads stay awake (spinning) for up to this
+            many microseconds waiting for the next one, in [0, 100000]. Waking a
+            sleeping virtual CPU costs about 100 µs, so a loop that steps again within
+            the window runs faster; 0 never spins. At most one core less than the
+            machine has spins, and only for the window.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -38,10 +43,13 @@ class VecTerrainNavEnv(VectorEnv):
         *,
         route_seeds: list[int] | None = None,
         terrain_seeds: list[int] | None = None,
+        spin_us: int = 200,
         **overrides: Any,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or not 1 <= num_envs <= 4096:
             raise ConfigError(f"num_envs must be an integer in [1, 4096], got {num_envs!r}")
+        if isinstance(spin_us, bool) or not isinstance(spin_us, int) or not 0 <= spin_us <= 100_000:
+            raise ConfigError(f"spin_us must be an integer in [0, 100000], got {spin_us!r}")
         base = EnvConfig.from_overrides(config, **overrides)
         route_seeds = (
             list(route_seeds)
@@ -72,6 +80,7 @@ class VecTerrainNavEnv(VectorEnv):
             camera_height=h,
             camera_width=w,
             max_steps=max(env.max_steps for env in self.envs),
+            spin_us=spin_us,
         )
         self._max_steps = np.array([env.max_steps for env in self.envs])
         self._sensor_seeds = [base.sensor_seed + i for i in range(num_envs)]

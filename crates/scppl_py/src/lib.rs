@@ -7,6 +7,7 @@ use pyo3::prelude::*;
 mod convert;
 mod errors;
 mod planner;
+mod pool;
 mod sim;
 mod terrain;
 mod vec_sim;

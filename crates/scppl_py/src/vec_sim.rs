@@ -7,6 +7,7 @@ use pyo3::types::PyDict;
 use terrain_sim::{Sim, SimError};
 
 use crate::errors::{guard, raise, Kind};
+use crate::pool::{run_all, KeepWarm, MAX_SPIN_US};
 use crate::sim::{sim_config, PySimSnapshot};
 use crate::terrain::PyTerrain;
 
@@ -15,6 +16,7 @@ use crate::terrain::PyTerrain;
 pub struct PyVecSim {
     sims: Vec<Option<Sim>>,
     kwargs: Kwargs,
+    warm: KeepWarm,
 }
 
 #[derive(Clone, Copy)]
@@ -123,17 +125,11 @@ impl PyVecSim {
                 result: Ok(()),
             })
             .collect();
-        // The calling thread steps the first simulation itself while the pool takes the
-        // rest: it never sits idle, and the first job pays no thread wake-up (costly on
-        // virtual CPUs).
-        if let Some((first, rest)) = jobs.split_first_mut() {
-            rayon::in_place_scope(|scope| {
-                for job in rest.iter_mut() {
-                    scope.spawn(move |_| job.run());
-                }
-                first.run();
-            });
-        }
+        // The calling thread steps simulations too, so it never sits idle and the first
+        // job pays no thread wake-up (costly on virtual CPUs).
+        self.warm.end();
+        run_all(&mut jobs, Job::run);
+        self.warm.start(n - 1);
         jobs.into_iter()
             .map(|j| j.result)
             .collect::<Result<Vec<()>, SimError>>()?;
@@ -156,7 +152,7 @@ impl PyVecSim {
 impl PyVecSim {
     #[new]
     #[pyo3(signature = (n, *, friction=0.5, imu_noise=0.005, lidar_noise=0.0, reach_radius=1.0,
-        max_steps=2000, camera_height=64, camera_width=64))]
+        max_steps=2000, camera_height=64, camera_width=64, spin_us=200))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         n: usize,
@@ -167,11 +163,18 @@ impl PyVecSim {
         max_steps: u64,
         camera_height: usize,
         camera_width: usize,
+        spin_us: u64,
     ) -> PyResult<Self> {
         if !(1..=4096).contains(&n) {
             return Err(raise(
                 Kind::Config,
                 format!("n must be in [1, 4096], got {n}"),
+            ));
+        }
+        if spin_us > MAX_SPIN_US {
+            return Err(raise(
+                Kind::Config,
+                format!("spin_us must be in [0, {MAX_SPIN_US}], got {spin_us}"),
             ));
         }
         let kwargs = Kwargs {
@@ -186,6 +189,7 @@ impl PyVecSim {
         Ok(Self {
             sims: (0..n).map(|_| None).collect(),
             kwargs,
+            warm: KeepWarm::new(spin_us),
         })
     }
 

@@ -9,7 +9,7 @@ use parry3d::math::{Mat3, Pose, Rotation, Vector};
 use crate::error::{check_len, check_pose, check_range};
 use crate::horizon::Horizon;
 use crate::raycast::{march_from, ray_sphere, triangle_normal};
-use crate::{Scene, SensorError, Sphere, SurfaceClass};
+use crate::{Heightfield, Scene, SensorError, Sphere, SurfaceClass};
 
 /// Sky colour at the horizon (RGB). Sky pixels are exactly
 /// `SKY_HORIZON + (SKY_ZENITH − SKY_HORIZON) · s`, rounded, with `s` = the world
@@ -153,25 +153,34 @@ impl Camera {
         let (g, b) = rest.split_at_mut(n);
         let mut horizon = Horizon::new(&scene.terrain, origin, self.config.max_range);
         let goals = Goals::new(&scene.spheres, origin, self.config.max_range, &rot, self);
-        let w = self.config.width;
-        for (row, dirs) in self.dirs.chunks_exact(w).enumerate() {
-            // The kept spheres whose pixel box spans this row.
-            let active = goals.active_in_row(row as i32);
-            for (col, d) in dirs.iter().enumerate() {
-                let c = self.shade(
-                    scene,
-                    &mut horizon,
-                    &goals,
-                    active,
-                    col as i32,
-                    origin,
-                    rot * *d,
-                );
-                // Colours are within [0, 255] by construction; the i32 step is the cheap conversion.
-                let p = row * w + col;
-                r[p] = (c.x + 0.5) as i32 as u8;
-                g[p] = (c.y + 0.5) as i32 as u8;
-                b[p] = (c.z + 0.5) as i32 as u8;
+        let mut below = Below::new(&scene.terrain, origin);
+        let (w, h) = (self.config.width, self.config.height);
+        // Strips of columns, each from the bottom row up, so every pixel's lower
+        // neighbour is done first and can lend it a start (see [`Below`]).
+        for col0 in (0..w).step_by(STRIP) {
+            let cols = col0..(col0 + STRIP).min(w);
+            below.clear();
+            for row in (0..h).rev() {
+                // The kept spheres whose pixel box spans this row.
+                let active = goals.active_in_row(row as i32);
+                for col in cols.clone() {
+                    let p = row * w + col;
+                    let d = rot * self.dirs[p];
+                    let c = self.shade(
+                        scene,
+                        &mut horizon,
+                        &mut below,
+                        &goals,
+                        active,
+                        col as i32,
+                        origin,
+                        d,
+                    );
+                    // Colours are within [0, 255] by construction; the i32 step is the cheap conversion.
+                    r[p] = (c.x + 0.5) as i32 as u8;
+                    g[p] = (c.y + 0.5) as i32 as u8;
+                    b[p] = (c.z + 0.5) as i32 as u8;
+                }
             }
         }
         Ok(())
@@ -185,6 +194,7 @@ impl Camera {
         &self,
         scene: &Scene,
         horizon: &mut Horizon,
+        below: &mut Below,
         goals: &Goals,
         active: u32,
         col: i32,
@@ -195,7 +205,9 @@ impl Camera {
         let hf = &*scene.terrain;
         let mut t_hit = far;
         let mut surf = None;
+        let slot = col as usize % STRIP;
         let hit = horizon.start(d).and_then(|t0| {
+            let t0 = t0.max(below.start(slot, d));
             // Rays near the horizon pass over long stretches of open terrain, where
             // climbing the pyramid pays; steeper rays hit within a few cells.
             if d.z > -0.05 {
@@ -204,6 +216,7 @@ impl Camera {
                 march_from::<false>(hf, origin, d, t0, far)
             }
         });
+        below.record(slot, d, hit.map(|h| h.t));
         if let Some(h) = hit {
             t_hit = h.t;
             let base = rgb(GROUND_COLOURS[hf.surface()[h.nearest] as usize]);
@@ -323,6 +336,77 @@ impl<'a> Goals<'a> {
             }
         }
         best
+    }
+}
+
+/// Columns per strip of the render loop: the width of [`Below`]'s memory.
+const STRIP: usize = 64;
+
+/// What the ray of the pixel below proved, per column of a strip: a start bound
+/// from coherence between vertically neighbouring pixels.
+///
+/// Ray `d'` of the pixel below hit the terrain at horizontal distance `s'`, so it
+/// passed above the surface for every horizontal distance `s < s'`. Ray `d`, one
+/// pixel up, has horizontal direction `u` and slope `m` (rise per horizontal metre)
+/// against `u'`, `m'` of `d'`. At each horizontal distance `s` the two rays' points
+/// lie `s·|u − u'|` apart horizontally and `s·(m − m')` apart in height, and the
+/// surface rises at most `G` (its [`Heightfield::max_slope`]) per metre between
+/// them. So where `m − m' ≥ G·|u − u'|`, `d` too is above the surface for every
+/// `s < s'`, and its march may start there: the hit is unchanged, only found sooner.
+/// (`d'` stays inside the grid up to its hit when the camera is inside it, so
+/// the surface exists along both points' segment.)
+struct Below {
+    /// Per column: `(u'x, u'y, m', s')`; `s' ≤ 0` when there is nothing to lend.
+    lent: [[f32; 4]; STRIP],
+    /// `G²`; `None` when the camera is off the grid and nothing may be lent.
+    g2: Option<f32>,
+}
+
+impl Below {
+    fn new(hf: &Heightfield, origin: Vector) -> Self {
+        let (x, y) = (origin.x, origin.y);
+        let inside = (hf.x_of_col(0)..=hf.x_of_col(hf.cols() - 1)).contains(&x)
+            && (hf.y_of_row(0)..=hf.y_of_row(hf.rows() - 1)).contains(&y);
+        Self {
+            lent: [[0.0; 4]; STRIP],
+            g2: inside.then(|| hf.max_slope() * hf.max_slope()),
+        }
+    }
+
+    /// Forgets every column (a new strip starts at its bottom row).
+    fn clear(&mut self) {
+        for l in &mut self.lent {
+            l[3] = 0.0;
+        }
+    }
+
+    /// Earliest `t` at which the unit ray `d` in column `slot` can meet the terrain,
+    /// by what the pixel below proved (0 when it proved nothing usable).
+    #[inline]
+    fn start(&self, slot: usize, d: Vector) -> f32 {
+        let [ux, uy, m, s] = self.lent[slot];
+        let Some(g2) = self.g2 else { return 0.0 };
+        let horiz = (d.x * d.x + d.y * d.y).sqrt();
+        if s <= 0.0 || horiz < 1e-6 {
+            return 0.0;
+        }
+        let (dm, ex, ey) = (d.z / horiz - m, d.x / horiz - ux, d.y / horiz - uy);
+        if dm > 0.0 && dm * dm >= g2 * (ex * ex + ey * ey) {
+            // A hair short of s', for the rounding in s' and in this ray's t.
+            s * (1.0 - 1e-4) / horiz
+        } else {
+            0.0
+        }
+    }
+
+    /// Keeps what ray `d` of column `slot` proved: its terrain hit at `t`, if any.
+    #[inline]
+    fn record(&mut self, slot: usize, d: Vector, t: Option<f32>) {
+        let horiz = (d.x * d.x + d.y * d.y).sqrt();
+        self.lent[slot] = match t {
+            Some(t) if horiz >= 1e-6 => [d.x / horiz, d.y / horiz, d.z / horiz, t * horiz],
+            _ => [0.0; 4],
+        };
     }
 }
 

@@ -83,6 +83,8 @@ pub struct Heightfield {
     surface: Vec<SurfaceClass>,
     min_height: f32,
     max_height: f32,
+    /// Steepest triangle's gradient norm (m/m), see [`Heightfield::max_slope`].
+    max_slope: f32,
     /// Min/max mip pyramid over the cells for the ray marcher; a pure function
     /// of the heights, which never change after construction.
     pyramid: MinMaxPyramid,
@@ -122,6 +124,7 @@ impl Heightfield {
         let min_height = heights.iter().copied().fold(f32::INFINITY, f32::min);
         let max_height = heights.iter().copied().fold(f32::NEG_INFINITY, f32::max);
         let pyramid = MinMaxPyramid::new(rows, cols, cell_size, &heights, crate::raycast::EPS);
+        let max_slope = steepest_triangle(rows, cols, cell_size, &heights);
         Ok(Self {
             rows,
             cols,
@@ -131,6 +134,7 @@ impl Heightfield {
             surface: vec![SurfaceClass::Grass; rows * cols],
             min_height,
             max_height,
+            max_slope,
         })
     }
 
@@ -184,6 +188,12 @@ impl Heightfield {
     /// Highest height in the grid.
     pub fn max_height(&self) -> f32 {
         self.max_height
+    }
+    /// Largest gradient norm `|∇z|` (metres per metre) over the surface's
+    /// triangles: a Lipschitz constant of the surface, so heights at two points a
+    /// horizontal distance `δ` apart differ by at most `max_slope · δ`.
+    pub fn max_slope(&self) -> f32 {
+        self.max_slope
     }
     /// Extent in x (metres): `(cols − 1) · cell_size`.
     pub fn size_x(&self) -> f32 {
@@ -303,9 +313,95 @@ impl Heightfield {
     }
 }
 
+/// Gradient norm of the steepest triangle (the split of [`Heightfield::to_parry`]:
+/// each cell cut along the diagonal from `(r, c)` to `(r + 1, c + 1)`), rounded up
+/// by a few ulp so it bounds the exact value.
+fn steepest_triangle(rows: usize, cols: usize, cell: f32, h: &[f32]) -> f32 {
+    let mut worst = 0.0f32;
+    for r in 0..rows - 1 {
+        for c in 0..cols - 1 {
+            let i = r * cols + c;
+            let (h00, h01, h10, h11) = (h[i], h[i + 1], h[i + cols], h[i + cols + 1]);
+            // (dz/du, dz/dv) per cell of the two triangles, as `raycast::cell_hit` has them.
+            let lower = (h01 - h00).hypot(h11 - h01);
+            let upper = (h11 - h10).hypot(h10 - h00);
+            worst = worst.max(lower).max(upper);
+        }
+    }
+    worst / cell * (1.0 + 1e-5)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn max_slope_of_a_plane_and_of_a_spike() {
+        // z = 0.3 x + 0.4 y: every triangle has gradient norm 0.5.
+        let (rows, cols, cell) = (6, 7, 0.5);
+        let h = (0..rows * cols)
+            .map(|i| 0.3 * (i % cols) as f32 * cell + 0.4 * (i / cols) as f32 * cell)
+            .collect();
+        let plane = Heightfield::new(rows, cols, cell, h).unwrap();
+        assert!(
+            (plane.max_slope() - 0.5).abs() < 1e-4,
+            "{}",
+            plane.max_slope()
+        );
+        // One sample 1 m up on flat ground: the steepest triangle is the one whose
+        // diagonal runs away from it, rising 1 m along u and falling 1 m along v: √2 / cell.
+        let mut h = vec![0.0; rows * cols];
+        h[3 * cols + 3] = 1.0;
+        let spike = Heightfield::new(rows, cols, cell, h).unwrap();
+        let want = std::f32::consts::SQRT_2 / cell;
+        assert!(
+            (spike.max_slope() - want).abs() < 1e-4,
+            "{}",
+            spike.max_slope()
+        );
+    }
+
+    #[test]
+    fn max_slope_bounds_every_height_difference() {
+        let (n, cell) = (40, 0.3);
+        let h: Vec<f32> = (0..n * n)
+            .map(|i| ((i * 7919 % 113) as f32 * 0.37).sin())
+            .collect();
+        let hf = Heightfield::new(n, n, cell, h).unwrap();
+        // The triangulated surface the ray marcher sees (not the bilinear `height_at`).
+        let tri = |x: f32, y: f32| {
+            let (r, c, fu, fv) = hf.cell(x, y);
+            let (h00, h01) = (hf.height(r, c), hf.height(r, c + 1));
+            let (h10, h11) = (hf.height(r + 1, c), hf.height(r + 1, c + 1));
+            if fu >= fv {
+                h00 + (h01 - h00) * fu + (h11 - h01) * fv
+            } else {
+                h00 + (h11 - h10) * fu + (h10 - h00) * fv
+            }
+        };
+        let g = hf.max_slope();
+        let half = 0.5 * (n - 1) as f32 * cell;
+        let mut tight = 0.0f32;
+        for k in 0..20_000 {
+            let f = |m: usize| ((k * m) % 1000) as f32 / 1000.0 * 2.0 * half - half;
+            let (a, b) = ((f(17), f(31)), (f(53), f(71)));
+            // Nearby pairs too, where a single triangle decides.
+            let b = if k % 2 == 0 {
+                (a.0 + 0.01 * b.0, a.1 + 0.01 * b.1)
+            } else {
+                b
+            };
+            let b = (b.0.clamp(-half, half), b.1.clamp(-half, half));
+            let dz = (tri(a.0, a.1) - tri(b.0, b.1)).abs();
+            let dxy = (a.0 - b.0).hypot(a.1 - b.1);
+            assert!(dz <= g * dxy + 1e-5, "{a:?} {b:?}: {dz} > {g} * {dxy}");
+            if dxy > 1e-3 {
+                tight = tight.max(dz / dxy);
+            }
+        }
+        // ... and is not a loose bound.
+        assert!(tight > 0.8 * g, "steepest sampled {tight}, bound {g}");
+    }
 
     #[test]
     fn index_to_world_mapping_is_centred() {
