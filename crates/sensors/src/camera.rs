@@ -7,7 +7,7 @@
 use parry3d::math::{Mat3, Pose, Rotation, Vector};
 
 use crate::error::{check_len, check_pose, check_range};
-use crate::horizon::Horizon;
+use crate::horizon::{Heading, Horizon};
 use crate::raycast::{march_from, ray_sphere, triangle_normal};
 use crate::{Heightfield, Scene, SensorError, Sphere, SurfaceClass};
 
@@ -23,6 +23,13 @@ pub const GROUND_COLOURS: [[u8; 3]; 4] = [
     [128, 94, 60],   // dirt
     [136, 132, 124], // gravel
     [96, 90, 86],    // rock
+];
+/// [`GROUND_COLOURS`] as floats, for shading.
+const GROUND_LINEAR: [Vector; 4] = [
+    rgb(GROUND_COLOURS[0]),
+    rgb(GROUND_COLOURS[1]),
+    rgb(GROUND_COLOURS[2]),
+    rgb(GROUND_COLOURS[3]),
 ];
 /// Unlit colour of goal spheres (RGB).
 pub const GOAL_COLOUR: [u8; 3] = [30, 230, 40];
@@ -160,12 +167,12 @@ impl Camera {
         for col0 in (0..w).step_by(STRIP) {
             let cols = col0..(col0 + STRIP).min(w);
             below.clear();
+            let mut colours = [[0.0f32; STRIP]; 3];
             for row in (0..h).rev() {
                 // The kept spheres whose pixel box spans this row.
                 let active = goals.active_in_row(row as i32);
-                for col in cols.clone() {
-                    let p = row * w + col;
-                    let d = rot * self.dirs[p];
+                for (k, col) in cols.clone().enumerate() {
+                    let d = rot * self.dirs[row * w + col];
                     let c = self.shade(
                         scene,
                         &mut horizon,
@@ -176,10 +183,15 @@ impl Camera {
                         origin,
                         d,
                     );
-                    // Colours are within [0, 255] by construction; the i32 step is the cheap conversion.
-                    r[p] = (c.x + 0.5) as i32 as u8;
-                    g[p] = (c.y + 0.5) as i32 as u8;
-                    b[p] = (c.z + 0.5) as i32 as u8;
+                    (colours[0][k], colours[1][k], colours[2][k]) = (c.x, c.y, c.z);
+                }
+                // Rounded to bytes a row at a time, which vectorises; colours are
+                // within [0, 255] by construction.
+                let span = row * w + cols.start..row * w + cols.end;
+                for (plane, c) in [&mut *r, &mut *g, &mut *b].into_iter().zip(&colours) {
+                    for (o, v) in plane[span.clone()].iter_mut().zip(c) {
+                        *o = (v + 0.5) as u8;
+                    }
                 }
             }
         }
@@ -206,20 +218,25 @@ impl Camera {
         let mut t_hit = far;
         let mut surf = None;
         let slot = col as usize % STRIP;
-        let hit = horizon.start(d).and_then(|t0| {
-            let t0 = t0.max(below.start(slot, d));
-            // Rays near the horizon pass over long stretches of open terrain, where
-            // climbing the pyramid pays; steeper rays hit within a few cells.
-            if d.z > -0.05 {
-                march_from::<true>(hf, origin, d, t0, far)
-            } else {
-                march_from::<false>(hf, origin, d, t0, far)
-            }
-        });
-        below.record(slot, d, hit.map(|h| h.t));
+        let heading = Heading::new(d);
+        let hit = match &heading {
+            // (Nearly) straight down or up: march it all.
+            None => march_from::<false>(hf, origin, d, 0.0, far),
+            Some(h) => horizon.start(h).and_then(|t0| {
+                let t0 = t0.max(below.start(slot, h));
+                // Rays near the horizon pass over long stretches of open terrain, where
+                // climbing the pyramid pays; steeper rays hit within a few cells.
+                if d.z > -0.05 {
+                    march_from::<true>(hf, origin, d, t0, far)
+                } else {
+                    march_from::<false>(hf, origin, d, t0, far)
+                }
+            }),
+        };
+        below.record(slot, heading.as_ref(), hit.map(|h| h.t));
         if let Some(h) = hit {
             t_hit = h.t;
-            let base = rgb(GROUND_COLOURS[hf.surface()[h.nearest] as usize]);
+            let base = GROUND_LINEAR[hf.surface()[h.nearest] as usize];
             surf = Some((base, triangle_normal(hf, &h), AMBIENT));
         }
         let sphere = if active != 0 || !goals.rest.is_empty() {
@@ -358,8 +375,10 @@ const STRIP: usize = 64;
 struct Below {
     /// Per column: `(u'x, u'y, m', s')`; `s' ≤ 0` when there is nothing to lend.
     lent: [[f32; 4]; STRIP],
-    /// `G²`; `None` when the camera is off the grid and nothing may be lent.
-    g2: Option<f32>,
+    /// `G²`.
+    g2: f32,
+    /// False when the camera is off the grid: then nothing is ever lent.
+    lends: bool,
 }
 
 impl Below {
@@ -369,7 +388,8 @@ impl Below {
             && (hf.y_of_row(0)..=hf.y_of_row(hf.rows() - 1)).contains(&y);
         Self {
             lent: [[0.0; 4]; STRIP],
-            g2: inside.then(|| hf.max_slope() * hf.max_slope()),
+            g2: hf.max_slope() * hf.max_slope(),
+            lends: inside,
         }
     }
 
@@ -380,31 +400,26 @@ impl Below {
         }
     }
 
-    /// Earliest `t` at which the unit ray `d` in column `slot` can meet the terrain,
-    /// by what the pixel below proved (0 when it proved nothing usable).
+    /// Earliest `t` at which the ray along `h` in column `slot` can meet the
+    /// terrain, by what the pixel below proved (0 when it proved nothing usable).
     #[inline]
-    fn start(&self, slot: usize, d: Vector) -> f32 {
+    fn start(&self, slot: usize, h: &Heading) -> f32 {
         let [ux, uy, m, s] = self.lent[slot];
-        let Some(g2) = self.g2 else { return 0.0 };
-        let horiz = (d.x * d.x + d.y * d.y).sqrt();
-        if s <= 0.0 || horiz < 1e-6 {
-            return 0.0;
-        }
-        let (dm, ex, ey) = (d.z / horiz - m, d.x / horiz - ux, d.y / horiz - uy);
-        if dm > 0.0 && dm * dm >= g2 * (ex * ex + ey * ey) {
+        let (dm, ex, ey) = (h.m - m, h.u[0] - ux, h.u[1] - uy);
+        if s > 0.0 && dm > 0.0 && dm * dm >= self.g2 * (ex * ex + ey * ey) {
             // A hair short of s', for the rounding in s' and in this ray's t.
-            s * (1.0 - 1e-4) / horiz
+            s * (1.0 - 1e-4) * h.inv_h
         } else {
             0.0
         }
     }
 
-    /// Keeps what ray `d` of column `slot` proved: its terrain hit at `t`, if any.
+    /// Keeps what the ray along `h` (`None`: a vertical one) of column `slot`
+    /// proved: its terrain hit at `t`, if any.
     #[inline]
-    fn record(&mut self, slot: usize, d: Vector, t: Option<f32>) {
-        let horiz = (d.x * d.x + d.y * d.y).sqrt();
-        self.lent[slot] = match t {
-            Some(t) if horiz >= 1e-6 => [d.x / horiz, d.y / horiz, d.z / horiz, t * horiz],
+    fn record(&mut self, slot: usize, h: Option<&Heading>, t: Option<f32>) {
+        self.lent[slot] = match (h, t) {
+            (Some(h), Some(t)) if self.lends => [h.u[0], h.u[1], h.m, t * h.horiz],
             _ => [0.0; 4],
         };
     }
@@ -459,7 +474,7 @@ pub fn sky_colour(dz: f32) -> Vector {
     h + (z - h) * dz.clamp(0.0, 1.0)
 }
 
-fn rgb(c: [u8; 3]) -> Vector {
+const fn rgb(c: [u8; 3]) -> Vector {
     Vector::new(c[0] as f32, c[1] as f32, c[2] as f32)
 }
 

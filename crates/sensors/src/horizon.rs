@@ -20,6 +20,40 @@ const RINGS: usize = 37;
 /// Growth of ring radii: each ring is 15 % farther out than the last.
 const RING_GROWTH: f32 = 1.15;
 
+/// A unit ray direction with its horizontal part: what the start bounds of
+/// [`Horizon`] and the camera's column coherence need, computed once per ray.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Heading {
+    /// The unit direction.
+    pub d: Vector,
+    /// `|d_xy|`, and its reciprocal.
+    pub horiz: f32,
+    pub inv_h: f32,
+    /// Unit horizontal direction `d_xy / |d_xy|`.
+    pub u: [f32; 2],
+    /// Slope: rise per horizontal metre, `d_z / |d_xy|`.
+    pub m: f32,
+}
+
+impl Heading {
+    /// `None` for a (nearly) vertical ray, which has no azimuth to speak of.
+    #[inline]
+    pub fn new(d: Vector) -> Option<Self> {
+        let horiz = (d.x * d.x + d.y * d.y).sqrt();
+        if horiz < 1e-6 {
+            return None;
+        }
+        let inv_h = 1.0 / horiz;
+        Some(Self {
+            d,
+            horiz,
+            inv_h,
+            u: [d.x * inv_h, d.y * inv_h],
+            m: d.z * inv_h,
+        })
+    }
+}
+
 /// Lazily filled sector bounds for one origin; lives on the caller's stack.
 pub(crate) struct Horizon<'a> {
     hf: &'a Heightfield,
@@ -50,33 +84,19 @@ impl<'a> Horizon<'a> {
         }
     }
 
-    /// Smallest `t` at which the unit ray `origin + t·d` can meet the terrain, or
+    /// Smallest `t` at which the unit ray along `h` can meet the terrain, or
     /// `None` when it cannot within the range.
     #[inline]
-    pub fn start(&mut self, d: Vector) -> Option<f32> {
-        let horiz = (d.x * d.x + d.y * d.y).sqrt();
-        if horiz < 1e-6 {
-            return Some(0.0); // (nearly) vertical: no wedge to speak of
-        }
-        let w = ((pseudo_angle(d.x, d.y) * (WEDGES as f32 / 4.0)) as i32 as usize).min(WEDGES - 1);
+    pub fn start(&mut self, h: &Heading) -> Option<f32> {
+        let w =
+            ((pseudo_angle(h.d.x, h.d.y) * (WEDGES as f32 / 4.0)) as i32 as usize).min(WEDGES - 1);
         if !self.done[w] {
             self.fill(w);
         }
-        let m = d.z / horiz;
-        let bound = &self.slope[w];
-        if bound[RINGS - 1] < m {
-            return None;
-        }
-        // The bounds are running maxima, so the first ring reaching m is a binary search.
-        let mut q = 0;
-        let mut half = RINGS.next_power_of_two() / 2;
-        while half > 0 {
-            if q + half < RINGS && bound[q + half - 1] < m {
-                q += half;
-            }
-            half /= 2;
-        }
-        Some(self.edge[q] / horiz)
+        // The bounds are running maxima (sorted), so the first ring reaching m is the
+        // number of rings below it: a branch-free count, which vectorises.
+        let q: usize = self.slope[w].iter().map(|&b| (b < h.m) as usize).sum();
+        (q < RINGS).then(|| self.edge[q] * h.inv_h)
     }
 
     /// Computes the ring bounds of wedge `w`.
@@ -216,8 +236,8 @@ mod tests {
                 );
                 let d = Vector::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
                 let exact = crate::raycast::cast_ray(&hf, origin, d, 60.0);
-                let fast = hz
-                    .start(d)
+                let fast = Heading::new(d)
+                    .map_or(Some(0.0), |h| hz.start(&h))
                     .inspect(|&t0| skipped += (t0 > 0.0) as usize)
                     .and_then(|t0| crate::raycast::march_from::<false>(&hf, origin, d, t0, 60.0))
                     .map(|h| h.t);
