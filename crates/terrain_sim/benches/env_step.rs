@@ -1,5 +1,5 @@
 //! The whole environment step as the learners see it, on the default terrain (100 m at
-//! 0.25 m, difficulty 0.5): physics for 0.1 s + LiDAR + camera + IMU, `predict(horizon=2)`,
+//! 0.25 m, difficulty 1.0): physics for 0.1 s + LiDAR + camera + IMU, `predict(horizon=2)`,
 //! and procedural terrain generation. One core (no rayon here).
 
 use std::hint::black_box;

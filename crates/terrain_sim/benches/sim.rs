@@ -69,7 +69,7 @@ impl Measurement for ThreadCpu {
 }
 
 fn terrain() -> Arc<Heightfield> {
-    // The default 100 m × 100 m map at 0.25 m, difficulty 0.5.
+    // The default 100 m × 100 m map at 0.25 m, difficulty 1.0.
     Arc::new(generate(0, &TerrainConfig::default()).unwrap())
 }
 
