@@ -52,6 +52,8 @@ def fake_build(spec: reproduce.RunSpec, runs_dir: Path):
     argv = ["--method", spec.method, "--seed", str(spec.seed), "--steps", str(spec.steps)]
     if spec.horizon:
         argv += ["--horizon", str(spec.horizon)]
+    if spec.beta is not None:
+        argv += ["--beta", str(spec.beta)]
     digest = reproduce.config_hash(argv)
     run_dir = runs_dir / f"{spec.label}-{digest}"
     return {"spec": spec, "out": run_dir}, run_dir, digest
@@ -80,6 +82,8 @@ class FakeTrainer:
             "interventions": 3,
             "wall_time_s": 0.1,
             "label_error_by_horizon": label_err if ppl else None,
+            # A stand-in loss that falls with β, so the β table has something to show.
+            "final_losses": {"pref_loss": 0.7 / (1.0 + (spec.beta or 0.1))} if ppl else {},
         }
         (out / "summary.json").write_text(json.dumps(summary))
         return summary
@@ -172,6 +176,37 @@ def test_horizon_study_outputs(tmp_path: Path, fake_policies):
         for m in ("ppl", "sc-ppl")
         for h in reproduce.HORIZONS
     )
+
+
+def test_beta_study_outputs(tmp_path: Path, fake_policies):
+    trainer = FakeTrainer()
+    setting = _setting(tmp_path, study="beta")
+    result = reproduce.reproduce(setting, train_fn=trainer, backend=FakeBackend(), build=fake_build)
+    out = setting.out
+    for name in ["beta.md", "beta.csv", "fig_beta.png", "results_beta.json"]:
+        assert (out / name).stat().st_size > 0, name
+    rows = {(r["method"], r["beta"]): r for r in result["beta"]}
+    assert set(rows) == {(m, b) for m in ("PPL", "SC-PPL") for b in reproduce.BETAS}
+    assert rows[("PPL", 10.0)]["pref_loss"][0] == pytest.approx(0.7 / 11)
+    assert rows[("SC-PPL", 0.1)]["seeds"] == 1
+    table = (out / "beta.md").read_text()
+    assert "| SC-PPL | 10 | 1 |" in table and "Final preference loss" in table
+    # β = 0.1 is the learners' default: those are the main study's runs, labelled as such.
+    assert sorted(trainer.calls) == sorted(
+        f"{m}-s0" + ("" if b == 0.1 else f"-b{b:g}")
+        for m in ("ppl", "sc-ppl")
+        for b in (0.1, 1, 10)
+    )
+
+
+def test_beta_specs_pass_beta_to_the_trainer(tmp_path: Path):
+    pytest.importorskip("scppl.train")
+    config, run_dir, _ = reproduce.build_config(
+        reproduce.RunSpec("ppl", 0, 300, beta=10.0), tmp_path
+    )
+    assert config.beta == 10.0 and run_dir.name.startswith("ppl-s0-b10-")
+    default, _, _ = reproduce.build_config(reproduce.RunSpec("ppl", 0, 300), tmp_path)
+    assert default.beta == reproduce.DEFAULT_BETA
 
 
 def test_run_specs_and_hash_are_stable():

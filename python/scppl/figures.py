@@ -255,3 +255,33 @@ def horizon_study(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
         ax.grid(alpha=0.3)
         ax.legend()
     return _save(fig, path)
+
+
+def beta_study(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
+    """Success and final preference loss against the preference temperature β.
+
+    Args:
+        rows: ``{"method", "beta", "success": (mean, std), "pref_loss": (mean, std)}``.
+    """
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for i, method in enumerate(sorted({r["method"] for r in rows})):
+        sel = sorted((r for r in rows if r["method"] == method), key=lambda r: r["beta"])
+        betas = [r["beta"] for r in sel]
+        for ax, key in zip(axes, ("success", "pref_loss"), strict=True):
+            m = np.array([r[key][0] for r in sel], float)
+            s = np.array([r[key][1] for r in sel], float)
+            ax.errorbar(
+                betas, m, yerr=s, marker="o", capsize=4, lw=2, color=_color(method, i), label=method
+            )
+    axes[0].set_title("Success rate vs β")
+    axes[0].set_ylabel("success rate")
+    axes[0].set_ylim(-0.05, 1.05)
+    axes[1].set_title("Final preference loss vs β")
+    axes[1].set_ylabel("preference loss (log 2 = chance)")
+    axes[1].axhline(np.log(2), color="grey", ls="--", lw=1)
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_xlabel("β (preference temperature)")
+        ax.grid(alpha=0.3)
+        ax.legend()
+    return _save(fig, path)

@@ -2,13 +2,14 @@
 
 Layout under ``--out`` (default ``results/``)::
 
-    runs/<method>-s<seed>[-L<l>]-<hash>/   one training run each (summary.json, eval.json, …)
+    runs/<method>-s<seed>[-L<l>|-b<β>]-<hash>/  one training run each (summary.json, eval.json, …)
     runs/expert-<hash>/                   the expert on the same routes (reference row)
     table1.md/.csv  table2.md/.csv        Table I and Table II, mean ± std over seeds
     fig2_terrain_<seed>.png               elevation map of each evaluation terrain
     fig3_success.png fig4_cte.png fig5_jitter.png fig6_radar.png
     recordings/<method>.rrd               one rerun recording per method, same route
     horizon.md/.csv fig_horizon.png       with --study horizon (results_horizon.json)
+    beta.md/.csv fig_beta.png             with --study beta (results_beta.json)
     results.json                          everything above as data, plus the setting
 
 A run directory's name ends in a hash of its training configuration, so a rerun
@@ -52,23 +53,32 @@ HORIZONS = (1, 2, 4, 8)
 DEFAULT_HORIZON = 2
 """The learners' default preference horizon L; the L = 2 sweep point reuses the main runs."""
 HORIZON_FLAGS = ("--L", "--pref-horizon", "--horizon", "--label-horizon", "-L")
+BETAS = (0.1, 1.0, 10.0)
+DEFAULT_BETA = 0.1
+"""The learners' default preference temperature β; the β = 0.1 point reuses the main runs."""
 QUICK_STEPS = 300
 QUICK_ROUTES = 2
 
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One training run: method, seed, step budget and (PPL/SC-PPL) horizon L."""
+    """One training run: method, seed, step budget and (PPL/SC-PPL) horizon L and β.
+
+    ``None`` leaves the learner's default, so those runs are the main study's own.
+    """
 
     method: str
     seed: int
     steps: int
     horizon: int | None = None
+    beta: float | None = None
 
     @property
     def label(self) -> str:
-        """``ppl-s0-L4``-style prefix of the run directory."""
-        return f"{self.method}-s{self.seed}" + (f"-L{self.horizon}" if self.horizon else "")
+        """``ppl-s0-L4``- or ``ppl-s0-b10``-style prefix of the run directory."""
+        label = f"{self.method}-s{self.seed}"
+        label += f"-L{self.horizon}" if self.horizon else ""
+        return label + (f"-b{self.beta:g}" if self.beta is not None else "")
 
 
 @dataclass
@@ -112,6 +122,8 @@ def _argv(spec: RunSpec, parser: argparse.ArgumentParser) -> list[str]:
         if flag is None:
             raise RuntimeError(f"scppl train has none of {HORIZON_FLAGS}: cannot sweep L")
         argv += [flag, str(spec.horizon)]
+    if spec.beta is not None:
+        argv += ["--beta", repr(float(spec.beta))]
     return argv
 
 
@@ -200,6 +212,7 @@ def _per_seed(run_dir: Path, evaluation: dict, summary: dict) -> dict[str, Any]:
     row["interventions"] = summary.get("interventions", np.nan)
     label_err = [e for e in summary.get("label_error_by_horizon") or [] if e is not None]
     row["label_error"] = float(np.mean(label_err)) if label_err else np.nan
+    row["pref_loss"] = (summary.get("final_losses") or {}).get("pref_loss", np.nan)
     row["run"] = run_dir.name
     return row
 
@@ -399,12 +412,20 @@ def _git_commit() -> str:
 def run_specs(setting: Setting) -> list[RunSpec]:
     """The training runs a setting needs, in execution order."""
     seeds = range(setting.seeds)
+    # Both sweeps are of PPL and SC-PPL only; --methods lets two processes split one.
+    sweeping = [m for m in ("ppl", "sc-ppl") if m in setting.methods]
     if setting.study == "horizon":
         return [
             RunSpec(m, s, setting.steps, None if h == DEFAULT_HORIZON else h)
-            for m in ("ppl", "sc-ppl")
-            if m in setting.methods  # lets two processes split the sweep by method
+            for m in sweeping
             for h in HORIZONS
+            for s in seeds
+        ]
+    if setting.study == "beta":
+        return [
+            RunSpec(m, s, setting.steps, beta=None if b == DEFAULT_BETA else b)
+            for m in sweeping
+            for b in BETAS
             for s in seeds
         ]
     return [RunSpec(m, s, setting.steps) for m in setting.methods for s in seeds]
@@ -453,6 +474,8 @@ def reproduce(
     }
     if setting.study == "horizon":
         result["horizon"] = horizon_outputs(out, done)
+    elif setting.study == "beta":
+        result["beta"] = beta_outputs(out, done)
     else:
         result["aggregate"] = main_outputs(out, setting, done, backend)
     result["setting"]["wall_time_s"] = round(time.perf_counter() - start, 1)
@@ -561,6 +584,59 @@ def horizon_outputs(out: Path, done: dict[RunSpec, tuple[Path, dict]]) -> list[d
     return rows
 
 
+def beta_outputs(out: Path, done: dict[RunSpec, tuple[Path, dict]]) -> list[dict]:
+    """``beta.md/.csv`` and ``fig_beta.png``: success, CTE and preference loss against β."""
+    rows = []
+    for method in ("ppl", "sc-ppl"):
+        for b in BETAS:
+            per_seed = [
+                row
+                for s, (_, row) in done.items()
+                if s.method == method and (s.beta if s.beta is not None else DEFAULT_BETA) == b
+            ]
+            if not per_seed:
+                continue
+            a = metrics.aggregate(per_seed)
+            rows.append(
+                {
+                    "method": DISPLAY[method],
+                    "beta": b,
+                    "seeds": len(per_seed),
+                    **{k: a.get(k, (np.nan, np.nan)) for k in BETA_COLUMNS},
+                }
+            )
+    _md(
+        out / "beta.md",
+        "β study — PPL vs SC-PPL against the preference temperature β",
+        ["Method", "β", "Seeds", *BETA_COLUMNS.values()],
+        [
+            [r["method"], f"{r['beta']:g}", r["seeds"]]
+            + [_fmt(r[k], 2 if k == "success" else 3) for k in BETA_COLUMNS]
+            for r in rows
+        ],
+    )
+    _csv(
+        out / "beta.csv",
+        ["method", "beta", "seeds"] + [f"{k}_{x}" for k in BETA_COLUMNS for x in ("mean", "std")],
+        [
+            [r["method"], r["beta"], r["seeds"], *(v for k in BETA_COLUMNS for v in r[k])]
+            for r in rows
+        ],
+    )
+    figures.beta_study(rows, out / "fig_beta.png")
+    return rows
+
+
+BETA_COLUMNS = {
+    "success": "Success rate",
+    "route_completion": "Route completion",
+    "mean_cte": "Mean CTE (m)",
+    "pref_loss": "Final preference loss",
+    "expert_data_percentage": "Expert data (%)",
+}
+"""What the β table shows per method and β (mean ± std over seeds)."""
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``scppl reproduce``."""
     parser.add_argument(
@@ -573,9 +649,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("results"), help="output directory")
     parser.add_argument(
         "--study",
-        choices=["horizon"],
+        choices=["horizon", "beta"],
         default=None,
-        help="horizon: sweep L ∈ {1,2,4,8} for PPL and SC-PPL",
+        help="horizon: sweep L ∈ {1,2,4,8}; beta: sweep β ∈ {0.1,1,10}; PPL and SC-PPL only",
     )
     parser.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
     parser.add_argument(
