@@ -185,8 +185,8 @@ impl Camera {
                     );
                     (colours[0][k], colours[1][k], colours[2][k]) = (c.x, c.y, c.z);
                 }
-                // Rounded to bytes a row at a time, which vectorises; colours are
-                // within [0, 255] by construction.
+                // Rounded to bytes a row at a time; colours are within [0, 255] by
+                // construction.
                 let span = row * w + cols.start..row * w + cols.end;
                 for (plane, c) in [&mut *r, &mut *g, &mut *b].into_iter().zip(&colours) {
                     for (o, v) in plane[span.clone()].iter_mut().zip(c) {
