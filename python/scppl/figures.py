@@ -233,27 +233,14 @@ def horizon_study(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
     Args:
         rows: ``{"method", "L", "success": (mean, std), "label_error": (mean, std)}``.
     """
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for i, method in enumerate(sorted({r["method"] for r in rows})):
-        sel = sorted((r for r in rows if r["method"] == method), key=lambda r: r["L"])
-        ls = [r["L"] for r in sel]
-        for ax, key in zip(axes, ("success", "label_error"), strict=True):
-            m = np.array([r[key][0] for r in sel], float)
-            s = np.array([r[key][1] for r in sel], float)
-            ax.errorbar(
-                ls, m, yerr=s, marker="o", capsize=4, lw=2, color=_color(method, i), label=method
-            )
+    fig, axes = _sweep_panels(rows, "L", ("success", "label_error"))
     axes[0].set_title("Success rate vs preference horizon L")
-    axes[0].set_ylabel("success rate")
-    axes[0].set_ylim(-0.05, 1.05)
     axes[1].set_title("Label error ‖a⁺ − π_h(s̃_i)‖ vs L")
     axes[1].set_ylabel("mean label error over i = 1…L")
     for ax in axes:
         ax.set_xscale("log", base=2)
         ax.set_xticks([1, 2, 4, 8], ["1", "2", "4", "8"])
         ax.set_xlabel("L (predicted steps)")
-        ax.grid(alpha=0.3)
-        ax.legend()
     return _save(fig, path)
 
 
@@ -263,25 +250,35 @@ def beta_study(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
     Args:
         rows: ``{"method", "beta", "success": (mean, std), "pref_loss": (mean, std)}``.
     """
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for i, method in enumerate(sorted({r["method"] for r in rows})):
-        sel = sorted((r for r in rows if r["method"] == method), key=lambda r: r["beta"])
-        betas = [r["beta"] for r in sel]
-        for ax, key in zip(axes, ("success", "pref_loss"), strict=True):
-            m = np.array([r[key][0] for r in sel], float)
-            s = np.array([r[key][1] for r in sel], float)
-            ax.errorbar(
-                betas, m, yerr=s, marker="o", capsize=4, lw=2, color=_color(method, i), label=method
-            )
+    fig, axes = _sweep_panels(rows, "beta", ("success", "pref_loss"))
     axes[0].set_title("Success rate vs β")
-    axes[0].set_ylabel("success rate")
-    axes[0].set_ylim(-0.05, 1.05)
     axes[1].set_title("Final preference loss vs β")
     axes[1].set_ylabel("preference loss (log 2 = chance)")
     axes[1].axhline(np.log(2), color="grey", ls="--", lw=1)
     for ax in axes:
         ax.set_xscale("log")
         ax.set_xlabel("β (preference temperature)")
+    return _save(fig, path)
+
+
+def _sweep_panels(
+    rows: Sequence[Mapping[str, Any]], x: str, keys: tuple[str, str]
+) -> tuple[Any, Any]:
+    """Two panels, one per metric in ``keys`` (the first the success rate), each with
+    one mean ± std line per method against the swept value ``x``; the caller titles them."""
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for i, method in enumerate(sorted({r["method"] for r in rows})):
+        sel = sorted((r for r in rows if r["method"] == method), key=lambda r: r[x])
+        xs = [r[x] for r in sel]
+        for ax, key in zip(axes, keys, strict=True):
+            m = np.array([r[key][0] for r in sel], float)
+            s = np.array([r[key][1] for r in sel], float)
+            ax.errorbar(
+                xs, m, yerr=s, marker="o", capsize=4, lw=2, color=_color(method, i), label=method
+            )
+    axes[0].set_ylabel("success rate")
+    axes[0].set_ylim(-0.05, 1.05)
+    for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend()
-    return _save(fig, path)
+    return fig, axes

@@ -27,7 +27,7 @@ import json
 import platform
 import subprocess
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -523,109 +523,12 @@ def main_outputs(
     return {m: {k: list(v) for k, v in a.items()} for m, a in agg.items()}
 
 
-def horizon_outputs(out: Path, done: dict[RunSpec, tuple[Path, dict]]) -> list[dict]:
-    """``horizon.md/.csv`` and ``fig_horizon.png``: success and label error against L."""
-    rows = []
-    for method in ("ppl", "sc-ppl"):
-        for h in HORIZONS:
-            per_seed = [
-                row
-                for s, (_, row) in done.items()
-                if s.method == method and (s.horizon or DEFAULT_HORIZON) == h
-            ]
-            if not per_seed:
-                continue
-            a = metrics.aggregate(per_seed)
-            rows.append(
-                {
-                    "method": DISPLAY[method],
-                    "L": h,
-                    "seeds": len(per_seed),
-                    "success": a["success"],
-                    "label_error": a.get("label_error", (np.nan, np.nan)),
-                    "mean_cte": a.get("mean_cte", (np.nan, np.nan)),
-                }
-            )
-    _md(
-        out / "horizon.md",
-        "Horizon study — PPL vs SC-PPL against the preference horizon L",
-        ["Method", "L", "Seeds", "Success rate", "Label error", "Mean CTE (m)"],
-        [
-            [
-                r["method"],
-                r["L"],
-                r["seeds"],
-                _fmt(r["success"], 2),
-                _fmt(r["label_error"]),
-                _fmt(r["mean_cte"]),
-            ]
-            for r in rows
-        ],
-    )
-    _csv(
-        out / "horizon.csv",
-        [
-            "method",
-            "L",
-            "seeds",
-            "success_mean",
-            "success_std",
-            "label_error_mean",
-            "label_error_std",
-            "mean_cte_mean",
-            "mean_cte_std",
-        ],
-        [
-            [r["method"], r["L"], r["seeds"], *r["success"], *r["label_error"], *r["mean_cte"]]
-            for r in rows
-        ],
-    )
-    figures.horizon_study(rows, out / "fig_horizon.png")
-    return rows
-
-
-def beta_outputs(out: Path, done: dict[RunSpec, tuple[Path, dict]]) -> list[dict]:
-    """``beta.md/.csv`` and ``fig_beta.png``: success, CTE and preference loss against β."""
-    rows = []
-    for method in ("ppl", "sc-ppl"):
-        for b in BETAS:
-            per_seed = [
-                row
-                for s, (_, row) in done.items()
-                if s.method == method and (s.beta if s.beta is not None else DEFAULT_BETA) == b
-            ]
-            if not per_seed:
-                continue
-            a = metrics.aggregate(per_seed)
-            rows.append(
-                {
-                    "method": DISPLAY[method],
-                    "beta": b,
-                    "seeds": len(per_seed),
-                    **{k: a.get(k, (np.nan, np.nan)) for k in BETA_COLUMNS},
-                }
-            )
-    _md(
-        out / "beta.md",
-        "β study — PPL vs SC-PPL against the preference temperature β",
-        ["Method", "β", "Seeds", *BETA_COLUMNS.values()],
-        [
-            [r["method"], f"{r['beta']:g}", r["seeds"]]
-            + [_fmt(r[k], 2 if k == "success" else 3) for k in BETA_COLUMNS]
-            for r in rows
-        ],
-    )
-    _csv(
-        out / "beta.csv",
-        ["method", "beta", "seeds"] + [f"{k}_{x}" for k in BETA_COLUMNS for x in ("mean", "std")],
-        [
-            [r["method"], r["beta"], r["seeds"], *(v for k in BETA_COLUMNS for v in r[k])]
-            for r in rows
-        ],
-    )
-    figures.beta_study(rows, out / "fig_beta.png")
-    return rows
-
+HORIZON_COLUMNS = {
+    "success": "Success rate",
+    "label_error": "Label error",
+    "mean_cte": "Mean CTE (m)",
+}
+"""What the horizon table shows per method and L (mean ± std over seeds)."""
 
 BETA_COLUMNS = {
     "success": "Success rate",
@@ -635,6 +538,75 @@ BETA_COLUMNS = {
     "expert_data_percentage": "Expert data (%)",
 }
 """What the β table shows per method and β (mean ± std over seeds)."""
+
+
+def horizon_outputs(out: Path, done: dict[RunSpec, tuple[Path, dict]]) -> list[dict]:
+    """``horizon.md/.csv`` and ``fig_horizon.png``: success and label error against L."""
+    rows = _sweep_rows(done, "L", HORIZONS, lambda s: s.horizon or DEFAULT_HORIZON, HORIZON_COLUMNS)
+    title = "Horizon study — PPL vs SC-PPL against the preference horizon L"
+    _sweep_tables(out / "horizon", title, "L", "L", rows, HORIZON_COLUMNS)
+    figures.horizon_study(rows, out / "fig_horizon.png")
+    return rows
+
+
+def beta_outputs(out: Path, done: dict[RunSpec, tuple[Path, dict]]) -> list[dict]:
+    """``beta.md/.csv`` and ``fig_beta.png``: success, CTE and preference loss against β."""
+    rows = _sweep_rows(
+        done, "beta", BETAS, lambda s: DEFAULT_BETA if s.beta is None else s.beta, BETA_COLUMNS
+    )
+    title = "β study — PPL vs SC-PPL against the preference temperature β"
+    _sweep_tables(out / "beta", title, "beta", "β", rows, BETA_COLUMNS)
+    figures.beta_study(rows, out / "fig_beta.png")
+    return rows
+
+
+def _sweep_rows(
+    done: dict[RunSpec, tuple[Path, dict]],
+    key: str,
+    values: Sequence[float],
+    value_of: Callable[[RunSpec], float],
+    columns: Mapping[str, str],
+) -> list[dict]:
+    """One row per method (PPL, SC-PPL) and swept value: seeds and (mean, std) per column."""
+    rows = []
+    for method in ("ppl", "sc-ppl"):
+        for v in values:
+            per_seed = [
+                row for s, (_, row) in done.items() if s.method == method and value_of(s) == v
+            ]
+            if not per_seed:
+                continue
+            a = metrics.aggregate(per_seed)
+            rows.append(
+                {
+                    "method": DISPLAY[method],
+                    key: v,
+                    "seeds": len(per_seed),
+                    **{k: a.get(k, (np.nan, np.nan)) for k in columns},
+                }
+            )
+    return rows
+
+
+def _sweep_tables(
+    stem: Path, title: str, key: str, header: str, rows: list[dict], columns: Mapping[str, str]
+) -> None:
+    """``<stem>.md`` (mean ± std) and ``<stem>.csv`` (mean and std columns) of a sweep."""
+    _md(
+        stem.with_suffix(".md"),
+        title,
+        ["Method", header, "Seeds", *columns.values()],
+        [
+            [r["method"], f"{r[key]:g}", r["seeds"]]
+            + [_fmt(r[k], 2 if k == "success" else 3) for k in columns]
+            for r in rows
+        ],
+    )
+    _csv(
+        stem.with_suffix(".csv"),
+        ["method", key, "seeds"] + [f"{k}_{x}" for k in columns for x in ("mean", "std")],
+        [[r["method"], r[key], r["seeds"], *(v for k in columns for v in r[k])] for r in rows],
+    )
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
