@@ -190,7 +190,7 @@ impl Camera {
                 let span = row * w + cols.start..row * w + cols.end;
                 for (plane, c) in [&mut *r, &mut *g, &mut *b].into_iter().zip(&colours) {
                     for (o, v) in plane[span.clone()].iter_mut().zip(c) {
-                        *o = (v + 0.5) as u8;
+                        *o = to_byte(*v);
                     }
                 }
             }
@@ -222,8 +222,13 @@ impl Camera {
         let hit = match &heading {
             // (Nearly) straight down or up: march it all.
             None => march_from::<false>(hf, origin, d, 0.0, far),
-            Some(h) => horizon.start(h).and_then(|t0| {
-                let t0 = t0.max(below.start(slot, h));
+            // A start lent by the pixel below lies a hair before the hit, past where
+            // the horizon bounds could start the ray; only unlent rays consult them.
+            Some(h) => match below.start(slot, h) {
+                lent if lent > 0.0 => Some(lent),
+                _ => horizon.start(h),
+            }
+            .and_then(|t0| {
                 // Rays near the horizon pass over long stretches of open terrain, where
                 // climbing the pyramid pays; steeper rays hit within a few cells.
                 if d.z > -0.05 {
@@ -468,6 +473,17 @@ fn pixel_box(q: Vector, r: f32, cam: &Camera) -> Option<[i32; 4]> {
     ])
 }
 
+/// `(v + 0.5) as u8` for `v` in [0, 255], by float bit tricks that vectorise
+/// (the saturating cast does not): adding 2^23 leaves round-to-even(x) in the low
+/// mantissa byte, and one less where that rounded up.
+#[inline(always)]
+fn to_byte(v: f32) -> u8 {
+    const BIG: f32 = 8_388_608.0; // 2^23: from here on floats are whole numbers
+    let x = v + 0.5;
+    let y = x + BIG;
+    (y.to_bits() - ((y - BIG > x) as u32)) as u8
+}
+
 /// Sky colour (0–255 floats) for a ray whose unit direction has world z `dz`.
 pub fn sky_colour(dz: f32) -> Vector {
     let (h, z) = (rgb(SKY_HORIZON), rgb(SKY_ZENITH));
@@ -481,4 +497,23 @@ const fn rgb(c: [u8; 3]) -> Vector {
 /// The class code's colour, for callers that colour maps like the camera does.
 pub fn ground_colour(class: SurfaceClass) -> [u8; 3] {
     GROUND_COLOURS[class as usize]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn to_byte_rounds_half_up_like_the_cast() {
+        // Every tie k + 0.5, its neighbours one ulp either side, and a fine sweep.
+        let mut vs: Vec<f32> = (0..=1_000_000).map(|i| i as f32 * 255e-6).collect();
+        for k in 0..255 {
+            let tie = k as f32 + 0.5;
+            vs.extend([tie, tie.next_down(), tie.next_up()]);
+        }
+        vs.extend([0.0, 255.0, 254.999_98]);
+        for v in vs {
+            assert_eq!(to_byte(v), (v + 0.5) as u8, "v = {v}");
+        }
+    }
 }
