@@ -219,25 +219,27 @@ impl Camera {
         let mut surf = None;
         let slot = col as usize % STRIP;
         let heading = Heading::new(d);
-        let hit = match &heading {
-            // (Nearly) straight down or up: march it all.
-            None => march_from::<false>(hf, origin, d, 0.0, far),
+        // Where the march starts, and whether it may climb the pyramid.
+        let start = match &heading {
+            // (Nearly) straight down or up: march it all, cell by cell.
+            None => Some((0.0, false)),
             // A start lent by the pixel below lies a hair before the hit, past where
             // the horizon bounds could start the ray; only unlent rays consult them.
+            // Rays near the horizon pass over long stretches of open terrain, where
+            // climbing the pyramid pays; steeper rays hit within a few cells.
             Some(h) => match below.start(slot, h) {
                 lent if lent > 0.0 => Some(lent),
                 _ => horizon.start(h),
             }
-            .and_then(|t0| {
-                // Rays near the horizon pass over long stretches of open terrain, where
-                // climbing the pyramid pays; steeper rays hit within a few cells.
-                if d.z > -0.05 {
-                    march_from::<true>(hf, origin, d, t0, far)
-                } else {
-                    march_from::<false>(hf, origin, d, t0, far)
-                }
-            }),
+            .map(|t0| (t0, d.z > -0.05)),
         };
+        let hit = start.and_then(|(t0, skip)| {
+            if skip {
+                march_from::<true>(hf, origin, d, t0, far)
+            } else {
+                march_from::<false>(hf, origin, d, t0, far)
+            }
+        });
         below.record(slot, heading.as_ref(), hit.map(|h| h.t));
         if let Some(h) = hit {
             t_hit = h.t;
