@@ -1,5 +1,6 @@
 """The gymnasium environment over the Rust core: API, determinism, snapshot/predict, errors."""
 
+import dataclasses
 import warnings
 
 import gymnasium as gym
@@ -199,9 +200,10 @@ def test_rust_vector_env_matches_single_envs_bit_for_bit(n, spin_us):
     for _ in range(4):
         obs, rew, term, trunc, info = venv.step(acts)
         for i, env in enumerate(singles):
-            o, *_ = env.step(acts[i])
+            o, _, t, tr, inf = env.step(acts[i])
             for k in o:
                 assert np.array_equal(obs[k][i], o[k]), k
+            assert (term[i], trunc[i], info["event"][i]) == (t, tr, inf["event"])
     assert obs["camera"].shape == (n, 3, 64, 64)
     assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
 
@@ -221,6 +223,17 @@ def test_rust_vector_env_autoresets_on_the_next_step():
     obs, _, term, trunc, info = venv.step(np.ones((1, 2), np.float32))
     assert not (term[0] or trunc[0])
     assert obs["goal"][0, 0] == pytest.approx(4.0, abs=0.05)  # back at the start
+
+
+def test_rust_vector_env_times_each_sub_environment_out_on_its_own_budget():
+    venv = scppl.VecTerrainNavEnv(2, heightfield=FLAT, cell_size=0.25, **ROUTE)
+    venv.reset(seed=0)
+    for i, budget in enumerate([2, 4]):
+        venv.envs[i].config = dataclasses.replace(venv.envs[i].config, max_steps=budget)
+        venv._set(i)
+    stop = np.zeros((2, 2), np.float32)
+    ends = [venv.step(stop)[3].tolist() for _ in range(4)]
+    assert ends == [[False, False], [True, False], [False, False], [False, True]]
 
 
 # The one explained warning: both checkers recommend a normalised [-1, 1] action box. Ours

@@ -128,12 +128,16 @@ class VecSim:
         start_pose: tuple[float, float, float],
         goalpoints: list[tuple[float, float]],
         sensor_seed: int,
+        max_steps: int | None = None,
     ) -> None:
-        """(Re)builds simulation ``i``."""
+        """(Re)builds simulation ``i``; it times out after ``max_steps`` steps."""
     def step(
         self, actions: npt.NDArray[np.float32], active: list[bool] | None = None
-    ) -> tuple[dict[str, np.ndarray], list[str]]:
-        """Steps every active simulation with ``actions`` (n, 2); observes all."""
+    ) -> tuple[
+        dict[str, np.ndarray], list[str], npt.NDArray[np.bool_], npt.NDArray[np.bool_]
+    ]:
+        """Steps every active simulation with ``actions`` (n, 2); observes all. Returns
+        observations, event names, terminated and truncated (bool arrays)."""
     def observe(self) -> dict[str, np.ndarray]:
         """Batched observations without stepping."""
     def infos(self) -> dict[str, np.ndarray]:

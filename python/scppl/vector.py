@@ -15,7 +15,7 @@ from gymnasium.vector.utils import batch_space
 
 from scppl import _native
 from scppl.config import EnvConfig
-from scppl.env import TERMINAL_EVENTS, TerrainNavEnv
+from scppl.env import TerrainNavEnv
 from scppl.errors import ActionError, ConfigError
 
 
@@ -82,10 +82,8 @@ class VecTerrainNavEnv(VectorEnv):
             max_steps=max(env.max_steps for env in self.envs),
             spin_us=spin_us,
         )
-        self._max_steps = np.array([env.max_steps for env in self.envs])
         self._sensor_seeds = [base.sensor_seed + i for i in range(num_envs)]
         self._needs_reset = np.zeros(num_envs, bool)
-        self._steps = np.zeros(num_envs, np.int64)
 
     def _set(self, i: int) -> None:
         env = self.envs[i]
@@ -96,8 +94,8 @@ class VecTerrainNavEnv(VectorEnv):
             tuple(float(v) for v in route.start_pose),
             [tuple(float(v) for v in g) for g in route.goalpoints],
             self._sensor_seeds[i],
+            env.max_steps,
         )
-        self._steps[i] = 0
 
     def reset(
         self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
@@ -124,17 +122,14 @@ class VecTerrainNavEnv(VectorEnv):
         acts = np.asarray(actions, dtype=np.float32)
         if acts.shape != (self.num_envs, 2):
             raise ActionError(f"actions must have shape ({self.num_envs}, 2), got {acts.shape}")
-        resetting = self._needs_reset.copy()
-        for i in np.flatnonzero(resetting):
-            self._set(int(i))
-        obs, events = self._vec.step(acts, active=[not r for r in resetting])
-        self._steps[~resetting] += 1
-        events = list(events)
-        for i in np.flatnonzero(~resetting):
-            if events[i] == "running" and self._steps[i] >= self._max_steps[i]:
-                events[i] = "timeout"
-        terminated = np.array([e in TERMINAL_EVENTS for e in events])
-        truncated = np.array([e == "timeout" for e in events])
+        # The bookkeeping (timeouts, ended episodes) is done in Rust: Python code right
+        # after a step runs on caches the step has just flushed, so each line here costs.
+        active = None
+        if self._needs_reset.any():
+            for i in np.flatnonzero(self._needs_reset):
+                self._set(int(i))
+            active = (~self._needs_reset).tolist()
+        obs, events, terminated, truncated = self._vec.step(acts, active=active)
         self._needs_reset = terminated | truncated
         rewards = np.zeros(self.num_envs, np.float32)
         return obs, rewards, terminated, truncated, self._infos(events)

@@ -4,12 +4,20 @@
 use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use terrain_sim::{Sim, SimError};
+use terrain_sim::{Event, Sim, SimError};
 
 use crate::errors::{guard, raise, Kind};
 use crate::pool::{run_all, KeepWarm, MAX_SPIN_US};
 use crate::sim::{sim_config, PySimSnapshot};
 use crate::terrain::PyTerrain;
+
+/// What `VecSim.step` returns: observations, event names, terminated, truncated.
+type StepResult<'py> = (
+    Bound<'py, PyDict>,
+    Vec<&'static str>,
+    Bound<'py, numpy::PyArray1<bool>>,
+    Bound<'py, numpy::PyArray1<bool>>,
+);
 
 /// A batch of independent simulations with identical sensor settings.
 #[pyclass(name = "VecSim", module = "scppl._native")]
@@ -39,7 +47,7 @@ struct Job<'a> {
     lidar: &'a mut [f32],
     imu: &'a mut [f32],
     goal: &'a mut [f32],
-    event: &'a mut &'static str,
+    event: &'a mut Event,
     result: Result<(), SimError>,
 }
 
@@ -54,7 +62,7 @@ impl Job<'_> {
             message: format!("simulation {} was never set", self.i),
         })?;
         if let Some(a) = self.action {
-            *self.event = sim.step(a)?.as_str();
+            *self.event = sim.step(a)?;
         }
         let mut imu6 = [0.0; 6];
         let mut goal2 = [0.0; 2];
@@ -90,7 +98,7 @@ impl PyVecSim {
     fn run(
         &mut self,
         actions: Option<Vec<Option<[f32; 2]>>>,
-    ) -> Result<(Batch, Vec<&'static str>), SimError> {
+    ) -> Result<(Batch, Vec<Event>), SimError> {
         let n = self.sims.len();
         let (h, w, rays) = (
             self.kwargs.camera_height,
@@ -103,7 +111,7 @@ impl PyVecSim {
             imu: vec![0.0; n * 6],
             goal: vec![0.0; n * 2],
         };
-        let mut events = vec!["running"; n];
+        let mut events = vec![Event::Running; n];
         let mut jobs: Vec<Job> = self
             .sims
             .iter_mut()
@@ -193,7 +201,10 @@ impl PyVecSim {
         })
     }
 
-    /// (Re)builds simulation `i` on `terrain` with a start pose, goalpoints and sensor seed.
+    /// (Re)builds simulation `i` on `terrain` with a start pose, goalpoints and sensor seed;
+    /// it times out after `max_steps` steps (default: the constructor's).
+    #[pyo3(signature = (i, terrain, start_pose, goalpoints, sensor_seed, max_steps=None))]
+    #[allow(clippy::too_many_arguments)]
     fn set(
         &mut self,
         py: Python<'_>,
@@ -202,6 +213,7 @@ impl PyVecSim {
         start_pose: (f32, f32, f32),
         goalpoints: Vec<(f32, f32)>,
         sensor_seed: u64,
+        max_steps: Option<u64>,
     ) -> PyResult<()> {
         if i >= self.sims.len() {
             return Err(raise(
@@ -216,7 +228,7 @@ impl PyVecSim {
             k.lidar_noise,
             sensor_seed,
             k.reach_radius,
-            k.max_steps,
+            max_steps.unwrap_or(k.max_steps),
             k.camera_height,
             k.camera_width,
         );
@@ -229,16 +241,17 @@ impl PyVecSim {
     }
 
     /// Steps every simulation with `actions` (n, 2) float32 in parallel; returns the batched
-    /// observation dict and the list of event names. Where `active` is given, simulations
-    /// marked False are only observed (their event reads "running"). Non-finite actions are
-    /// rejected before any simulation steps.
+    /// observation dict, the list of event names, and which episodes terminated (success,
+    /// rollover, stuck) and were truncated (timeout), as bool arrays. Where `active` is
+    /// given, simulations marked False are only observed (their event reads "running").
+    /// Non-finite actions are rejected before any simulation steps.
     #[pyo3(signature = (actions, active=None))]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         actions: PyReadonlyArray2<'py, f32>,
         active: Option<Vec<bool>>,
-    ) -> PyResult<(Bound<'py, PyDict>, Vec<&'static str>)> {
+    ) -> PyResult<StepResult<'py>> {
         let view = actions.as_array();
         if view.dim() != (self.sims.len(), 2) {
             return Err(raise(
@@ -277,7 +290,14 @@ impl PyVecSim {
             .map(|(a, on)| on.then_some(a))
             .collect();
         let (b, events) = py.detach(|| guard(|| self.run(Some(acts))))?;
-        Ok((self.batch_to_py(py, b)?, events))
+        let terminated: Vec<bool> = events.iter().map(|e| e.is_terminal()).collect();
+        let truncated: Vec<bool> = events.iter().map(|&e| e == Event::Timeout).collect();
+        Ok((
+            self.batch_to_py(py, b)?,
+            events.iter().map(|e| e.as_str()).collect(),
+            terminated.into_pyarray(py),
+            truncated.into_pyarray(py),
+        ))
     }
 
     /// Observes every simulation without stepping.
