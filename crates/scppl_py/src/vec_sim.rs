@@ -23,6 +23,9 @@ type StepResult<'py> = (
 #[pyclass(name = "VecSim", module = "scppl._native")]
 pub struct PyVecSim {
     sims: Vec<Option<Sim>>,
+    /// How long each simulation's last step took (µs): the next batch hands out the
+    /// slowest first (longest-processing-time scheduling), as costs change slowly.
+    cost_us: Vec<u64>,
     kwargs: Kwargs,
     warm: KeepWarm,
 }
@@ -49,11 +52,14 @@ struct Job<'a> {
     goal: &'a mut [f32],
     event: &'a mut Event,
     result: Result<(), SimError>,
+    took_us: u64,
 }
 
 impl Job<'_> {
     fn run(&mut self) {
+        let start = std::time::Instant::now();
         self.result = self.step_and_observe();
+        self.took_us = start.elapsed().as_micros() as u64;
     }
 
     fn step_and_observe(&mut self) -> Result<(), SimError> {
@@ -131,13 +137,18 @@ impl PyVecSim {
                 goal,
                 event,
                 result: Ok(()),
+                took_us: 0,
             })
             .collect();
+        jobs.sort_by_key(|j| std::cmp::Reverse(self.cost_us[j.i]));
         // The calling thread steps simulations too, so it never sits idle and the first
         // job pays no thread wake-up (costly on virtual CPUs).
         self.warm.end();
         run_all(&mut jobs, Job::run);
         self.warm.start(n - 1);
+        for j in &jobs {
+            self.cost_us[j.i] = j.took_us;
+        }
         jobs.into_iter()
             .map(|j| j.result)
             .collect::<Result<Vec<()>, SimError>>()?;
@@ -196,6 +207,7 @@ impl PyVecSim {
         };
         Ok(Self {
             sims: (0..n).map(|_| None).collect(),
+            cost_us: vec![0; n],
             kwargs,
             warm: KeepWarm::new(spin_us),
         })
