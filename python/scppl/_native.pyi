@@ -133,9 +133,12 @@ class VecSim:
         """(Re)builds simulation ``i``; it times out after ``max_steps`` steps."""
     def step(
         self, actions: npt.NDArray[np.float32], active: list[bool] | None = None
-    ) -> tuple[dict[str, np.ndarray], list[str], npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    ) -> tuple[
+        dict[str, np.ndarray], npt.NDArray[np.bool_], npt.NDArray[np.bool_], dict[str, np.ndarray]
+    ]:
         """Steps every active simulation with ``actions`` (n, 2); observes all. Returns
-        observations, event names, terminated and truncated (bool arrays)."""
+        observations, terminated, truncated (bool arrays) and infos (as :meth:`infos`, plus
+        ``event``, an object array of event names)."""
     def observe(self) -> dict[str, np.ndarray]:
         """Batched observations without stepping."""
     def infos(self) -> dict[str, np.ndarray]:

@@ -129,10 +129,9 @@ class VecTerrainNavEnv(VectorEnv):
             for i in np.flatnonzero(self._needs_reset):
                 self._set(int(i))
             active = (~self._needs_reset).tolist()
-        obs, events, terminated, truncated = self._vec.step(acts, active=active)
+        obs, terminated, truncated, infos = self._vec.step(acts, active=active)
         self._needs_reset = terminated | truncated
-        rewards = np.zeros(self.num_envs, np.float32)
-        return obs, rewards, terminated, truncated, self._infos(events)
+        return obs, np.zeros(self.num_envs, np.float32), terminated, truncated, infos
 
     def _infos(self, events: list[str]) -> dict[str, Any]:
         infos = self._vec.infos()

@@ -3,7 +3,7 @@
 
 use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyString};
 use terrain_sim::{Event, Sim, SimError};
 
 use crate::errors::{guard, raise, Kind};
@@ -11,12 +11,12 @@ use crate::pool::{run_all, KeepWarm, MAX_SPIN_US};
 use crate::sim::{sim_config, PySimSnapshot};
 use crate::terrain::PyTerrain;
 
-/// What `VecSim.step` returns: observations, event names, terminated, truncated.
+/// What `VecSim.step` returns: observations, terminated, truncated, infos.
 type StepResult<'py> = (
     Bound<'py, PyDict>,
-    Vec<&'static str>,
     Bound<'py, numpy::PyArray1<bool>>,
     Bound<'py, numpy::PyArray1<bool>>,
+    Bound<'py, PyDict>,
 );
 
 /// A batch of independent simulations with identical sensor settings.
@@ -253,10 +253,12 @@ impl PyVecSim {
     }
 
     /// Steps every simulation with `actions` (n, 2) float32 in parallel; returns the batched
-    /// observation dict, the list of event names, and which episodes terminated (success,
-    /// rollover, stuck) and were truncated (timeout), as bool arrays. Where `active` is
-    /// given, simulations marked False are only observed (their event reads "running").
-    /// Non-finite actions are rejected before any simulation steps.
+    /// observation dict, which episodes terminated (success, rollover, stuck) and were
+    /// truncated (timeout) as bool arrays, and the batched infos with their `event` names
+    /// (an object array). Where `active` is given, simulations marked False are only
+    /// observed (their event reads "running"). Non-finite actions are rejected before any
+    /// simulation steps. One call returns everything, because Python code run right after
+    /// a step is slow: the step has just flushed its caches.
     #[pyo3(signature = (actions, active=None))]
     fn step<'py>(
         &mut self,
@@ -304,11 +306,17 @@ impl PyVecSim {
         let (b, events) = py.detach(|| guard(|| self.run(Some(acts))))?;
         let terminated: Vec<bool> = events.iter().map(|e| e.is_terminal()).collect();
         let truncated: Vec<bool> = events.iter().map(|&e| e == Event::Timeout).collect();
+        let infos = self.infos(py)?;
+        let names: Vec<Py<PyAny>> = events
+            .iter()
+            .map(|e| PyString::intern(py, e.as_str()).into_any().unbind())
+            .collect();
+        infos.set_item("event", names.into_pyarray(py))?;
         Ok((
             self.batch_to_py(py, b)?,
-            events.iter().map(|e| e.as_str()).collect(),
             terminated.into_pyarray(py),
             truncated.into_pyarray(py),
+            infos,
         ))
     }
 
