@@ -216,7 +216,31 @@ pub(crate) fn march_from<const SKIP: bool>(
         dz,
         inv_diag: 1.0 / (du - dv),
     };
-    // Clip [0, max_t] to the grid's box (slabs in u, v and z).
+    let (pu, pv) = ((du > 0.0) as i32, (dv > 0.0) as i32);
+    // Index steps (±1), and node exits as `index · (size · iu) + cu`.
+    let steps = Steps {
+        iu,
+        iv,
+        cu: -ray.u0 * iu,
+        cv: -ray.v0 * iv,
+        pu,
+        pv,
+    };
+    // A walk that never climbs and starts on the grid needs no clipping: it ends at
+    // the cell edge where it leaves the grid, and the slabs would only spare it cells
+    // it passes wholly above or below. That is most of the set-up of the camera's
+    // rays lent a start, which hit a cell or two on.
+    let (u, v) = (ray.u0 + du * min_t, ray.v0 + dv * min_t);
+    if !SKIP && u >= 0.0 && v >= 0.0 && u <= g.max_u && v <= g.max_v && min_t <= max_t {
+        let (nc, nr) = pyr.dims(0);
+        let (i, j) = (node_index(u, du, nc), node_index(v, dv, nr));
+        let za = ray.z0 + dz * min_t;
+        return match walk_cells(hf, &ray, &steps, (i, j), (min_t, za), max_t, false) {
+            Walk::Hit(hit) => Some(hit),
+            Walk::Miss | Walk::Climb(..) => None,
+        };
+    }
+    // Clip [min_t, max_t] to the grid's box (slabs in u, v and z).
     let (a, b) = (-ray.u0 * iu, (g.max_u - ray.u0) * iu);
     let (mut t0, mut t1) = (fmax(min_t, fmin(a, b)), fmin(max_t, fmax(a, b)));
     let (a, b) = (-ray.v0 * iv, (g.max_v - ray.v0) * iv);
@@ -230,10 +254,8 @@ pub(crate) fn march_from<const SKIP: bool>(
     if t0.is_nan() || t1.is_nan() || t0 > t1 {
         return None; // empty, or NaN input
     }
-    let (pu, pv) = ((du > 0.0) as i32, (dv > 0.0) as i32);
-    // Index steps (±1), and node exits as `index · (size · iu) + cu`.
     let (su, sv) = (2 * pu - 1, 2 * pv - 1);
-    let (cu, cv) = (-ray.u0 * iu, -ray.v0 * iv);
+    let (cu, cv) = (steps.cu, steps.cv);
     let top = if SKIP { pyr.levels() - 1 } else { 0 };
     let mut t = t0;
     let mut za = ray.z0 + dz * t;
@@ -246,47 +268,14 @@ pub(crate) fn march_from<const SKIP: bool>(
     };
     loop {
         if k == 0 {
-            // Cells: an incremental DDA, far cheaper per step than the general one.
-            // Cell exits are computed afresh from the cell index, never accumulated, so
-            // a cell's [t, t_exit] (and so the hit) does not depend on where the march
-            // started: a start bound only saves work.
-            let (cells, nc, nr) = pyr.cells();
-            let mut tu = (i + pu) as f32 * iu + cu;
-            let mut tv = (j + pv) as f32 * iv + cv;
-            loop {
-                let step_u = tu <= tv;
-                let t_exit = fmax(fmin(if step_u { tu } else { tv }, t1), t);
-                let zb = ray.z0 + dz * t_exit;
-                let [lo, hi] = cells[j as usize * nc + i as usize];
-                let overlap = fmin(za, zb) <= hi && fmax(za, zb) >= lo;
-                if overlap {
-                    if let Some(hit) = cell_hit(hf, &ray, j as usize, i as usize, t, t_exit) {
-                        return Some(hit);
-                    }
-                }
-                if t_exit >= t1 {
-                    return None;
-                }
-                (t, za) = (t_exit, zb);
-                if step_u {
-                    i += su;
-                    tu = (i + pu) as f32 * iu + cu;
-                } else {
-                    j += sv;
-                    tv = (j + pv) as f32 * iv + cv;
-                }
-                if i as u32 >= nc as u32 || j as u32 >= nr as u32 {
-                    return None; // also catches stepping below 0
-                }
-                // In open space, entering a new parent (moving up an axis when the
-                // new index is even, down when odd): try skipping a level up.
-                let crossed = (if step_u { i ^ pu } else { j ^ pv }) & 1 == 1;
-                if !overlap && crossed && top > 0 {
-                    (k, i, j) = (1, i >> 1, j >> 1);
-                    break;
+            match walk_cells(hf, &ray, &steps, (i, j), (t, za), t1, top > 0) {
+                Walk::Hit(hit) => return Some(hit),
+                Walk::Miss => return None,
+                Walk::Climb(ij, tz) => {
+                    (k, (i, j), (t, za)) = (1, ij, tz);
+                    continue;
                 }
             }
-            continue;
         }
         let size = node_size(k);
         // Parameters where the ray leaves node (i, j) through its u and v sides.
@@ -324,6 +313,81 @@ pub(crate) fn march_from<const SKIP: bool>(
         k += climb as usize;
         i >>= climb;
         j >>= climb;
+    }
+}
+
+/// Where a ray leaves node `i` of its level: `(i + pu) · size · iu + cu` (likewise in v).
+struct Steps {
+    iu: f32,
+    iv: f32,
+    cu: f32,
+    cv: f32,
+    /// 1 when the ray moves up the axis, else 0.
+    pu: i32,
+    pv: i32,
+}
+
+/// How a walk along the cells ended.
+enum Walk {
+    Hit(TerrainHit),
+    /// Past `t1`, or off the grid.
+    Miss,
+    /// Entered a new parent in open space: the parent's index, and (t, z) there.
+    Climb((i32, i32), (f32, f32)),
+}
+
+/// The cell-by-cell DDA from cell `ij` at parameter `t` (ray height `z`) to `t1`,
+/// testing the triangles of every cell whose bounds the ray's span meets. With
+/// `climb`, it stops to climb the pyramid on entering a new parent in open space.
+///
+/// Cell exits are computed afresh from the cell index, never accumulated, so a cell's
+/// [t, t_exit] (and so the hit) does not depend on where the march started: a start
+/// bound only saves work.
+#[inline(always)]
+fn walk_cells(
+    hf: &Heightfield,
+    ray: &GridRay,
+    s: &Steps,
+    (mut i, mut j): (i32, i32),
+    (mut t, mut za): (f32, f32),
+    t1: f32,
+    climb: bool,
+) -> Walk {
+    let (cells, nc, nr) = hf.pyramid().cells();
+    let (su, sv) = (2 * s.pu - 1, 2 * s.pv - 1);
+    let mut tu = (i + s.pu) as f32 * s.iu + s.cu;
+    let mut tv = (j + s.pv) as f32 * s.iv + s.cv;
+    loop {
+        let step_u = tu <= tv;
+        let t_exit = fmax(fmin(if step_u { tu } else { tv }, t1), t);
+        let zb = ray.z0 + ray.dz * t_exit;
+        let [lo, hi] = cells[j as usize * nc + i as usize];
+        let overlap = fmin(za, zb) <= hi && fmax(za, zb) >= lo;
+        if overlap {
+            if let Some(hit) = cell_hit(hf, ray, j as usize, i as usize, t, t_exit) {
+                return Walk::Hit(hit);
+            }
+        }
+        if t_exit >= t1 {
+            return Walk::Miss;
+        }
+        (t, za) = (t_exit, zb);
+        if step_u {
+            i += su;
+            tu = (i + s.pu) as f32 * s.iu + s.cu;
+        } else {
+            j += sv;
+            tv = (j + s.pv) as f32 * s.iv + s.cv;
+        }
+        if i as u32 >= nc as u32 || j as u32 >= nr as u32 {
+            return Walk::Miss; // also catches stepping below 0
+        }
+        // In open space, entering a new parent (moving up an axis when the new index
+        // is even, down when odd): try skipping a level up.
+        let crossed = (if step_u { i ^ s.pu } else { j ^ s.pv }) & 1 == 1;
+        if climb && !overlap && crossed {
+            return Walk::Climb((i >> 1, j >> 1), (t, za));
+        }
     }
 }
 
@@ -390,5 +454,56 @@ fn crossing(ta: f32, ga: f32, tb: f32, gb: f32) -> Option<f32> {
         Some(ta + (tb - ta) * (ga / (ga - gb)))
     } else {
         None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The cell walk from a start (clipped or not) finds the hit the full pyramid
+    /// march from 0 finds, for starts on and off the grid, before the hit or not.
+    #[test]
+    fn walking_from_a_start_agrees_with_the_full_march() {
+        let n = 120;
+        let h = (0..n * n)
+            .map(|i| {
+                let (x, y) = ((i % n) as f32 * 0.5 - 30.0, (i / n) as f32 * 0.5 - 30.0);
+                1.5 * (0.13 * x).sin() * (0.07 * y).cos() + 0.2 * (1.1 * x - 0.7 * y).sin()
+            })
+            .collect();
+        let hf = Heightfield::new(n, n, 0.5, h).unwrap();
+        let (mut on_grid, mut off_grid, mut misses) = (0, 0, 0);
+        for k in 0..6000 {
+            let f = |m: u32| ((k * m) % 1000) as f32 / 1000.0;
+            // Origins inside the grid and up to 10 m beyond its ±29.75 m edges.
+            let o = Vector::new(
+                80.0 * f(7919) - 40.0,
+                80.0 * f(104_729) - 40.0,
+                3.0 + 4.0 * f(31),
+            );
+            let (az, el) = (std::f32::consts::TAU * f(613), -1.4 * f(389) - 0.05);
+            let d = Vector::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
+            let full = march(&hf, o, d, 80.0).map(|h| h.t);
+            // Start at a fraction of the way to the hit (or anywhere, for a miss).
+            let start = full.unwrap_or(80.0) * f(17);
+            let walked = march_from::<false>(&hf, o, d, start, 80.0).map(|h| h.t);
+            match (full, walked) {
+                (Some(a), Some(b)) => assert!((a - b).abs() < 1e-4, "ray {k}: {a} vs {b}"),
+                (None, None) => misses += 1,
+                _ => panic!("ray {k} from {o:?} along {d:?}: {full:?} against {walked:?}"),
+            }
+            let (u, v) = ((o + d * start).x, (o + d * start).y);
+            if u.abs() < 29.75 && v.abs() < 29.75 {
+                on_grid += 1;
+            } else {
+                off_grid += 1;
+            }
+        }
+        // Both paths of the set-up, and misses, are exercised.
+        assert!(
+            on_grid > 1000 && off_grid > 1000 && misses > 100,
+            "{on_grid} {off_grid} {misses}"
+        );
     }
 }
