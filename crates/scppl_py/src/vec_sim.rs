@@ -143,9 +143,7 @@ impl PyVecSim {
         jobs.sort_by_key(|j| std::cmp::Reverse(self.cost_us[j.i]));
         // The calling thread steps simulations too, so it never sits idle and the first
         // job pays no thread wake-up (costly on virtual CPUs).
-        self.warm.end();
-        run_all(&mut jobs, Job::run);
-        self.warm.start(n - 1);
+        run_all(&mut jobs, Job::run, &self.warm);
         for j in &jobs {
             self.cost_us[j.i] = j.took_us;
         }
