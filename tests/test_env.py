@@ -225,6 +225,36 @@ def test_rust_vector_env_autoresets_on_the_next_step():
     assert obs["goal"][0, 0] == pytest.approx(4.0, abs=0.05)  # back at the start
 
 
+def test_rust_vector_env_autoreset_replays_the_first_episode_bit_for_bit():
+    # The autoreset restores the snapshot taken when the episode was set up; it must
+    # give exactly what rebuilding the simulation (reset) gives.
+    venv = scppl.VecTerrainNavEnv(2, heightfield=FLAT, imu_noise=0.01, max_steps=3, **ROUTE)
+    first, _ = venv.reset(seed=7)
+    acts = np.random.default_rng(0).uniform(-1, 1, size=(3, 2, 2)).astype(np.float32)
+    episode = [venv.step(a)[0] for a in acts]
+    again = venv.step(np.zeros((2, 2), np.float32))[0]
+    replay = [venv.step(a)[0] for a in acts]
+    for k in first:
+        assert np.array_equal(again[k], first[k]), k
+        for a, b in zip(episode, replay, strict=True):
+            assert np.array_equal(a[k], b[k]), k
+    assert not np.array_equal(episode[0]["camera"], episode[2]["camera"])
+
+
+def test_rust_vector_env_converts_action_lists_and_rejects_wrong_shapes():
+    venv = scppl.VecTerrainNavEnv(2, heightfield=FLAT, **ROUTE)
+    venv.reset(seed=0)
+    as_list = venv.step([[0.5, 0.0], [0.5, 0.0]])[0]
+    assert as_list["camera"].shape == (2, 3, 64, 64)
+    venv.step(np.full((2, 2), 0.5))  # float64 is converted
+    for bad in (np.zeros(2, np.float32), np.zeros((3, 2), np.float32), [[0.5], [0.5]]):
+        with pytest.raises(ActionError, match=r"shape \(2, 2\)"):
+            venv.step(bad)
+    with pytest.raises(ActionError, match="not finite"):
+        venv.step(np.array([[0.5, 0.0], [np.nan, 0.0]], np.float32))
+    venv.step(np.zeros((2, 2), np.float32))  # still works
+
+
 def test_rust_vector_env_times_each_sub_environment_out_on_its_own_budget():
     venv = scppl.VecTerrainNavEnv(2, heightfield=FLAT, cell_size=0.25, **ROUTE)
     venv.reset(seed=0)

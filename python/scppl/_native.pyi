@@ -132,13 +132,18 @@ class VecSim:
     ) -> None:
         """(Re)builds simulation ``i``; it times out after ``max_steps`` steps."""
     def step(
-        self, actions: npt.NDArray[np.float32], active: list[bool] | None = None
+        self, actions: npt.NDArray[np.float32]
     ) -> tuple[
-        dict[str, np.ndarray], npt.NDArray[np.bool_], npt.NDArray[np.bool_], dict[str, np.ndarray]
+        dict[str, np.ndarray],
+        npt.NDArray[np.float32],
+        npt.NDArray[np.bool_],
+        npt.NDArray[np.bool_],
+        dict[str, np.ndarray],
     ]:
-        """Steps every active simulation with ``actions`` (n, 2); observes all. Returns
-        observations, terminated, truncated (bool arrays) and infos (as :meth:`infos`, plus
-        ``event``, an object array of event names)."""
+        """Steps every simulation with ``actions`` (n, 2) float32; one whose episode ended at
+        the last step starts it again instead (its action ignored). Returns observations,
+        rewards (all 0), terminated, truncated (bool arrays) and infos (as :meth:`infos`,
+        plus ``event``, an object array of event names)."""
     def observe(self) -> dict[str, np.ndarray]:
         """Batched observations without stepping."""
     def infos(self) -> dict[str, np.ndarray]:

@@ -83,7 +83,6 @@ class VecTerrainNavEnv(VectorEnv):
             spin_us=spin_us,
         )
         self._sensor_seeds = [base.sensor_seed + i for i in range(num_envs)]
-        self._needs_reset = np.zeros(num_envs, bool)
 
     def _set(self, i: int) -> None:
         env = self.envs[i]
@@ -112,26 +111,23 @@ class VecTerrainNavEnv(VectorEnv):
             self._sensor_seeds = [int(s) for s in seeds]
         for i in range(self.num_envs):
             self._set(i)
-        self._needs_reset[:] = False
         obs = self._vec.observe()
         return obs, self._infos(["running"] * self.num_envs)
 
     def step(
         self, actions: Any
     ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        acts = np.asarray(actions, dtype=np.float32)
-        if acts.shape != (self.num_envs, 2):
-            raise ActionError(f"actions must have shape ({self.num_envs}, 2), got {acts.shape}")
-        # The bookkeeping (timeouts, ended episodes) is done in Rust: Python code right
-        # after a step runs on caches the step has just flushed, so each line here costs.
-        active = None
-        if self._needs_reset.any():
-            for i in np.flatnonzero(self._needs_reset):
-                self._set(int(i))
-            active = (~self._needs_reset).tolist()
-        obs, terminated, truncated, infos = self._vec.step(acts, active=active)
-        self._needs_reset = terminated | truncated
-        return obs, np.zeros(self.num_envs, np.float32), terminated, truncated, infos
+        # Everything (autoreset, flags, infos) happens in one native call: Python code
+        # right after a step runs on caches the step has just flushed, so each line costs.
+        try:
+            return self._vec.step(actions)
+        except TypeError:  # not a float32 (n, 2) array: convert it
+            acts = np.asarray(actions, dtype=np.float32)
+            if acts.shape != (self.num_envs, 2):
+                raise ActionError(
+                    f"actions must have shape ({self.num_envs}, 2), got {acts.shape}"
+                ) from None
+            return self._vec.step(acts)
 
     def _infos(self, events: list[str]) -> dict[str, Any]:
         infos = self._vec.infos()

@@ -1,9 +1,30 @@
 //! Rust values → Python objects. Observation buffers move into numpy without a copy.
 
-use numpy::{IntoPyArray, PyArrayMethods};
+use numpy::ndarray::ArrayD;
+use numpy::{IntoPyArray, PyArrayDyn};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use terrain_sim::{Event, Observation, RobotState, Sim};
+
+use crate::errors::{raise, Kind};
+
+/// `v` handed to numpy (not copied) as an array of `shape`: one array object, where
+/// reshaping a flat one would make two.
+pub fn shaped<'py, T: numpy::Element>(
+    py: Python<'py>,
+    v: Vec<T>,
+    shape: &[usize],
+) -> PyResult<Bound<'py, PyArrayDyn<T>>> {
+    let len = v.len();
+    ArrayD::from_shape_vec(shape, v)
+        .map(|a| a.into_pyarray(py))
+        .map_err(|_| {
+            raise(
+                Kind::Simulation,
+                format!("a buffer of {len} values does not fit shape {shape:?}"),
+            )
+        })
+}
 
 /// An observation as `{"camera": uint8 (3, H, W), "lidar": float32 (rays,), "imu": float32 (6,),
 /// "goal": float32 (2,)}`; the camera and LiDAR vectors are handed to numpy, not copied.
@@ -14,10 +35,7 @@ pub fn observation<'py>(
     width: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item(
-        "camera",
-        obs.camera.into_pyarray(py).reshape([3, height, width])?,
-    )?;
+    d.set_item("camera", shaped(py, obs.camera, &[3, height, width])?)?;
     d.set_item("lidar", obs.lidar.into_pyarray(py))?;
     d.set_item("imu", obs.imu.to_vec().into_pyarray(py))?;
     d.set_item("goal", obs.goal.to_vec().into_pyarray(py))?;

@@ -1,19 +1,21 @@
 //! `VecSim`: n simulations stepped in one call, in parallel across cores (rayon), with
 //! batched observations written straight into the arrays handed to numpy.
 
-use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
-use terrain_sim::{Event, Sim, SimError};
+use terrain_sim::{Event, Sim, SimError, SimSnapshot};
 
+use crate::convert::shaped;
 use crate::errors::{guard, raise, Kind};
 use crate::pool::{run_all, KeepWarm, MAX_SPIN_US};
 use crate::sim::{sim_config, PySimSnapshot};
 use crate::terrain::PyTerrain;
 
-/// What `VecSim.step` returns: observations, terminated, truncated, infos.
+/// What `VecSim.step` returns: observations, rewards, terminated, truncated, infos.
 type StepResult<'py> = (
     Bound<'py, PyDict>,
+    Bound<'py, numpy::PyArray1<f32>>,
     Bound<'py, numpy::PyArray1<bool>>,
     Bound<'py, numpy::PyArray1<bool>>,
     Bound<'py, PyDict>,
@@ -22,12 +24,22 @@ type StepResult<'py> = (
 /// A batch of independent simulations with identical sensor settings.
 #[pyclass(name = "VecSim", module = "scppl._native")]
 pub struct PyVecSim {
-    sims: Vec<Option<Sim>>,
+    slots: Vec<Option<Slot>>,
     /// How long each simulation's last step took (µs): the next batch hands out the
     /// slowest first (longest-processing-time scheduling), as costs change slowly.
     cost_us: Vec<u64>,
     kwargs: Kwargs,
     warm: KeepWarm,
+}
+
+/// One simulation of the batch, with what it needs to start its episode again.
+struct Slot {
+    sim: Sim,
+    /// The simulation as [`PyVecSim::set`] built it: restoring it starts the episode
+    /// again, exactly as rebuilding would.
+    start: SimSnapshot,
+    /// The last step ended the episode, so the next one resets instead.
+    ended: bool,
 }
 
 #[derive(Clone, Copy)]
@@ -44,8 +56,9 @@ struct Kwargs {
 /// One simulation's share of a batched step: its outputs are disjoint slices.
 struct Job<'a> {
     i: usize,
+    /// Step with this action (or reset, where the episode has ended), or only observe.
     action: Option<[f32; 2]>,
-    sim: &'a mut Option<Sim>,
+    slot: &'a mut Option<Slot>,
     camera: &'a mut [u8],
     lidar: &'a mut [f32],
     imu: &'a mut [f32],
@@ -63,13 +76,22 @@ impl Job<'_> {
     }
 
     fn step_and_observe(&mut self) -> Result<(), SimError> {
-        let sim = self.sim.as_mut().ok_or_else(|| SimError::Config {
+        let slot = self.slot.as_mut().ok_or_else(|| SimError::Config {
             field: "index",
             message: format!("simulation {} was never set", self.i),
         })?;
         if let Some(a) = self.action {
-            *self.event = sim.step(a)?;
+            // Gymnasium's next-step autoreset: the step after an episode ends only
+            // resets it, ignoring its action.
+            *self.event = if slot.ended {
+                slot.sim.restore(&slot.start);
+                Event::Running
+            } else {
+                slot.sim.step(a)?
+            };
+            slot.ended = self.event.is_terminal() || *self.event == Event::Timeout;
         }
+        let sim = &mut slot.sim;
         let mut imu6 = [0.0; 6];
         let mut goal2 = [0.0; 2];
         sim.observe_slices(self.camera, self.lidar, &mut imu6, &mut goal2)?;
@@ -88,12 +110,16 @@ struct Batch {
 
 impl PyVecSim {
     fn sim(&self, i: usize) -> PyResult<&Sim> {
-        self.sims.get(i).and_then(Option::as_ref).ok_or_else(|| {
-            raise(
-                Kind::Config,
-                format!("index {i} has no simulation; call set({i}, ...) first"),
-            )
-        })
+        self.slots
+            .get(i)
+            .and_then(Option::as_ref)
+            .map(|s| &s.sim)
+            .ok_or_else(|| {
+                raise(
+                    Kind::Config,
+                    format!("index {i} has no simulation; call set({i}, ...) first"),
+                )
+            })
     }
 
     fn rays(&self) -> usize {
@@ -101,11 +127,8 @@ impl PyVecSim {
     }
 
     /// Steps (when `actions` is given) and observes every simulation in parallel.
-    fn run(
-        &mut self,
-        actions: Option<Vec<Option<[f32; 2]>>>,
-    ) -> Result<(Batch, Vec<Event>), SimError> {
-        let n = self.sims.len();
+    fn run(&mut self, actions: Option<Vec<[f32; 2]>>) -> Result<(Batch, Vec<Event>), SimError> {
+        let n = self.slots.len();
         let (h, w, rays) = (
             self.kwargs.camera_height,
             self.kwargs.camera_width,
@@ -119,7 +142,7 @@ impl PyVecSim {
         };
         let mut events = vec![Event::Running; n];
         let mut jobs: Vec<Job> = self
-            .sims
+            .slots
             .iter_mut()
             .zip(b.camera.chunks_mut(3 * h * w))
             .zip(b.lidar.chunks_mut(rays))
@@ -127,10 +150,10 @@ impl PyVecSim {
             .zip(b.goal.chunks_mut(2))
             .zip(events.iter_mut())
             .enumerate()
-            .map(|(i, (((((sim, camera), lidar), imu), goal), event))| Job {
+            .map(|(i, (((((slot, camera), lidar), imu), goal), event))| Job {
                 i,
-                action: actions.as_ref().and_then(|a| a[i]),
-                sim,
+                action: actions.as_ref().map(|a| a[i]),
+                slot,
                 camera,
                 lidar,
                 imu,
@@ -154,13 +177,13 @@ impl PyVecSim {
     }
 
     fn batch_to_py<'py>(&self, py: Python<'py>, b: Batch) -> PyResult<Bound<'py, PyDict>> {
-        let n = self.sims.len();
+        let n = self.slots.len();
         let (h, w) = (self.kwargs.camera_height, self.kwargs.camera_width);
         let d = PyDict::new(py);
-        d.set_item("camera", b.camera.into_pyarray(py).reshape([n, 3, h, w])?)?;
-        d.set_item("lidar", b.lidar.into_pyarray(py).reshape([n, self.rays()])?)?;
-        d.set_item("imu", b.imu.into_pyarray(py).reshape([n, 6])?)?;
-        d.set_item("goal", b.goal.into_pyarray(py).reshape([n, 2])?)?;
+        d.set_item("camera", shaped(py, b.camera, &[n, 3, h, w])?)?;
+        d.set_item("lidar", shaped(py, b.lidar, &[n, self.rays()])?)?;
+        d.set_item("imu", shaped(py, b.imu, &[n, 6])?)?;
+        d.set_item("goal", shaped(py, b.goal, &[n, 2])?)?;
         Ok(d)
     }
 }
@@ -204,7 +227,7 @@ impl PyVecSim {
             camera_width,
         };
         Ok(Self {
-            sims: (0..n).map(|_| None).collect(),
+            slots: (0..n).map(|_| None).collect(),
             cost_us: vec![0; n],
             kwargs,
             warm: KeepWarm::new(spin_us),
@@ -225,10 +248,10 @@ impl PyVecSim {
         sensor_seed: u64,
         max_steps: Option<u64>,
     ) -> PyResult<()> {
-        if i >= self.sims.len() {
+        if i >= self.slots.len() {
             return Err(raise(
                 Kind::Config,
-                format!("index must be in [0, {}), got {i}", self.sims.len()),
+                format!("index must be in [0, {}), got {i}", self.slots.len()),
             ));
         }
         let k = self.kwargs;
@@ -246,33 +269,33 @@ impl PyVecSim {
         let terrain = terrain.inner.clone();
         let start = [start_pose.0, start_pose.1, start_pose.2];
         let sim = py.detach(|| guard(|| Sim::new(terrain, start, goals, cfg)))?;
-        self.sims[i] = Some(sim);
+        self.slots[i] = Some(Slot {
+            start: sim.snapshot(),
+            sim,
+            ended: false,
+        });
         Ok(())
     }
 
     /// Steps every simulation with `actions` (n, 2) float32 in parallel; returns the batched
-    /// observation dict, which episodes terminated (success, rollover, stuck) and were
-    /// truncated (timeout) as bool arrays, and the batched infos with their `event` names
-    /// (an object array). Where `active` is given, simulations marked False are only
-    /// observed (their event reads "running"). Non-finite actions are rejected before any
-    /// simulation steps. One call returns everything, because Python code run right after
-    /// a step is slow: the step has just flushed its caches.
-    #[pyo3(signature = (actions, active=None))]
+    /// observation dict, the rewards (all 0), which episodes terminated (success, rollover,
+    /// stuck) and were truncated (timeout) as bool arrays, and the batched infos with their
+    /// `event` names (an object array). A simulation whose episode ended at the last step
+    /// starts it again instead (its action is ignored, its event reads "running").
+    /// Non-finite actions are rejected before any simulation steps. One call does all this,
+    /// because Python code run right after a step is slow: the step has just flushed its
+    /// caches.
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         actions: PyReadonlyArray2<'py, f32>,
-        active: Option<Vec<bool>>,
     ) -> PyResult<StepResult<'py>> {
         let view = actions.as_array();
-        if view.dim() != (self.sims.len(), 2) {
+        let n = self.slots.len();
+        if view.dim() != (n, 2) {
             return Err(raise(
                 Kind::Action,
-                format!(
-                    "actions must have shape ({}, 2), got {:?}",
-                    self.sims.len(),
-                    view.dim()
-                ),
+                format!("actions must have shape ({n}, 2), got {:?}", view.dim()),
             ));
         }
         let acts: Vec<[f32; 2]> = view.outer_iter().map(|r| [r[0], r[1]]).collect();
@@ -285,22 +308,6 @@ impl PyVecSim {
                 format!("actions[{i}] is not finite: {:?}", acts[i]),
             ));
         }
-        let active = active.unwrap_or_else(|| vec![true; acts.len()]);
-        if active.len() != acts.len() {
-            return Err(raise(
-                Kind::Config,
-                format!(
-                    "active must have {} entries, got {}",
-                    acts.len(),
-                    active.len()
-                ),
-            ));
-        }
-        let acts = acts
-            .into_iter()
-            .zip(active)
-            .map(|(a, on)| on.then_some(a))
-            .collect();
         let (b, events) = py.detach(|| guard(|| self.run(Some(acts))))?;
         let terminated: Vec<bool> = events.iter().map(|e| e.is_terminal()).collect();
         let truncated: Vec<bool> = events.iter().map(|&e| e == Event::Timeout).collect();
@@ -312,6 +319,7 @@ impl PyVecSim {
         infos.set_item("event", names.into_pyarray(py))?;
         Ok((
             self.batch_to_py(py, b)?,
+            vec![0.0; n].into_pyarray(py),
             terminated.into_pyarray(py),
             truncated.into_pyarray(py),
             infos,
@@ -327,7 +335,7 @@ impl PyVecSim {
     /// Batched info of every simulation: pose (n, 6) = (x, y, z, roll, pitch, yaw), twist
     /// (n, 6), waypoint_index (n,) int64, route_completion (n,) float32.
     fn infos<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let n = self.sims.len();
+        let n = self.slots.len();
         let (mut pose, mut twist): (Vec<f32>, Vec<f32>) =
             (Vec::with_capacity(6 * n), Vec::with_capacity(6 * n));
         let (mut index, mut completion) = (Vec::with_capacity(n), Vec::with_capacity(n));
@@ -340,8 +348,8 @@ impl PyVecSim {
             completion.push(sim.route_completion());
         }
         let d = PyDict::new(py);
-        d.set_item("pose", pose.into_pyarray(py).reshape([n, 6])?)?;
-        d.set_item("twist", twist.into_pyarray(py).reshape([n, 6])?)?;
+        d.set_item("pose", shaped(py, pose, &[n, 6])?)?;
+        d.set_item("twist", shaped(py, twist, &[n, 6])?)?;
         d.set_item("waypoint_index", index.into_pyarray(py))?;
         d.set_item("route_completion", completion.into_pyarray(py))?;
         Ok(d)
@@ -370,6 +378,6 @@ impl PyVecSim {
     }
 
     fn __len__(&self) -> usize {
-        self.sims.len()
+        self.slots.len()
     }
 }
