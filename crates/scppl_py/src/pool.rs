@@ -9,8 +9,8 @@
 //! has passed since this one returned. Spinning burns those cores for at most the
 //! window, so it is bounded and can be turned off (window 0).
 
-use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, OnceLock, PoisonError, RwLock};
 use std::time::{Duration, Instant};
 
 use rayon::{ThreadPool, ThreadPoolBuilder};
@@ -28,36 +28,108 @@ pub fn pool() -> &'static ThreadPool {
     })
 }
 
-/// Runs every job once, on the calling thread and the pool's workers together:
-/// each takes the next job not yet taken until none are left, so a worker that is
-/// slow to start simply gets fewer. The helpers then stay awake for `warm`'s window.
-pub fn run_all<J: Send>(jobs: &mut [J], run: impl Fn(&mut J) + Sync, warm: &KeepWarm) {
+/// Runs `first` on every job and then each of its parts `0..parts`, on the calling
+/// thread and the pool's workers together. Each thread takes the next job not yet
+/// taken, then that job's parts not yet taken; once no job is left, it takes parts
+/// of the others as their `first` is done. So a thread whose jobs were quick helps
+/// with the slower ones instead of waiting, and a worker that is slow to start
+/// simply gets less. The helpers then stay awake for `warm`'s window.
+///
+/// A thread runs the parts it takes of one job in one call, `part(job, ks)`, which
+/// must run every part `ks` yields: `ks` takes the next one each time it is advanced,
+/// so set-up shared by a job's parts is paid once per thread, not once per part.
+pub fn run_all<J: Send + Sync>(
+    jobs: &mut [J],
+    parts: usize,
+    first: impl Fn(&mut J) + Sync,
+    part: impl Fn(&J, &mut dyn Iterator<Item = usize>) + Sync,
+    warm: &KeepWarm,
+) {
     let batch = warm.begin();
+    let jobs: Vec<Staged<J>> = jobs.iter_mut().map(Staged::new).collect();
     let next = AtomicUsize::new(0);
-    let jobs: Vec<Mutex<&mut J>> = jobs.iter_mut().map(Mutex::new).collect();
-    let take = || {
+    let work = || {
         while let Some(job) = jobs.get(next.fetch_add(1, Ordering::Relaxed)) {
-            // Each job is taken exactly once, so its lock is never contended.
-            run(&mut job.lock().unwrap_or_else(|e| e.into_inner()));
+            job.run_first(&first);
+            job.run_parts(parts, &part);
+        }
+        while jobs.iter().any(|j| j.parts_left(parts)) {
+            for job in jobs.iter().filter(|j| j.ready.load(Ordering::Acquire)) {
+                job.run_parts(parts, &part);
+            }
+            std::hint::spin_loop();
         }
     };
     let pool = pool();
-    let helpers = jobs.len().saturating_sub(1).min(pool.current_num_threads());
+    let helpers = (jobs.len() * (1 + parts))
+        .saturating_sub(1)
+        .min(pool.current_num_threads());
     let busy = AtomicUsize::new(helpers);
     pool.in_place_scope(|scope| {
         for _ in 0..helpers {
             scope.spawn(|_| {
-                take();
+                work();
                 // Queued from a pool thread, the spinner lands on this thread's own
                 // queue and runs as soon as this task returns: no wake-up needed.
                 batch.queue_spinner();
                 busy.fetch_sub(1, Ordering::Release);
             });
         }
-        take();
+        work();
         // The scope itself waits for its helpers asleep.
         batch.spin_until(|| busy.load(Ordering::Acquire) == 0);
     });
+}
+
+/// A job of [`run_all`] and how far it has got.
+struct Staged<'a, J> {
+    /// Written by `first` (one thread), then read by the parts (any threads); the
+    /// parts start only once `ready`, so no thread ever waits on this lock.
+    job: RwLock<&'a mut J>,
+    /// `first` has returned (or panicked: then the batch fails, but must still end).
+    ready: AtomicBool,
+    /// The next part to take; every part at or past `parts` is taken.
+    next_part: AtomicUsize,
+}
+
+impl<'a, J> Staged<'a, J> {
+    fn new(job: &'a mut J) -> Self {
+        Self {
+            job: RwLock::new(job),
+            ready: AtomicBool::new(false),
+            next_part: AtomicUsize::new(0),
+        }
+    }
+
+    fn run_first(&self, first: impl Fn(&mut J)) {
+        /// Marks the job ready when dropped, also while unwinding from a panic.
+        struct Ready<'r>(&'r AtomicBool);
+        impl Drop for Ready<'_> {
+            fn drop(&mut self) {
+                self.0.store(true, Ordering::Release);
+            }
+        }
+        let _ready = Ready(&self.ready);
+        first(&mut self.job.write().unwrap_or_else(PoisonError::into_inner));
+    }
+
+    fn run_parts(&self, parts: usize, part: impl Fn(&J, &mut dyn Iterator<Item = usize>)) {
+        let take = || {
+            let k = self.next_part.fetch_add(1, Ordering::Relaxed);
+            (k < parts).then_some(k)
+        };
+        if let Some(k) = take() {
+            let mut ks = std::iter::once(k).chain(std::iter::from_fn(take));
+            part(
+                &self.job.read().unwrap_or_else(PoisonError::into_inner),
+                &mut ks,
+            );
+        }
+    }
+
+    fn parts_left(&self, parts: usize) -> bool {
+        self.next_part.load(Ordering::Relaxed) < parts
+    }
 }
 
 /// The longest window a caller may ask for, in microseconds.
@@ -164,7 +236,7 @@ impl Drop for Batch<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::sync::mpsc;
+    use std::sync::{mpsc, Mutex};
 
     /// Waits (up to 30 s) until no spinner holds `clock` any more.
     fn spinners_gone(clock: &Arc<Clock>) -> bool {
@@ -183,7 +255,7 @@ mod tests {
         // An hour's window: only the next batch (or dropping) can release a spinner.
         let warm = Arc::new(KeepWarm::with_window(Duration::from_secs(3600)));
         // Two jobs: one helper, which queues its spinner before its task returns.
-        run_all(&mut [(); 2], |_| {}, &warm);
+        run_all(&mut [(); 2], 0, |_| {}, |_, ks| ks.for_each(drop), &warm);
         // The spinner holds a clone of the clock until it returns.
         assert_eq!(Arc::strong_count(&warm.clock), 2);
         // The next batch's helper runs on the spinner's thread, so the batch returns
@@ -191,7 +263,7 @@ mod tests {
         let (sent, got) = mpsc::channel();
         let w = Arc::clone(&warm);
         std::thread::spawn(move || {
-            run_all(&mut [(); 2], |_| {}, &w);
+            run_all(&mut [(); 2], 0, |_| {}, |_, ks| ks.for_each(drop), &w);
             drop(w);
             sent.send(()).unwrap();
         });
@@ -212,28 +284,77 @@ mod tests {
                 std::thread::sleep(Duration::from_millis(800));
             }
         };
-        run_all(&mut [(); 2], slow_on_caller, &warm);
+        run_all(
+            &mut [(); 2],
+            0,
+            slow_on_caller,
+            |_, ks| ks.for_each(drop),
+            &warm,
+        );
         assert_eq!(Arc::strong_count(&warm.clock), 2, "the spinner is still up");
         assert!(spinners_gone(&warm.clock), "then it expires");
     }
 
     #[test]
-    fn run_all_runs_every_job_exactly_once() {
+    fn run_all_runs_every_job_and_then_every_part_exactly_once() {
         let warm = KeepWarm::new(200);
-        for n in [0, 1, 2, 7, 64] {
-            let mut jobs: Vec<(usize, u32)> = (0..n).map(|i| (i, 0)).collect();
-            run_all(&mut jobs, |j| j.1 += 1, &warm);
-            assert!(
-                jobs.iter().enumerate().all(|(i, j)| *j == (i, 1)),
-                "{n}: {jobs:?}"
-            );
+        for (n, parts) in [(0, 3), (1, 0), (1, 4), (2, 1), (7, 3), (64, 2)] {
+            // Per job: times `first` ran, then one counter per part (which also
+            // records whether `first` had run before it).
+            type Job = (u32, Vec<AtomicUsize>);
+            let mut jobs: Vec<Job> = (0..n)
+                .map(|_| (0, (0..parts).map(|_| AtomicUsize::new(0)).collect()))
+                .collect();
+            let part = |j: &Job, ks: &mut dyn Iterator<Item = usize>| {
+                for k in ks {
+                    j.1[k].fetch_add(if j.0 == 1 { 1 } else { 100 }, Ordering::Relaxed);
+                }
+            };
+            run_all(&mut jobs, parts, |j| j.0 += 1, part, &warm);
+            for (i, (first, done)) in jobs.iter().enumerate() {
+                assert_eq!(*first, 1, "job {i} of {n}");
+                let done: Vec<usize> = done.iter().map(|d| d.load(Ordering::Relaxed)).collect();
+                assert_eq!(done, vec![1; parts], "job {i} of {n}: its parts");
+            }
         }
+    }
+
+    #[test]
+    fn a_thread_done_early_takes_the_parts_of_a_slower_job() {
+        // The caller's job is slow to start its parts; the helper's job has none
+        // left after its own, so it must render the caller's.
+        let warm = KeepWarm::new(200);
+        let mut jobs = [(0u8, 0usize), (1, 0)];
+        let who: Vec<Mutex<Option<bool>>> = (0..8).map(|_| Mutex::new(None)).collect();
+        let first = |j: &mut (u8, usize)| {
+            j.1 = usize::from(rayon::current_thread_index().is_none());
+            if j.1 == 1 {
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        };
+        let part = |j: &(u8, usize), ks: &mut dyn Iterator<Item = usize>| {
+            for k in ks {
+                if j.1 == 1 {
+                    *who[k].lock().unwrap() = Some(rayon::current_thread_index().is_some());
+                    std::thread::sleep(Duration::from_millis(20));
+                }
+            }
+        };
+        run_all(&mut jobs, 8, first, part, &warm);
+        let by_helper = who
+            .iter()
+            .filter(|w| *w.lock().unwrap() == Some(true))
+            .count();
+        assert!(
+            by_helper >= 2,
+            "the helper took {by_helper} of the slow job's parts"
+        );
     }
 
     #[test]
     fn a_zero_window_spawns_nothing_and_windows_are_capped() {
         let warm = KeepWarm::new(0);
-        run_all(&mut [(); 8], |_| {}, &warm);
+        run_all(&mut [(); 8], 0, |_| {}, |_, ks| ks.for_each(drop), &warm);
         assert_eq!(Arc::strong_count(&warm.clock), 1);
         assert_eq!(
             KeepWarm::new(u64::MAX).window,

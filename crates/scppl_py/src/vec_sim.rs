@@ -2,6 +2,8 @@
 //! batched observations written straight into the arrays handed to numpy.
 
 use numpy::{IntoPyArray, PyReadonlyArray2};
+use std::sync::{Mutex, MutexGuard, PoisonError};
+
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 use terrain_sim::{Event, Sim, SimError, SimSnapshot};
@@ -53,25 +55,38 @@ struct Kwargs {
     camera_width: usize,
 }
 
+/// Camera frames are rendered in this many column ranges, which any thread may take,
+/// so a thread done with its own simulations helps with the others' frames. Each
+/// thread's share of a frame costs a set-up (about 1 % of a frame): at n = 2, 4
+/// ranges stepped 1.84× and 8 ranges 1.74–1.82× faster than in turn, against 1.73×
+/// for whole frames (alternating runs of `benches/vec_speedup.py`).
+const CAMERA_PARTS: usize = 4;
+
 /// One simulation's share of a batched step: its outputs are disjoint slices.
 struct Job<'a> {
     i: usize,
     /// Step with this action (or reset, where the episode has ended), or only observe.
     action: Option<[f32; 2]>,
     slot: &'a mut Option<Slot>,
-    camera: &'a mut [u8],
+    /// The frame, written by whichever threads render its column ranges.
+    camera: Mutex<&'a mut [u8]>,
     lidar: &'a mut [f32],
     imu: &'a mut [f32],
     goal: &'a mut [f32],
     event: &'a mut Event,
-    result: Result<(), SimError>,
+    result: Mutex<Result<(), SimError>>,
     took_us: u64,
 }
 
 impl Job<'_> {
+    /// Steps the simulation and reads every sensor but the camera.
     fn run(&mut self) {
         let start = std::time::Instant::now();
-        self.result = self.step_and_observe();
+        let result = self.step_and_observe();
+        *self
+            .result
+            .get_mut()
+            .unwrap_or_else(PoisonError::into_inner) = result;
         self.took_us = start.elapsed().as_micros() as u64;
     }
 
@@ -91,14 +106,46 @@ impl Job<'_> {
             };
             slot.ended = self.event.is_terminal() || *self.event == Event::Timeout;
         }
-        let sim = &mut slot.sim;
         let mut imu6 = [0.0; 6];
         let mut goal2 = [0.0; 2];
-        sim.observe_slices(self.camera, self.lidar, &mut imu6, &mut goal2)?;
+        slot.sim
+            .observe_all_but_camera(self.lidar, &mut imu6, &mut goal2)?;
         self.imu.copy_from_slice(&imu6);
         self.goal.copy_from_slice(&goal2);
         Ok(())
     }
+
+    /// Renders column ranges `ks` of `parts` of the `(h, w)` frame, after [`Job::run`].
+    fn render_parts(
+        &self,
+        ks: &mut dyn Iterator<Item = usize>,
+        parts: usize,
+        (h, w): (usize, usize),
+    ) {
+        let Some(slot) = self.slot.as_ref().filter(|_| lock(&self.result).is_ok()) else {
+            return ks.for_each(drop); // the step failed, and the batch with it
+        };
+        let rendered = slot.sim.camera_frame().and_then(|mut frame| {
+            for k in ks {
+                let cols = k * w / parts..(k + 1) * w / parts;
+                let mut part = vec![0; 3 * h * cols.len()];
+                frame.render_columns(cols.clone(), &mut part)?;
+                let mut out = lock(&self.camera);
+                for (src, dst) in part.chunks(cols.len()).zip(out.chunks_mut(w)) {
+                    dst[cols.clone()].copy_from_slice(src);
+                }
+            }
+            Ok(())
+        });
+        if let Err(e) = rendered {
+            *lock(&self.result) = Err(e);
+        }
+    }
+}
+
+/// Locks `m`; a panic elsewhere fails the batch anyway, so poisoning is moot.
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
 struct Batch {
@@ -154,24 +201,31 @@ impl PyVecSim {
                 i,
                 action: actions.as_ref().map(|a| a[i]),
                 slot,
-                camera,
+                camera: Mutex::new(camera),
                 lidar,
                 imu,
                 goal,
                 event,
-                result: Ok(()),
+                result: Mutex::new(Ok(())),
                 took_us: 0,
             })
             .collect();
         jobs.sort_by_key(|j| std::cmp::Reverse(self.cost_us[j.i]));
         // The calling thread steps simulations too, so it never sits idle and the first
         // job pays no thread wake-up (costly on virtual CPUs).
-        run_all(&mut jobs, Job::run, &self.warm);
+        let parts = CAMERA_PARTS.min(w);
+        let render =
+            |j: &Job, ks: &mut dyn Iterator<Item = usize>| j.render_parts(ks, parts, (h, w));
+        run_all(&mut jobs, parts, Job::run, render, &self.warm);
         for j in &jobs {
             self.cost_us[j.i] = j.took_us;
         }
         jobs.into_iter()
-            .map(|j| j.result)
+            .map(|j| {
+                j.result
+                    .into_inner()
+                    .unwrap_or_else(PoisonError::into_inner)
+            })
             .collect::<Result<Vec<()>, SimError>>()?;
         Ok((b, events))
     }

@@ -66,6 +66,16 @@ fn bench(c: &mut Criterion) {
     g.bench_function("frame_64x64", |b| {
         b.iter(|| camera.render(&scene, next(), &mut image).unwrap())
     });
+    // The same frames in four column ranges through one `Frame`, as a thread of the
+    // vector env renders the ranges it takes: the difference is what splitting costs.
+    g.bench_function("frame_64x64_in_4_ranges", |b| {
+        b.iter(|| {
+            let mut frame = camera.frame(&scene, next()).unwrap();
+            for (k, part) in image.chunks_mut(3 * 64 * 16).enumerate() {
+                frame.render_columns(16 * k..16 * (k + 1), part).unwrap();
+            }
+        })
+    });
     g.finish();
 }
 

@@ -150,52 +150,30 @@ impl Camera {
         body_pose: &Pose,
         out: &mut [u8],
     ) -> Result<(), SensorError> {
-        check_len("camera", self.buffer_len(), out.len())?;
+        self.frame(scene, body_pose)?
+            .render_columns(0..self.config.width, out)
+    }
+
+    /// The frame seen from the robot at `body_pose`, to render a range of columns at
+    /// a time ([`Frame::render_columns`]), on as many threads as there are `Frame`s.
+    pub fn frame<'a>(
+        &'a self,
+        scene: &'a Scene,
+        body_pose: &Pose,
+    ) -> Result<Frame<'a>, SensorError> {
         check_pose("body_pose", body_pose)?;
         let cam = *body_pose * self.config.mount;
         let rot = Mat3::from_quat(cam.rotation);
         let origin = cam.translation;
-        let n = self.dirs.len();
-        let (r, rest) = out.split_at_mut(n);
-        let (g, b) = rest.split_at_mut(n);
-        let mut horizon = Horizon::new(&scene.terrain, origin, self.config.max_range);
-        let goals = Goals::new(&scene.spheres, origin, self.config.max_range, &rot, self);
-        let mut below = Below::new(&scene.terrain, origin);
-        let (w, h) = (self.config.width, self.config.height);
-        // Strips of columns, each from the bottom row up, so every pixel's lower
-        // neighbour is done first and can lend it a start (see [`Below`]).
-        for col0 in (0..w).step_by(STRIP) {
-            let cols = col0..(col0 + STRIP).min(w);
-            below.clear();
-            let mut colours = [[0.0f32; STRIP]; 3];
-            for row in (0..h).rev() {
-                // The kept spheres whose pixel box spans this row.
-                let active = goals.active_in_row(row as i32);
-                for (k, col) in cols.clone().enumerate() {
-                    let d = rot * self.dirs[row * w + col];
-                    let c = self.shade(
-                        scene,
-                        &mut horizon,
-                        &mut below,
-                        &goals,
-                        active,
-                        col as i32,
-                        origin,
-                        d,
-                    );
-                    (colours[0][k], colours[1][k], colours[2][k]) = (c.x, c.y, c.z);
-                }
-                // Rounded to bytes a row at a time; colours are within [0, 255] by
-                // construction.
-                let span = row * w + cols.start..row * w + cols.end;
-                for (plane, c) in [&mut *r, &mut *g, &mut *b].into_iter().zip(&colours) {
-                    for (o, v) in plane[span.clone()].iter_mut().zip(c) {
-                        *o = to_byte(*v);
-                    }
-                }
-            }
-        }
-        Ok(())
+        Ok(Frame {
+            camera: self,
+            scene,
+            rot,
+            origin,
+            horizon: Horizon::new(&scene.terrain, origin, self.config.max_range),
+            goals: Goals::new(&scene.spheres, origin, self.config.max_range, &rot, self),
+            below: Below::new(&scene.terrain, origin),
+        })
     }
 
     /// Colour (0–255 floats) seen along the unit world ray `origin + t·d`, the
@@ -264,6 +242,80 @@ impl Camera {
                 lit + (sky - lit) * fog
             }
         }
+    }
+}
+
+/// One frame's set-up, shared by the column ranges rendered through it: the pose,
+/// the goal spheres in view and the horizon bounds filled so far.
+pub struct Frame<'a> {
+    camera: &'a Camera,
+    scene: &'a Scene,
+    /// Camera → world rotation, and the camera's position.
+    rot: Mat3,
+    origin: Vector,
+    horizon: Horizon<'a>,
+    goals: Goals<'a>,
+    below: Below,
+}
+
+impl Frame<'_> {
+    /// Renders the pixel columns `cols` into `out`, laid out as a frame of `C =
+    /// cols.len()` columns: `out[ch·H·C + row·C + (col − cols.start)]`, `3·H·C` bytes.
+    /// Each column comes out exactly as in a whole frame, whichever `Frame` renders it.
+    pub fn render_columns(
+        &mut self,
+        cols: std::ops::Range<usize>,
+        out: &mut [u8],
+    ) -> Result<(), SensorError> {
+        let cfg = &self.camera.config;
+        let (w, h) = (cfg.width, cfg.height);
+        if cols.start >= cols.end || cols.end > w {
+            return Err(SensorError::InvalidConfig {
+                field: "cols",
+                value: format!("{cols:?}"),
+                allowed: "a non-empty range within 0..width",
+            });
+        }
+        let wc = cols.len();
+        check_len("camera", 3 * h * wc, out.len())?;
+        let n = h * wc;
+        let (r, rest) = out.split_at_mut(n);
+        let (g, b) = rest.split_at_mut(n);
+        // Strips of columns, each from the bottom row up, so every pixel's lower
+        // neighbour is done first and can lend it a start (see [`Below`]).
+        for col0 in cols.clone().step_by(STRIP) {
+            let strip = col0..(col0 + STRIP).min(cols.end);
+            self.below.clear();
+            let mut colours = [[0.0f32; STRIP]; 3];
+            for row in (0..h).rev() {
+                // The kept spheres whose pixel box spans this row.
+                let active = self.goals.active_in_row(row as i32);
+                for (k, col) in strip.clone().enumerate() {
+                    let d = self.rot * self.camera.dirs[row * w + col];
+                    let c = self.camera.shade(
+                        self.scene,
+                        &mut self.horizon,
+                        &mut self.below,
+                        &self.goals,
+                        active,
+                        col as i32,
+                        self.origin,
+                        d,
+                    );
+                    (colours[0][k], colours[1][k], colours[2][k]) = (c.x, c.y, c.z);
+                }
+                // Rounded to bytes a row at a time; colours are within [0, 255] by
+                // construction.
+                let at = row * wc + strip.start - cols.start;
+                let span = at..at + strip.len();
+                for (plane, c) in [&mut *r, &mut *g, &mut *b].into_iter().zip(&colours) {
+                    for (o, v) in plane[span.clone()].iter_mut().zip(c) {
+                        *o = to_byte(*v);
+                    }
+                }
+            }
+        }
+        Ok(())
     }
 }
 

@@ -30,7 +30,9 @@ pub mod raycast;
 pub mod scene;
 mod slice;
 
-pub use camera::{Camera, CameraConfig, GOAL_COLOUR, GROUND_COLOURS, SKY_HORIZON, SKY_ZENITH};
+pub use camera::{
+    Camera, CameraConfig, Frame, GOAL_COLOUR, GROUND_COLOURS, SKY_HORIZON, SKY_ZENITH,
+};
 pub use error::SensorError;
 pub use heightfield::{Heightfield, HeightfieldError, SurfaceClass};
 pub use imu::{Imu, ImuAccumulator, DEFAULT_IMU_NOISE_STD};

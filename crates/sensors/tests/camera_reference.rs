@@ -203,3 +203,43 @@ fn profile_frames() {
     }
     std::hint::black_box(sum);
 }
+
+#[test]
+fn column_ranges_render_exactly_the_whole_frames_columns() {
+    let scene = scene();
+    // 80 columns: ranges of 1, 16 and 47, one crossing where a 64-wide strip ends.
+    let cam = Camera::new(CameraConfig {
+        width: 80,
+        height: 48,
+        ..Default::default()
+    })
+    .unwrap();
+    let (w, h) = (80, 48);
+    let mut whole = vec![0u8; 3 * w * h];
+    for pose in poses(&scene, 10) {
+        cam.render(&scene, &pose, &mut whole).unwrap();
+        // One frame for all ranges (its horizon bounds filled by the earlier ones),
+        // and a fresh frame per range: both must give the whole frame's pixels.
+        let mut shared = cam.frame(&scene, &pose).unwrap();
+        for cols in [0..1, 1..17, 17..64, 33..80, 0..80] {
+            let wc = cols.len();
+            let mut part = vec![0u8; 3 * h * wc];
+            let mut fresh = cam.frame(&scene, &pose).unwrap();
+            for frame in [&mut shared, &mut fresh] {
+                frame.render_columns(cols.clone(), &mut part).unwrap();
+                for ch in 0..3 {
+                    for row in 0..h {
+                        let got = &part[(ch * h + row) * wc..][..wc];
+                        let want = &whole[(ch * h + row) * w + cols.start..][..wc];
+                        assert_eq!(got, want, "cols {cols:?}, channel {ch}, row {row}");
+                    }
+                }
+            }
+        }
+    }
+    let mut buf = vec![0u8; 3 * h * 80];
+    let mut frame = cam.frame(&scene, &Pose::identity()).unwrap();
+    for bad in [5..5, 70..81] {
+        assert!(frame.render_columns(bad, &mut buf).is_err());
+    }
+}

@@ -1,6 +1,6 @@
 //! The one error type of the simulator; the Python binding maps it in one place.
 
-use sensors::HeightfieldError;
+use sensors::{HeightfieldError, SensorError};
 
 /// Everything that can go wrong in `terrain_sim`.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -37,6 +37,16 @@ pub enum SimError {
     /// The physics produced a non-finite state (should never happen; reported, not hidden).
     #[error("physics diverged: {0}")]
     Diverged(String),
+}
+
+/// A sensor refusing its settings or a buffer is a configuration error of the simulator.
+impl From<SensorError> for SimError {
+    fn from(e: SensorError) -> Self {
+        SimError::Config {
+            field: "sensors",
+            message: e.to_string(),
+        }
+    }
 }
 
 /// Shorthand for results in this crate.

@@ -98,8 +98,8 @@ impl SimConfig {
     /// Checks every field, naming the first bad one.
     pub fn validate(&self) -> Result<()> {
         self.world.validate()?;
-        self.lidar.validate().map_err(sensor_error)?;
-        self.camera.validate().map_err(sensor_error)?;
+        self.lidar.validate().map_err(SimError::from)?;
+        self.camera.validate().map_err(SimError::from)?;
         check_range("imu_noise", self.imu_noise, 0.0, 10.0)?;
         check_range("reach_radius", self.reach_radius, 0.01, 100.0)?;
         check_range("goal_marker_radius", self.goal_marker_radius, 0.0, 10.0)?;
@@ -110,13 +110,6 @@ impl SimConfig {
             });
         }
         Ok(())
-    }
-}
-
-fn sensor_error(e: sensors::SensorError) -> SimError {
-    SimError::Config {
-        field: "sensors",
-        message: e.to_string(),
     }
 }
 
@@ -192,9 +185,9 @@ impl Sim {
                 });
             }
         }
-        let lidar = Lidar::new(config.lidar, config.sensor_seed).map_err(sensor_error)?;
-        let camera = Camera::new(config.camera).map_err(sensor_error)?;
-        let imu = Imu::new(config.imu_noise, config.sensor_seed).map_err(sensor_error)?;
+        let lidar = Lidar::new(config.lidar, config.sensor_seed).map_err(SimError::from)?;
+        let camera = Camera::new(config.camera).map_err(SimError::from)?;
+        let imu = Imu::new(config.imu_noise, config.sensor_seed).map_err(SimError::from)?;
         let world = World::new(terrain.clone(), config.world.clone(), start)?;
         let mut sim = Self {
             world,
@@ -280,16 +273,26 @@ impl Sim {
         imu: &mut [f32; 6],
         goal: &mut [f32; 2],
     ) -> Result<()> {
+        self.observe_all_but_camera(lidar, imu, goal)?;
+        self.camera_frame()?
+            .render_columns(0..self.config.camera.width, camera)
+            .map_err(SimError::from)
+    }
+
+    /// The LiDAR, IMU and goal vector of [`Sim::observe_slices`], without the camera.
+    pub fn observe_all_but_camera(
+        &mut self,
+        lidar: &mut [f32],
+        imu: &mut [f32; 6],
+        goal: &mut [f32; 2],
+    ) -> Result<()> {
         let step = self.world.state().step;
         let pose = self.world.chassis_pose();
         self.lidar
             .set_rng(noise_stream(self.config.sensor_seed, step, 1));
         self.lidar
             .scan(&self.scene, &pose, lidar)
-            .map_err(sensor_error)?;
-        self.camera
-            .render(&self.scene, &pose, camera)
-            .map_err(sensor_error)?;
+            .map_err(SimError::from)?;
         let (gyro, force) = self.world.imu_mean();
         self.imu
             .set_rng(noise_stream(self.config.sensor_seed, step, 2));
@@ -302,6 +305,15 @@ impl Sim {
         }
         *goal = self.goal_vector();
         Ok(())
+    }
+
+    /// The camera's view of the current state, to render a range of its columns at a
+    /// time ([`sensors::Frame::render_columns`]). Takes `&self`, so threads may render
+    /// disjoint columns of one frame at once, each through its own `Frame`.
+    pub fn camera_frame(&self) -> Result<sensors::Frame<'_>> {
+        self.camera
+            .frame(&self.scene, &self.world.chassis_pose())
+            .map_err(SimError::from)
     }
 
     /// A fresh observation of the current state.
