@@ -18,6 +18,7 @@ import statistics
 import time
 
 import numpy as np
+from vec_speedup import speedup
 
 import scppl
 from scppl import _native
@@ -103,23 +104,14 @@ def main() -> None:
     rows.append(("Terrain.generate (100 m at 0.25 m)", (time.perf_counter() - t0) * 1e6))
 
     # The vector env against the same k routes stepped one after another through the
-    # binding, with the same actions: the speed-up of batching alone.
+    # binding, same actions, in alternating blocks so both see this machine's drift:
+    # the speed-up of batching alone (benches/vec_speedup.py).
     speedups = []
     for k in (2, 8):
-        venv = scppl.VecTerrainNavEnv(k, terrain_seed=0, route_seed=0)
-        venv.reset(seed=0)
-        singles = [scppl.TerrainNavEnv(terrain_seed=0, route_seed=i) for i in range(k)]
-        for e in singles:
-            e.reset(seed=0)
-        acts = np.tile(a, (k, 1))
-        calls = max(50, n // k)
-        per_call = median_us(lambda venv=venv, acts=acts: venv.step(acts), calls)
-        one_by_one = median_us(
-            lambda singles=singles: [e.unwrapped._sim.step_observe(a) for e in singles], calls
-        )
-        rows.append((f"VecTerrainNavEnv({k}).step, per env step", per_call / k))
-        rows.append((f"{k} single envs stepped in turn, per env step", one_by_one / k))
-        speedups.append((k, one_by_one / per_call))
+        x, batch, turn = speedup(k)
+        rows.append((f"VecTerrainNavEnv({k}).step, per env step", batch / k))
+        rows.append((f"{k} single envs stepped in turn, per env step", turn / k))
+        speedups.append((k, x))
 
     alone, both = process_ceiling(n)
     rows.append(("TerrainNavEnv.step, 1 process alone", alone))

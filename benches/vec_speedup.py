@@ -19,12 +19,8 @@ import numpy as np
 import scppl
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--envs", type=int, default=2, help="sub-environments k")
-    parser.add_argument("--blocks", type=int, default=24, help="alternating blocks of 25 steps")
-    args = parser.parse_args()
-    k = args.envs
+def speedup(k: int, blocks: int = 24) -> tuple[float, float, float]:
+    """(speed-up, median batched step µs, median in-turn round µs) for k sub-environments."""
     actions = np.tile(np.array([1.0, 0.2], np.float32), (k, 1))
     batched = scppl.VecTerrainNavEnv(k, terrain_seed=0, route_seed=0)
     batched.reset(seed=0)
@@ -32,7 +28,7 @@ def main() -> None:
     for env in singles:
         env.reset(seed=0)
     batch_times, turn_times = [], []
-    for _ in range(args.blocks):
+    for _ in range(blocks):
         for _ in range(25):
             t0 = time.perf_counter()
             batched.step(actions)
@@ -43,8 +39,16 @@ def main() -> None:
                 env.unwrapped._sim.step_observe(actions[0])
             turn_times.append(time.perf_counter() - t0)
     batch, turn = statistics.median(batch_times) * 1e6, statistics.median(turn_times) * 1e6
-    speedup = turn / batch
-    print(f"VecTerrainNavEnv({k}): {speedup:.2f}x  (batch {batch:.0f} µs, in turn {turn:.0f} µs)")
+    return turn / batch, batch, turn
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--envs", type=int, default=2, help="sub-environments k")
+    parser.add_argument("--blocks", type=int, default=24, help="alternating blocks of 25 steps")
+    args = parser.parse_args()
+    x, batch, turn = speedup(args.envs, args.blocks)
+    print(f"VecTerrainNavEnv({args.envs}): {x:.2f}x  (batch {batch:.0f} µs, in turn {turn:.0f} µs)")
 
 
 if __name__ == "__main__":
