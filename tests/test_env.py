@@ -186,13 +186,17 @@ def test_sync_and_async_vector_envs_agree_with_a_single_env():
         asyn.close()
 
 
-@pytest.mark.parametrize(("n", "spin_us"), [(2, 200), (5, 0)])
-def test_rust_vector_env_matches_single_envs_bit_for_bit(n, spin_us):
-    # n = 5 is more simulations than threads: whichever thread takes a job, same result.
-    venv = scppl.VecTerrainNavEnv(n, heightfield=FLAT, imu_noise=0.01, spin_us=spin_us, **ROUTE)
+@pytest.mark.parametrize(
+    ("n", "spin_us", "camera_size"), [(2, 200, (64, 64)), (5, 0, (64, 64)), (2, 200, (9, 8))]
+)
+def test_rust_vector_env_matches_single_envs_bit_for_bit(n, spin_us, camera_size):
+    # n = 5 is more simulations than threads: whichever thread takes a job, or a part
+    # of a camera frame, same result; (9, 8) splits a narrow frame.
+    kw = {"imu_noise": 0.01, "camera_size": camera_size}
+    venv = scppl.VecTerrainNavEnv(n, heightfield=FLAT, spin_us=spin_us, **kw, **ROUTE)
     seeds = [4 + i for i in range(n)]
     obs, _ = venv.reset(seed=seeds)
-    singles = [flat_env(imu_noise=0.01) for _ in range(n)]
+    singles = [flat_env(**kw) for _ in range(n)]
     for env, s in zip(singles, seeds, strict=True):
         env.reset(seed=s)
     rng = np.random.default_rng(n)
@@ -204,7 +208,7 @@ def test_rust_vector_env_matches_single_envs_bit_for_bit(n, spin_us):
             for k in o:
                 assert np.array_equal(obs[k][i], o[k]), k
             assert (term[i], trunc[i], info["event"][i]) == (t, tr, inf["event"])
-    assert obs["camera"].shape == (n, 3, 64, 64)
+    assert obs["camera"].shape == (n, 3, *camera_size)
     assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
 
 
