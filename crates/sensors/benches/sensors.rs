@@ -67,7 +67,8 @@ fn bench(c: &mut Criterion) {
         b.iter(|| camera.render(&scene, next(), &mut image).unwrap())
     });
     // The same frames in four column ranges through one `Frame`, as a thread of the
-    // vector env renders the ranges it takes: the difference is what splitting costs.
+    // vector env renders the ranges it takes: the difference is what splitting a
+    // frame costs.
     g.bench_function("frame_64x64_in_4_ranges", |b| {
         b.iter(|| {
             let mut frame = camera.frame(&scene, next()).unwrap();
