@@ -76,7 +76,7 @@ pub fn run_all<J: Send + Sync>(
             });
         }
         work();
-        // The scope itself waits for its helpers asleep.
+        // The scope would wait for the helpers asleep: wait awake, up to the window.
         batch.spin_until(|| busy.load(Ordering::Acquire) == 0);
     });
 }

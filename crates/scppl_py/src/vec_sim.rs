@@ -1,9 +1,9 @@
 //! `VecSim`: n simulations stepped in one call, in parallel across cores (rayon), with
 //! batched observations written straight into the arrays handed to numpy.
 
-use numpy::{IntoPyArray, PyReadonlyArray2};
 use std::sync::{Mutex, MutexGuard, PoisonError};
 
+use numpy::{IntoPyArray, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 use terrain_sim::{Event, Sim, SimError, SimSnapshot};
@@ -27,8 +27,9 @@ type StepResult<'py> = (
 #[pyclass(name = "VecSim", module = "scppl._native")]
 pub struct PyVecSim {
     slots: Vec<Option<Slot>>,
-    /// How long each simulation's last step took (µs): the next batch hands out the
-    /// slowest first (longest-processing-time scheduling), as costs change slowly.
+    /// How long each simulation's last step took (µs), its camera aside: the next batch
+    /// hands out the slowest first (longest-processing-time scheduling), as costs
+    /// change slowly.
     cost_us: Vec<u64>,
     kwargs: Kwargs,
     warm: KeepWarm,
@@ -220,9 +221,8 @@ impl PyVecSim {
         jobs.sort_by_key(|j| std::cmp::Reverse(self.cost_us[j.i]));
         // The calling thread steps simulations too, so it never sits idle and the first
         // job pays no thread wake-up (costly on virtual CPUs).
-        let parts = CAMERA_PARTS;
         let render = |j: &Job, ks: &mut dyn Iterator<Item = usize>| j.render_parts(ks, (h, w));
-        run_all(&mut jobs, parts, Job::run, render, &self.warm);
+        run_all(&mut jobs, CAMERA_PARTS, Job::run, render, &self.warm);
         for j in &jobs {
             self.cost_us[j.i] = j.took_us;
         }
