@@ -27,10 +27,6 @@ type StepResult<'py> = (
 #[pyclass(name = "VecSim", module = "scppl._native")]
 pub struct PyVecSim {
     slots: Vec<Option<Slot>>,
-    /// How long each simulation's last step took (µs), its camera aside: the next batch
-    /// hands out the slowest first (longest-processing-time scheduling), as costs
-    /// change slowly.
-    cost_us: Vec<u64>,
     kwargs: Kwargs,
     warm: KeepWarm,
 }
@@ -74,19 +70,16 @@ struct Job<'a> {
     goal: &'a mut [f32],
     event: &'a mut Event,
     result: Mutex<Result<(), SimError>>,
-    took_us: u64,
 }
 
 impl Job<'_> {
     /// Steps the simulation and reads every sensor but the camera.
     fn run(&mut self) {
-        let start = std::time::Instant::now();
         let result = self.step_and_observe();
         *self
             .result
             .get_mut()
             .unwrap_or_else(PoisonError::into_inner) = result;
-        self.took_us = start.elapsed().as_micros() as u64;
     }
 
     fn step_and_observe(&mut self) -> Result<(), SimError> {
@@ -215,17 +208,13 @@ impl PyVecSim {
                 goal,
                 event,
                 result: Mutex::new(Ok(())),
-                took_us: 0,
             })
             .collect();
-        jobs.sort_by_key(|j| std::cmp::Reverse(self.cost_us[j.i]));
         // The calling thread steps simulations too, so it never sits idle and the first
-        // job pays no thread wake-up (costly on virtual CPUs).
+        // job pays no thread wake-up (costly on virtual CPUs). Jobs stay in index order:
+        // `run_all` gives each thread the same simulations every batch.
         let render = |j: &Job, ks: &mut dyn Iterator<Item = usize>| j.render_parts(ks, (h, w));
         run_all(&mut jobs, CAMERA_PARTS, Job::run, render, &self.warm);
-        for j in &jobs {
-            self.cost_us[j.i] = j.took_us;
-        }
         jobs.into_iter()
             .map(|j| {
                 j.result
@@ -288,7 +277,6 @@ impl PyVecSim {
         };
         Ok(Self {
             slots: (0..n).map(|_| None).collect(),
-            cost_us: vec![0; n],
             kwargs,
             warm: KeepWarm::new(spin_us),
         })
