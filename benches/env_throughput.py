@@ -49,6 +49,39 @@ def solo_step_us(n: int, seed: int = 0) -> float:
     return median_us(step, n)
 
 
+def python_layer(actions: np.ndarray, block: int = 25) -> tuple[float, float]:
+    """(TerrainNavEnv.step, Sim.step_observe): median µs over the same states.
+
+    Two identical envs take the same actions, so they stay in lockstep and their
+    physics costs the same; one steps through gymnasium's API, the other through the
+    binding alone, in alternating blocks so both see the same drift of this machine's
+    speed. The difference is the Python layer's overhead.
+    """
+    envs = [scppl.TerrainNavEnv(terrain_seed=0, route_seed=0) for _ in range(2)]
+    for env in envs:
+        env.reset(seed=0)
+    gym_times, raw_times = [], []
+
+    def gym_step(a: np.ndarray) -> bool:
+        _, _, term, trunc, _ = envs[0].step(a)
+        return term or trunc
+
+    def raw_step(a: np.ndarray) -> bool:
+        _, info = envs[1].unwrapped._sim.step_observe(a)
+        return info["event"] in ("success", "rollover", "stuck", "timeout")
+
+    sides = [(envs[0], gym_step, gym_times), (envs[1], raw_step, raw_times)]
+    for start in range(0, len(actions), block):
+        for env, step, times in sides:
+            for a in actions[start : start + block]:
+                t0 = time.perf_counter()
+                ended = step(a)
+                times.append(time.perf_counter() - t0)
+                if ended:  # the other env ends at the same step of its block
+                    env.reset()
+    return statistics.median(gym_times) * 1e6, statistics.median(raw_times) * 1e6
+
+
 def process_ceiling(n: int) -> tuple[float, float]:
     """(one process alone, each of two processes at once): median step time in µs.
 
@@ -70,30 +103,15 @@ def main() -> None:
     args = parser.parse_args()
     n = args.steps
     rng = np.random.default_rng(0)
-    actions = rng.uniform([-0.5, -1.0], [1.5, 1.0], size=(n * 4, 2)).astype(np.float32)
+    actions = rng.uniform([-0.5, -1.0], [1.5, 1.0], size=(n, 2)).astype(np.float32)
 
+    gym_us, raw_us = python_layer(actions)
+    rows = [
+        ("TerrainNavEnv.step (physics + LiDAR + camera + IMU + info)", gym_us),
+        ("Sim.step_observe (binding only, same states and actions)", raw_us),
+    ]
     env = scppl.TerrainNavEnv(terrain_seed=0, route_seed=0)
     env.reset(seed=0)
-    it = iter(actions)
-
-    def env_step():
-        _, _, term, trunc, _ = env.step(next(it))
-        if term or trunc:
-            env.reset()
-
-    rows = [("TerrainNavEnv.step (physics + LiDAR + camera + IMU + info)", median_us(env_step, n))]
-
-    # The same action sequence from the same start through the binding alone, so the
-    # difference is the Python layer's overhead.
-    env.reset()
-    raw = iter(actions)
-
-    def raw_step():
-        _, info = env.unwrapped._sim.step_observe(next(raw))
-        if info["event"] in ("success", "rollover", "stuck", "timeout"):
-            env.reset()
-
-    rows.append(("Sim.step_observe (binding only, same actions)", median_us(raw_step, n)))
     rows.append(("Sim.observe (LiDAR + camera + IMU)", median_us(env.unwrapped._sim.observe, n)))
     env.reset()
     a = np.array([1.0, 0.2], np.float32)
@@ -125,6 +143,7 @@ def main() -> None:
     print("|---|---:|---:|")
     for name, us in rows:
         print(f"| {name} | {us:,.0f} | {1e6 / us:,.0f} |")
+    print(f"Python layer over the binding: {gym_us - raw_us:.0f} µs a step (target ≤ 50)")
     for k, x in speedups:
         print(f"VecTerrainNavEnv({k}): {x:.2f}x the same {k} envs stepped in turn")
     print(f"two processes at once: {2 * alone / both:.2f}x one alone (the machine's ceiling)")

@@ -116,6 +116,9 @@ def test_bad_actions_raise_action_error_and_leave_env_unchanged():
     bad_actions = (
         [np.nan, 0.0],
         [0.0, np.inf],
+        np.array([np.nan, 0.0], np.float32),
+        np.array([0.0, -np.inf], np.float32),
+        np.zeros(3, np.float32),
         [1.0],
         [[1.0, 0.0]],
         "fast",
@@ -128,6 +131,22 @@ def test_bad_actions_raise_action_error_and_leave_env_unchanged():
             env.step(bad)
     assert np.array_equal(env.unwrapped.state().position, before)
     env.step(np.array([0.5, 0.0], np.float64))  # still works, float64 accepted
+
+
+def test_every_accepted_action_form_steps_alike():
+    """A list, a tuple, float64, float32 and a strided float32 view: one action."""
+    strided = np.zeros(4, np.float32)[::2]
+    strided[:] = (0.75, -0.25)
+    forms = ([0.75, -0.25], (0.75, -0.25), np.array([0.75, -0.25]), strided.copy(), strided)
+    results = []
+    for action in forms:
+        env = flat_env()
+        env.reset(seed=0)
+        obs, *_ = env.step(action)
+        results.append((obs["camera"], obs["lidar"], env.unwrapped.state().position))
+    for i, got in enumerate(results[1:], 1):
+        for ref, arr in zip(results[0], got, strict=True):
+            assert np.array_equal(ref, arr), f"form {i}: {forms[i]!r}"
 
 
 def test_bad_config_names_the_field():

@@ -7,6 +7,7 @@ episodes end on success (every goalpoint reached), rollover, getting stuck or ti
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -273,6 +274,11 @@ def check_action(action: Any) -> np.ndarray:
     Any floating dtype is accepted; integer, boolean, string or object actions are
     rejected (an integer action is almost always a bug, such as a discrete-action agent).
     """
+    # The common case, a float32 array of two finite values, in under 1 µs instead of 5.
+    if type(action) is np.ndarray and action.dtype == np.float32 and action.shape == (2,):
+        v, w = action.tolist()
+        if math.isfinite(v) and math.isfinite(w):
+            return action
     raw = np.asarray(action)
     if not np.issubdtype(raw.dtype, np.floating):
         raise ActionError(

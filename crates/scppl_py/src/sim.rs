@@ -47,9 +47,8 @@ pub fn parse_action(action: &Bound<'_, PyAny>) -> PyResult<[f32; 2]> {
                 "action must be an array-like of 2 numbers (v, omega)",
             )
         })?;
-    let a = arr
-        .as_slice()
-        .map_err(|_| raise(Kind::Action, "action must be contiguous"))?;
+    // A view, so strided arrays (a column of a batch, `a[::2]`) read as they are.
+    let a = arr.as_array();
     if a.len() != 2 {
         return Err(raise(
             Kind::Action,
