@@ -31,7 +31,10 @@ class VecTerrainNavEnv(VectorEnv):
             many microseconds waiting for the next one, in [0, 100000]. Waking a
             sleeping virtual CPU costs about 100 µs, so a loop that steps again within
             the window runs faster; 0 never spins. At most one core less than the
-            machine has spins, and only for the window.
+            machine has spins, and only for the window. On the development VM a worker
+            that has slept also runs slower for a long while after, so a loop whose
+            other work leaves the cores idle for longer (a single-threaded policy, say)
+            may gain from a window longer than that work (see the README's figures).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
