@@ -25,6 +25,7 @@ from types import ModuleType
 import numpy as np
 
 import scppl
+from scppl.vector import native_vec_sim, route_args
 
 
 def load_build(path: str) -> ModuleType:
@@ -41,17 +42,7 @@ def load_build(path: str) -> ModuleType:
 def vec_sim(native: ModuleType, envs: list[scppl.TerrainNavEnv]):
     """``native.VecSim`` over the routes of ``envs``, as ``VecTerrainNavEnv`` builds it."""
     cfg = envs[0].config
-    h, w = cfg.camera_size
-    vec = native.VecSim(
-        len(envs),
-        friction=cfg.friction,
-        imu_noise=cfg.imu_noise,
-        lidar_noise=cfg.lidar_noise,
-        reach_radius=cfg.reach_radius,
-        camera_height=h,
-        camera_width=w,
-        max_steps=max(env.max_steps for env in envs),
-    )
+    vec = native_vec_sim(native, envs)
     # Each build checks that the terrain is its own class, so each generates its own.
     terrain = native.Terrain.generate(
         cfg.terrain_seed,
@@ -60,10 +51,7 @@ def vec_sim(native: ModuleType, envs: list[scppl.TerrainNavEnv]):
         difficulty=float(cfg.difficulty),
     )
     for i, env in enumerate(envs):
-        route = env.route
-        start = tuple(float(v) for v in route.start_pose)
-        goals = [tuple(float(v) for v in g) for g in route.goalpoints]
-        vec.set(i, terrain, start, goals, cfg.sensor_seed + i, env.max_steps)
+        vec.set(i, terrain, *route_args(env.route), cfg.sensor_seed + i, env.max_steps)
     return vec
 
 

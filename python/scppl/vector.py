@@ -17,6 +17,33 @@ from scppl import _native
 from scppl.config import EnvConfig
 from scppl.env import TerrainNavEnv
 from scppl.errors import ActionError, ConfigError
+from scppl.types import Route
+
+
+def native_vec_sim(native: Any, envs: list[TerrainNavEnv], spin_us: int = 200) -> Any:
+    """An empty ``native.VecSim`` for ``envs`` (sensor settings of the first one's config).
+
+    ``native`` is the ``scppl._native`` module, or another build of it (benches/vec_ab.py).
+    """
+    cfg = envs[0].config
+    h, w = cfg.camera_size
+    return native.VecSim(
+        len(envs),
+        friction=cfg.friction,
+        imu_noise=cfg.imu_noise,
+        lidar_noise=cfg.lidar_noise,
+        reach_radius=cfg.reach_radius,
+        camera_height=h,
+        camera_width=w,
+        max_steps=max(env.max_steps for env in envs),
+        spin_us=spin_us,
+    )
+
+
+def route_args(route: Route) -> tuple[tuple[float, ...], list[tuple[float, ...]]]:
+    """``(start_pose, goalpoints)`` of a route as ``VecSim.set`` takes them."""
+    start = tuple(float(v) for v in route.start_pose)
+    return start, [tuple(float(v) for v in g) for g in route.goalpoints]
 
 
 class VecTerrainNavEnv(VectorEnv):
@@ -73,28 +100,15 @@ class VecTerrainNavEnv(VectorEnv):
         self.single_action_space = self.envs[0].action_space
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
-        h, w = base.camera_size
-        self._vec = _native.VecSim(
-            num_envs,
-            friction=base.friction,
-            imu_noise=base.imu_noise,
-            lidar_noise=base.lidar_noise,
-            reach_radius=base.reach_radius,
-            camera_height=h,
-            camera_width=w,
-            max_steps=max(env.max_steps for env in self.envs),
-            spin_us=spin_us,
-        )
+        self._vec = native_vec_sim(_native, self.envs, spin_us)
         self._sensor_seeds = [base.sensor_seed + i for i in range(num_envs)]
 
     def _set(self, i: int) -> None:
         env = self.envs[i]
-        route = env.route
         self._vec.set(
             i,
             env.terrain,
-            tuple(float(v) for v in route.start_pose),
-            [tuple(float(v) for v in g) for g in route.goalpoints],
+            *route_args(env.route),
             self._sensor_seeds[i],
             env.max_steps,
         )
