@@ -147,7 +147,7 @@ def test_takeover_predicts_drift_and_leaves_the_world_unchanged() -> None:
     env, twin = FakeTerrainNavEnv(), FakeTerrainNavEnv()
     env.reset(seed=3)
     twin.reset(seed=3)
-    cfg = TakeoverConfig(lookahead=5, corridor_m=0.3, latch_steps=3, min_progress_m=0.0)
+    cfg = TakeoverConfig(lookahead=5, corridor_m=0.3, latch_steps=3, min_progress_mps=0.0)
     rule = PredictiveTakeover(cfg)
     before = env.state()
     fast = np.array([2.0, 0.0], np.float32)
@@ -167,7 +167,7 @@ def test_takeover_flags_a_stalled_novice() -> None:
     env = FakeTerrainNavEnv()
     env.reset(seed=0)
     expert = FakeExpert(env)
-    rule = PredictiveTakeover(TakeoverConfig(lookahead=5, min_progress_m=0.05))
+    rule = PredictiveTakeover(TakeoverConfig(lookahead=5, min_progress_mps=0.1))
     still = np.zeros(2, np.float32)
     assert rule.predict_failure(env, expert, still, lambda obs: still) == "stall"
     assert rule.predict_failure(env, expert, -still - 1, lambda obs: -still - 1) != ""  # reversing
@@ -196,9 +196,12 @@ def test_takeover_latches_then_rechecks() -> None:
 # -- PPL / SC-PPL labels on a short run ---------------------------------------------------------
 
 
-def run_capturing(method: str, tmp_path, steps: int = 150) -> tuple[Trainer, list[dict[str, Any]]]:
+def run_capturing(
+    method: str, tmp_path, steps: int = 150, **kw: Any
+) -> tuple[Trainer, list[dict[str, Any]]]:
     """Run ``method`` on the fake env, capturing every record() call and its predictions."""
-    cfg = TrainConfig(method=method, steps=steps, out=str(tmp_path / method), **FAST_TRAIN_ARGS)
+    out = str(tmp_path / f"{method}-{len(list(tmp_path.iterdir()))}")
+    cfg = TrainConfig(method=method, steps=steps, out=out, **{**FAST_TRAIN_ARGS, **kw})
     trainer = Trainer(cfg)
     algo, captured = trainer.algo, []
     real_record = algo.record
@@ -224,6 +227,7 @@ def run_capturing(method: str, tmp_path, steps: int = 150) -> tuple[Trainer, lis
                 "novice_now": novice_now,
                 "expert": ctx.expert,
                 "obs": ctx.obs,
+                "state": ctx.state,
             }
         )
 
@@ -234,8 +238,8 @@ def run_capturing(method: str, tmp_path, steps: int = 150) -> tuple[Trainer, lis
 
 
 @pytest.mark.parametrize("method", ["ppl", "sc-ppl"])
-def test_preference_pairs_carry_the_right_labels(method: str, tmp_path) -> None:
-    trainer, captured = run_capturing(method, tmp_path)
+def test_study_pairs_carry_the_right_labels(method: str, tmp_path) -> None:
+    trainer, captured = run_capturing(method, tmp_path, pairs="study")
     algo = trainer.algo
     takeovers = [c for c in captured if c["decision"].expert_in_control]
     assert len(takeovers) >= 5 and len(algo.prefs) == 2 * len(takeovers)
@@ -259,12 +263,42 @@ def test_preference_pairs_carry_the_right_labels(method: str, tmp_path) -> None:
             np.testing.assert_array_equal(algo.demos.data["action"][data["anchor"][row]], c["a_h"])
 
 
+@pytest.mark.parametrize("method", ["ppl", "sc-ppl"])
+def test_reference_pairs_put_the_negative_one_predicted_step_later(method: str, tmp_path) -> None:
+    trainer, captured = run_capturing(method, tmp_path, pairs="reference")
+    algo = trainer.algo
+    takeovers = [c for c in captured if c["decision"].expert_in_control]
+    assert len(takeovers) >= 5 and len(algo.prefs) == 2 * len(takeovers)
+    data = algo.prefs.data
+    for c in takeovers:
+        a_n = c["decision"].novice_action
+        [(predicted_with, future)] = c["preds"]
+        np.testing.assert_array_equal(predicted_with, a_n)
+        states = [(c["obs"], c["state"]), *future]  # s̃_0 = s, s̃_1, s̃_2
+        assert len(c["rows"]) == 2
+        for k, row in enumerate(c["rows"]):
+            pos_obs, pos_state = states[k]
+            neg_obs = states[k + 1][0]
+            assert data["horizon"][row] == k + 1
+            for key in ("camera", "lidar", "goal"):  # positive at s̃_k, negative at s̃_k+1
+                np.testing.assert_array_equal(data[key][row], pos_obs[key])
+                np.testing.assert_array_equal(data["neg_" + key][row], neg_obs[key])
+            np.testing.assert_array_equal(data["a_neg"][row], a_n)
+            if k == 0 or method == "ppl":  # the first positive is the current state with a_h
+                np.testing.assert_array_equal(data["a_pos"][row], c["a_h"])
+            else:  # SC-PPL: π_h at the positive's own predicted state
+                np.testing.assert_array_equal(data["a_pos"][row], c["expert"].act(pos_state))
+
+
 def test_label_error_is_zero_for_sc_ppl_and_positive_for_ppl(tmp_path) -> None:
-    sc = run_capturing("sc-ppl", tmp_path)[0].algo.label_error_by_horizon()
-    ppl = run_capturing("ppl", tmp_path)[0].algo.label_error_by_horizon()
+    sc = run_capturing("sc-ppl", tmp_path, pairs="study")[0].algo.label_error_by_horizon()
+    ppl = run_capturing("ppl", tmp_path, pairs="study")[0].algo.label_error_by_horizon()
     assert sc == [0.0, 0.0]
     assert all(e is not None and e > 1e-3 for e in ppl)
     assert ppl[1] > ppl[0]  # labels degrade with the horizon index
+    # reference pairs: the first positive is the takeover state itself, labelled exactly
+    ref = run_capturing("ppl", tmp_path, pairs="reference")[0].algo.label_error_by_horizon()
+    assert ref[0] == 0.0 and ref[1] is not None and ref[1] > 1e-3
 
 
 def test_ensemble_dagger_expert_labels_every_state(tmp_path) -> None:
@@ -307,7 +341,7 @@ def test_reusing_the_forecast_changes_no_decision(real: bool, tmp_path) -> None:
     if real and not real_env_available():
         pytest.skip("scppl.TerrainNavEnv / Expert not built yet")
     kw = dict(FAST_TRAIN_ARGS) if not real else {"progress": False, "num_threads": 1}
-    kw.update(batch_size=8, grad_steps=1, update_every=40)
+    kw.update(batch_size=8, grad_steps=1, update_every=40, takeover="lookahead")
     steps = 120 if real else 240
     runs = {}
     for reuse in (True, False):

@@ -128,24 +128,36 @@ class DemoBuffer(ArrayBuffer):
 
 
 class PreferenceBuffer(ArrayBuffer):
-    """D_pref: (s̃_i, a⁺, a⁻, i) preference pairs at predicted states.
+    """D_pref: preference pairs (s⁺, a⁺) ≻ (s⁻, a⁻) at predicted states.
 
-    Columns: observation keys of the predicted state s̃_i; ``a_pos``/``a_neg`` (env units);
-    ``horizon`` (int16, i in 1…L); ``anchor`` (int32, index in D_h of the takeover state
-    whose rejected novice action produced the pair); ``label_error`` (float32,
-    ‖a⁺ − π_h(s̃_i)‖ in env units, logged for analysis, never used by the loss).
+    Columns: observation keys of the positive state s⁺; with ``two_states`` also ``neg_`` +
+    observation keys of the negative state s⁻ (the reference pairs put it one predicted step
+    after s⁺; the study's pairs share one state, so they store it once); ``a_pos``/``a_neg``
+    (env units); ``ref_pos``/``ref_neg`` (float32, a frozen reference policy's
+    ``log π_ref(a⁺|s⁺)``, ``log π_ref(a⁻|s⁻)`` for DPO/IPO, 0 otherwise); ``horizon`` (int16,
+    pair index i in 1…L); ``anchor`` (int32, index in D_h of the takeover state whose rejected
+    novice action produced the pair); ``label_error`` (float32, ‖a⁺ − π_h(s⁺)‖ in env units,
+    logged for analysis, never used by the loss).
     """
 
-    def __init__(self, capacity: int) -> None:
+    NEG = "neg_"
+    """Prefix of the negative state's observation columns."""
+
+    def __init__(self, capacity: int, two_states: bool = False) -> None:
         cols = _obs_columns()
+        if two_states:
+            cols.update({self.NEG + k: v for k, v in _obs_columns().items()})
         cols.update(
             a_pos=((2,), np.dtype(np.float32)),
             a_neg=((2,), np.dtype(np.float32)),
+            ref_pos=((), np.dtype(np.float32)),
+            ref_neg=((), np.dtype(np.float32)),
             horizon=((), np.dtype(np.int16)),
             anchor=((), np.dtype(np.int32)),
             label_error=((), np.dtype(np.float32)),
         )
         super().__init__(capacity, cols)
+        self.two_states = two_states
 
     def add_pair(
         self,
@@ -155,13 +167,28 @@ class PreferenceBuffer(ArrayBuffer):
         horizon: int,
         anchor: int,
         label_error: float,
+        *,
+        neg_obs: Obs | None = None,
+        ref: tuple[float, float] = (0.0, 0.0),
     ) -> int:
-        """Store one preference pair."""
+        """Store one pair; ``neg_obs`` is required (and only allowed) with ``two_states``."""
+        if (neg_obs is not None) != self.two_states:
+            raise ValueError("neg_obs must be given exactly when the buffer has two states")
+        row: dict[str, np.ndarray | float | int] = {k: obs[k] for k in OBS_KEYS}
+        if neg_obs is not None:
+            row.update({self.NEG + k: neg_obs[k] for k in OBS_KEYS})
         return self.add(
-            **{k: obs[k] for k in OBS_KEYS},
+            **row,
             a_pos=a_pos,
             a_neg=a_neg,
+            ref_pos=ref[0],
+            ref_neg=ref[1],
             horizon=horizon,
             anchor=anchor,
             label_error=label_error,
         )
+
+    def negative_obs(self, batch: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The negative state's observation columns of a sampled batch (s⁺'s without two states)."""
+        prefix = self.NEG if self.two_states else ""
+        return {k: batch[prefix + k] for k in OBS_KEYS}

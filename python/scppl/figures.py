@@ -282,3 +282,35 @@ def _sweep_panels(
         ax.grid(alpha=0.3)
         ax.legend()
     return fig, axes
+
+
+def ablation_bars(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
+    """Validation success per ablation row: a bar (mean ± std) and a dot per seed.
+
+    Args:
+        rows: ``{"row", "factor", "success": (mean, std), "success_per_seed": [...]}``,
+            in table order (drawn top to bottom).
+    """
+    fig, ax = plt.subplots(figsize=(8, 0.32 * max(len(rows), 4) + 1.2))
+    ys = np.arange(len(rows))[::-1]
+    factors = list(dict.fromkeys(r["factor"] for r in rows))
+    for y, r in zip(ys, rows, strict=True):
+        mean, std = r["success"]
+        color = _color(r["factor"], factors.index(r["factor"]))
+        ax.barh(
+            y,
+            0.0 if np.isnan(mean) else mean,
+            xerr=0.0 if np.isnan(std) else std,
+            color=color,
+            alpha=0.75,
+            capsize=3,
+        )
+        seeds = np.asarray(r.get("success_per_seed", []), float)
+        ax.plot(seeds, np.full(len(seeds), y), "k.", ms=5)
+    ax.set_yticks(ys, [f"{r['row']} ({r['factor']})" for r in rows], fontsize=8)
+    ax.set_xlim(0, 1)
+    ax.set_xlabel("validation success rate (bar: mean ± std over seeds; dots: seeds)")
+    ax.set_title("Ablation around the chosen configuration")
+    ax.grid(axis="x", alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path)

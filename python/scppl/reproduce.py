@@ -10,6 +10,8 @@ Layout under ``--out`` (default ``results/``)::
     recordings/<method>.rrd               one rerun recording per method, same route
     horizon.md/.csv fig_horizon.png       with --study horizon (results_horizon.json)
     beta.md/.csv fig_beta.png             with --study beta (results_beta.json)
+    ablation.md/.csv fig_ablation.png     with --study ablation, on validation routes
+                                          (results_ablation.json; see scppl.ablation)
     results.json                          everything above as data, plus the setting
 
 A run directory's name ends in a hash of its training configuration, so a rerun
@@ -34,21 +36,22 @@ from typing import Any
 
 import numpy as np
 
-from scppl import figures, metrics
+from scppl import ablation, figures, metrics
+from scppl.algorithms.registry import REGISTRY, method_names
 from scppl.evaluate import EVAL_CTE, EVAL_JSON, AgentSpec, Backend, evaluate_run
-from scppl.heldout import EvalRoute, check_training_config, heldout_routes, quick_routes
+from scppl.heldout import (
+    EvalRoute,
+    check_selection_routes,
+    check_training_config,
+    heldout_routes,
+    validation_routes,
+)
 
-METHODS = ("bc", "ensemble-dagger", "moe", "ppl", "sc-ppl")
-"""Training methods, as ``scppl train --method`` names them."""
-DISPLAY = {
-    "bc": "BC",
-    "ensemble-dagger": "Ensemble DAgger",
-    "moe": "MoE",
-    "ppl": "PPL",
-    "sc-ppl": "SC-PPL",
-    "expert": "Expert (oracle)",
-}
-HUMAN_IN_LOOP = {"bc": False, "ensemble-dagger": True, "moe": True, "ppl": True, "sc-ppl": True}
+METHODS = method_names()
+"""Training methods, as ``scppl train --method`` names them (the registry's)."""
+DISPLAY = {**{m.name: m.display for m in REGISTRY.values()}, "expert": "Expert (oracle)"}
+HUMAN_IN_LOOP = {m.name: m.human_in_the_loop for m in REGISTRY.values()}
+STUDIES = ("horizon", "beta", "ablation")
 HORIZONS = (1, 2, 4, 8)
 DEFAULT_HORIZON = 2
 """The learners' default preference horizon L; the L = 2 sweep point reuses the main runs."""
@@ -72,13 +75,18 @@ class RunSpec:
     steps: int
     horizon: int | None = None
     beta: float | None = None
+    overrides: tuple[tuple[str, Any], ...] = ()
+    """Further ``(TrainConfig field, value)`` pairs (the ablation's rows)."""
+    tag: str = ""
+    """Names the overrides in the run directory (``sc-ppl-s0-latch10``)."""
 
     @property
     def label(self) -> str:
         """``ppl-s0-L4``- or ``ppl-s0-b10``-style prefix of the run directory."""
         label = f"{self.method}-s{self.seed}"
         label += f"-L{self.horizon}" if self.horizon else ""
-        return label + (f"-b{self.beta:g}" if self.beta is not None else "")
+        label += f"-b{self.beta:g}" if self.beta is not None else ""
+        return label + (f"-{self.tag}" if self.tag else "")
 
 
 @dataclass
@@ -124,6 +132,11 @@ def _argv(spec: RunSpec, parser: argparse.ArgumentParser) -> list[str]:
         argv += [flag, str(spec.horizon)]
     if spec.beta is not None:
         argv += ["--beta", repr(float(spec.beta))]
+    for name, value in spec.overrides:
+        flag = "--" + name.replace("_", "-")
+        if flag not in parser._option_string_actions:
+            raise RuntimeError(f"scppl train has no {flag}: cannot set {name}")
+        argv += [flag, repr(value) if isinstance(value, float) else str(value)]
     return argv
 
 
@@ -409,8 +422,49 @@ def _git_commit() -> str:
 
 
 # --------------------------------------------------------------------------------- main
+def ablation_specs(setting: Setting) -> list[tuple[RunSpec, ablation.AblationRow]]:
+    """The ablation's runs, seed-major, each with its row (``--methods`` filters rows)."""
+    return [
+        (
+            RunSpec(
+                row.method,
+                seed,
+                setting.steps,
+                overrides=row.overrides,
+                tag="" if row.key == "centre" else row.key,
+            ),
+            row,
+        )
+        for seed in range(setting.seeds)
+        for row in ablation.ROWS
+        if seed < min(row.seeds, setting.seeds) and row.method in setting.methods
+    ]
+
+
+def _label_matched(
+    spec: RunSpec, setting: Setting, build: Callable[[RunSpec, Path], tuple[Any, Path, str]]
+) -> RunSpec | None:
+    """The label-matched BC run: as many expert steps as the SC-PPL centre's D_h at the same
+    seed (read from its finished run), or ``None`` while that run has not finished."""
+    centre = RunSpec("sc-ppl", spec.seed, setting.steps)
+    _, centre_dir, _ = build(centre, Path(setting.out) / "runs")
+    summary_path, config_path = centre_dir / "summary.json", centre_dir / "config.json"
+    if not summary_path.exists():
+        return None
+    dh = ablation.per_seed_extras(json.loads(summary_path.read_text()))["dh_labels"]
+    every = (
+        json.loads(config_path.read_text()).get("update_every", 50) if config_path.exists() else 50
+    )
+    if np.isnan(dh):
+        return None
+    over = ablation.matched_overrides(int(dh), setting.steps, int(every))
+    return dataclasses.replace(spec, overrides=over)
+
+
 def run_specs(setting: Setting) -> list[RunSpec]:
     """The training runs a setting needs, in execution order."""
+    if setting.study == "ablation":
+        return [spec for spec, _ in ablation_specs(setting)]
     seeds = range(setting.seeds)
     # Both sweeps are of PPL and SC-PPL only; --methods lets two processes split one.
     sweeping = [m for m in ("ppl", "sc-ppl") if m in setting.methods]
@@ -444,18 +498,32 @@ def reproduce(
     out = Path(setting.out)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    specs = run_specs(setting)
+    if setting.study == "ablation":
+        check_selection_routes(setting.routes)  # choices are never made on held-out routes
+        planned = ablation_specs(setting)
+    else:
+        planned = [(spec, None) for spec in run_specs(setting)]
     done: dict[RunSpec, tuple[Path, dict]] = {}
-    overall = tqdm(specs, desc="reproduce", unit="run")
-    for spec in overall:
+    rows_done: dict[Any, list[dict]] = {}
+    overall = tqdm(planned, desc="reproduce", unit="run")
+    for spec, row in overall:
+        if row is not None and row.label_matched:
+            matched = _label_matched(spec, setting, build)
+            if matched is None:
+                overall.write(f"{spec.label}: skipped until sc-ppl-s{spec.seed} has finished")
+                continue
+            spec = matched
         overall.set_postfix_str(spec.label)
         config, run_dir, _ = build(spec, out / "runs")
         t0 = time.perf_counter()
         summary = ensure_trained(config, run_dir, train_fn)
         evaluation = ensure_evaluated(run_dir, setting, backend)
         done[spec] = (run_dir, _per_seed(run_dir, evaluation, summary))
+        if row is not None:
+            done[spec][1].update(ablation.per_seed_extras(summary))
+            rows_done.setdefault(row, []).append(done[spec][1])
         overall.write(
-            f"[{len(done)}/{len(specs)}] {spec.label}: "
+            f"[{len(done)}/{len(planned)}] {spec.label}: "
             f"success {evaluation['summary'].get('success', np.nan):.2f} "
             f"({time.perf_counter() - t0:.1f}s)"
         )
@@ -476,6 +544,9 @@ def reproduce(
         result["horizon"] = horizon_outputs(out, done)
     elif setting.study == "beta":
         result["beta"] = beta_outputs(out, done)
+    elif setting.study == "ablation":
+        result["ablation"] = ablation.table_rows(rows_done)
+        ablation.write_outputs(out, result["ablation"], len(setting.routes))
     else:
         result["aggregate"] = main_outputs(out, setting, done, backend)
     result["setting"]["wall_time_s"] = round(time.perf_counter() - start, 1)
@@ -621,13 +692,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("results"), help="output directory")
     parser.add_argument(
         "--study",
-        choices=["horizon", "beta"],
+        choices=STUDIES,
         default=None,
-        help="horizon: sweep L ∈ {1,2,4,8}; beta: sweep β ∈ {0.1,1,10}; PPL and SC-PPL only",
+        help="horizon: sweep L ∈ {1,2,4,8}; beta: sweep β ∈ {0.1,1,10} (PPL and SC-PPL); "
+        "ablation: one factor at a time around the defaults, on the validation routes",
     )
     parser.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
     parser.add_argument(
-        "--routes", type=int, default=None, help="evaluate on the first N held-out routes (all 50)"
+        "--routes",
+        type=int,
+        default=None,
+        help="evaluate on the first N routes (held-out: 50; ablation: validation, 20)",
     )
     parser.add_argument("--workers", type=int, default=2, help="parallel evaluation processes")
     parser.add_argument("--max-steps", type=int, default=None, help="episode step limit")
@@ -637,12 +712,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def setting_from_args(ns: argparse.Namespace) -> Setting:
     """A :class:`Setting` from parsed ``scppl reproduce`` options (``--quick`` defaults)."""
-    routes = quick_routes(QUICK_ROUTES) if ns.quick else heldout_routes()
+    pool = validation_routes() if ns.study == "ablation" else heldout_routes()
+    routes = pool[:QUICK_ROUTES] if ns.quick else pool
     if ns.routes is not None:
-        routes = heldout_routes()[: ns.routes]
+        routes = pool[: ns.routes]
     return Setting(
         out=ns.out,
-        seeds=ns.seeds or (1 if ns.quick else 3),
+        seeds=ns.seeds or (1 if ns.quick else 3),  # ablation: its rows cap their own seeds
         steps=ns.steps or (QUICK_STEPS if ns.quick else 20_000),
         quick=ns.quick,
         study=ns.study,

@@ -36,21 +36,12 @@ import torch
 from tqdm import tqdm
 
 from scppl import checkpoint
-from scppl.algorithms import (
-    METHODS,
-    Algorithm,
-    BehaviorCloning,
-    EnsembleDAgger,
-    MixtureOfExperts,
-    PredictivePreferenceLearning,
-    StepContext,
-    Stopwatch,
-    TakeoverConfig,
-)
+from scppl.algorithms import Algorithm, StepContext, Stopwatch, objectives, registry
 from scppl.errors import ConfigError
-from scppl.policy import PolicyConfig, parameter_count
+from scppl.policy import parameter_count
 
-Method = Literal["bc", "ensemble-dagger", "moe", "ppl", "sc-ppl"]
+Method = str
+"""A name in :data:`scppl.algorithms.registry.REGISTRY`."""
 CHECKPOINT_NAME = "checkpoint"
 OUTCOMES = ("success", "rollover", "stuck", "timeout")
 
@@ -65,7 +56,9 @@ def _f(default: Any, help: str, **kw: Any) -> Any:
 class TrainConfig:
     """Everything a training run depends on (stored in ``config.json`` and every checkpoint)."""
 
-    method: Method = _f("sc-ppl", "learner: bc | ensemble-dagger | moe | ppl | sc-ppl")
+    method: Method = _f(
+        "sc-ppl", "learner: " + " | ".join(registry.method_names()), choices=registry.method_names()
+    )
     steps: int = _f(20000, "environment steps (the data budget, equal for all methods)")
     seed: int = _f(0, "seed of weights, sampling, bootstrap and episode resets")
     out: str | None = _f(None, "run directory (default runs/METHOD-seedSEED)")
@@ -85,12 +78,32 @@ class TrainConfig:
     ensemble_size: int = _f(3, "K: Ensemble DAgger members / MoE heads")
     tau: float = _f(0.3, "Ensemble DAgger/MoE: max ‖novice − expert‖ (normalised actions)")
     chi: float = _f(0.1, "Ensemble DAgger/MoE: max ensemble/head spread (normalised actions)")
-    lookahead: int = _f(5, "PPL/SC-PPL takeover: H, control steps the novice is predicted ahead")
+    pref_objective: str = _f(
+        "reference",
+        "PPL/SC-PPL preference objective: study | reference | dpo | ipo | slic",
+        choices=tuple(objectives.OBJECTIVES),
+    )
+    pref_bias: float = _f(0.5, "PPL/SC-PPL: bias b of the reference objective (b · log π(a⁻))")
+    pairs: Literal["study", "reference"] = _f(
+        "reference", "PPL/SC-PPL pairs: study (s̃_i, a⁺ ≻ a_n) | reference (s̃_k, a⁺ ≻ s̃_k+1, a_n)"
+    )
+    bc_weight: float = _f(1.0, "PPL/SC-PPL weight of L_BC (0: preference loss only)")
+    pair_ablation: Literal["none", "random-pos", "random-neg"] = _f(
+        "none", "PPL/SC-PPL ablation: replace a⁺ or a⁻ by a uniform random action"
+    )
+    takeover: Literal["lookahead", "reference"] = _f(
+        "reference",
+        "PPL/SC-PPL takeover: lookahead (predict every step, latch) | reference (decide every "
+        "--decide-every steps from a --predict-steps prediction, hold it)",
+    )
+    lookahead: int = _f(5, "PPL/SC-PPL lookahead takeover: H, control steps predicted ahead")
+    latch_steps: int = _f(5, "PPL/SC-PPL lookahead takeover: steps a takeover lasts")
+    predict_steps: int = _f(20, "PPL/SC-PPL reference takeover: control steps predicted ahead")
+    decide_every: int = _f(10, "PPL/SC-PPL reference takeover: steps between decisions")
     max_tilt_deg: float = _f(30.0, "PPL/SC-PPL takeover: predicted |roll| or |pitch| limit (deg)")
     corridor_m: float = _f(1.5, "PPL/SC-PPL takeover: predicted cross-track error limit (m)")
-    latch_steps: int = _f(5, "PPL/SC-PPL takeover: steps a takeover lasts before re-checking")
-    min_progress_m: float = _f(
-        0.05, "PPL/SC-PPL takeover: least predicted progress along the path in H steps (m)"
+    min_progress_mps: float = _f(
+        0.1, "PPL/SC-PPL takeover: least mean progress along the path over a prediction (m/s)"
     )
     train_terrain_seeds: tuple[int, ...] = _f(tuple(range(8)), "terrain seeds of training routes")
     train_route_seeds: tuple[int, ...] = _f((0, 1, 2, 3), "route seeds of training routes")
@@ -106,8 +119,15 @@ class TrainConfig:
     expert_entry_point: str = _f("scppl.expert:Expert", "MODULE:CALLABLE(env.unwrapped) → expert")
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise ConfigError(f"method must be one of {METHODS}, got {self.method!r}")
+        if self.method not in registry.REGISTRY:
+            raise ConfigError(
+                f"method must be one of {registry.method_names()}, got {self.method!r}"
+            )
+        if self.pref_objective not in objectives.OBJECTIVES:
+            raise ConfigError(
+                f"pref_objective must be one of {sorted(objectives.OBJECTIVES)}, "
+                f"got {self.pref_objective!r}"
+            )
         for name in (
             "steps",
             "L",
@@ -119,6 +139,10 @@ class TrainConfig:
             "ensemble_size",
             "num_threads",
             "inference_threads",
+            "lookahead",
+            "latch_steps",
+            "predict_steps",
+            "decide_every",
         ):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -160,6 +184,8 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
             "help": f"{f.metadata['help']} (default: {default})",
         }
         hint, args = hints[f.name], typing.get_args(hints[f.name])
+        if "choices" in f.metadata:
+            kw["choices"] = f.metadata["choices"]
         if hint is bool:
             kw["action"] = argparse.BooleanOptionalAction
         elif typing.get_origin(hint) is Literal:
@@ -197,39 +223,8 @@ def resolve(entry_point: str) -> Callable[..., Any]:
 
 
 def make_algorithm(config: TrainConfig, rng: np.random.Generator) -> Algorithm:
-    """The learner named by ``config.method`` (configs stay out of the algorithm classes)."""
-    common = dict(
-        policy_config=PolicyConfig(lidar_encoder=config.lidar_encoder),
-        capacity=config.steps,
-        batch_size=config.batch_size,
-        grad_steps=config.grad_steps,
-        lr=config.lr,
-        rng=rng,
-        device=torch.device(config.device),
-    )
-    gated = dict(tau=config.tau, chi=config.chi)
-    if config.method == "bc":
-        return BehaviorCloning(**common)
-    if config.method == "ensemble-dagger":
-        return EnsembleDAgger(members=config.ensemble_size, **gated, **common)
-    if config.method == "moe":
-        return MixtureOfExperts(heads=config.ensemble_size, **gated, **common)
-    takeover = TakeoverConfig(
-        lookahead=config.lookahead,
-        max_tilt_deg=config.max_tilt_deg,
-        corridor_m=config.corridor_m,
-        latch_steps=config.latch_steps,
-        min_progress_m=config.min_progress_m,
-    )
-    strategy = "broadcast" if config.method == "ppl" else "state_corrected"
-    return PredictivePreferenceLearning(
-        label_strategy=strategy,
-        horizon=config.L,
-        beta=config.beta,
-        takeover=takeover,
-        pref_weight=config.pref_weight,
-        **common,
-    )
+    """The learner named by ``config.method``, built by its registry entry."""
+    return registry.build(config, rng)
 
 
 class Trainer:

@@ -139,9 +139,7 @@ class PredictiveMonitor:
             return cls()
         import json
 
-        cfg = json.loads(path.read_text())
-        names = ("lookahead", "max_tilt_deg", "corridor_m", "latch_steps", "min_progress_m")
-        return cls(TakeoverConfig(**{k: cfg[k] for k in names if k in cfg}))
+        return cls(TakeoverConfig.from_mapping(json.loads(path.read_text())))
 
     def check(
         self, env: Any, action: np.ndarray, expert: Any, policy: Any

@@ -1,4 +1,6 @@
-"""The five learners of the study behind one interface (:class:`~scppl.algorithms.base.Algorithm`).
+"""The learners behind one interface (:class:`~scppl.algorithms.base.Algorithm`) and one
+registry (:mod:`scppl.algorithms.registry`); preference objectives in
+:mod:`scppl.algorithms.objectives`.
 
 - ``bc``: :class:`BehaviorCloning` — the expert always drives;
 - ``ensemble-dagger``: :class:`EnsembleDAgger` — the novice drives iff within τ and χ;
@@ -7,21 +9,44 @@
 - ``sc-ppl``: :class:`PredictivePreferenceLearning` (``state_corrected``) — likewise.
 """
 
-from scppl.algorithms.base import Algorithm, Decision, StepContext, Stopwatch
-from scppl.algorithms.bc import BehaviorCloning
-from scppl.algorithms.ensemble_dagger import EnsembleDAgger
-from scppl.algorithms.intervention import PredictiveTakeover, TakeoverConfig
-from scppl.algorithms.moe import MixtureOfExperts
-from scppl.algorithms.ppl import PredictivePreferenceLearning
+from __future__ import annotations
 
-METHODS: tuple[str, ...] = ("bc", "ensemble-dagger", "moe", "ppl", "sc-ppl")
-"""Method names accepted by :mod:`scppl.train`."""
+import importlib
+from typing import Any
+
+from scppl.algorithms.registry import REGISTRY, MethodSpec, method_names, register
+
+METHODS: tuple[str, ...] = method_names()
+"""Method names accepted by :mod:`scppl.train` (the registry's, at import time)."""
+
+# Loaded on first use (PEP 562), so importing the registry does not import torch.
+_LAZY = {
+    "Algorithm": "base",
+    "Decision": "base",
+    "StepContext": "base",
+    "Stopwatch": "base",
+    "BehaviorCloning": "bc",
+    "EnsembleDAgger": "ensemble_dagger",
+    "PredictiveTakeover": "intervention",
+    "TakeoverConfig": "intervention",
+    "MixtureOfExperts": "moe",
+    "PredictivePreferenceLearning": "ppl",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(f"scppl.algorithms.{_LAZY[name]}"), name)
+    raise AttributeError(f"module 'scppl.algorithms' has no attribute {name!r}")
+
 
 __all__ = [
     "METHODS",
     "Algorithm",
     "BehaviorCloning",
     "Decision",
+    "MethodSpec",
+    "REGISTRY",
     "EnsembleDAgger",
     "MixtureOfExperts",
     "PredictivePreferenceLearning",
@@ -29,4 +54,6 @@ __all__ = [
     "StepContext",
     "Stopwatch",
     "TakeoverConfig",
+    "method_names",
+    "register",
 ]

@@ -1,65 +1,106 @@
-"""The predictive takeover rule shared by PPL and SC-PPL (DESIGN.md §7).
+"""The predictive takeover rules shared by PPL and SC-PPL (DESIGN.md §7).
 
-At every step the novice is in control, its policy is rolled forward closed-loop for
-``lookahead`` control steps in the physics engine (``snapshot`` → ``step`` … → ``restore``,
-world unchanged afterwards). The expert takes over if any predicted step shows
+The novice's policy is rolled forward closed-loop in the physics engine (``snapshot`` →
+``step`` … → ``restore``, world unchanged afterwards). The expert takes over if any predicted
+step shows
 
 - tilt: ``max(|roll|, |pitch|) > max_tilt_deg``;
 - drift: ``expert.cross_track_error(position) > corridor_m`` (3-D distance to the expert's
   reference path);
 - ``info["event"] == "rollover"`` or ``"stuck"`` (the env's own detectors);
-- stall (entrapment the env cannot see): after all H steps the novice has advanced less than
-  ``min_progress_m`` along the expert's path (:func:`path_progress`). The env's ``stuck``
-  detector needs commanded motion, so without this a novice that commands v ≈ 0 (as an
-  untrained one does) would sit still until the episode times out, never corrected.
+- stall (entrapment the env cannot see): over the whole prediction the novice advances less
+  than ``min_progress_mps`` × its duration along the expert's path (:func:`path_progress`).
+  The env's ``stuck`` detector needs commanded motion, so without this a novice that commands
+  v ≈ 0 (as an untrained one does) would sit still until the episode times out, never
+  corrected.
 
-A takeover is latched for ``latch_steps`` control steps (the triggering one included), after
-which the rule is checked again at every step. A predicted ``success`` or ``timeout`` ends
-the roll-out without a violation.
+Two cadences (``TakeoverConfig.rule``):
+
+- ``lookahead`` (this project's first reading): predict ``lookahead`` steps at every step the
+  novice drives; a takeover is latched for ``latch_steps`` steps (the triggering one
+  included), after which the rule is checked again at every step.
+- ``reference`` (the PPL code): predict ``predict_steps`` steps, but decide only at episode
+  steps 0, ``decide_every``, 2·``decide_every``, … and hold that decision — expert or novice
+  — until the next decision point.
+
+A predicted ``success`` or ``timeout`` ends the roll-out without a violation.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields
+from typing import Any, Literal
 
 import numpy as np
 
 from scppl.algorithms.base import ExpertLike, Sim
+from scppl.metrics import CONTROL_DT
 from scppl.types import RobotState
 
 REASONS: tuple[str, ...] = ("tilt", "corridor", "rollover", "stuck", "stall", "latched")
 """Possible takeover reasons (``latched``: still inside the latch window)."""
 
 
+TakeoverRule = Literal["lookahead", "reference"]
+"""When the rule predicts and how long a decision lasts (see the module docstring)."""
+
+
 @dataclass(frozen=True)
 class TakeoverConfig:
-    """Thresholds of the predictive takeover rule.
+    """Thresholds and cadence of the predictive takeover rule.
 
     Attributes:
-        lookahead: H, control steps the novice is rolled forward (0.5 s at 10 Hz).
+        rule: ``lookahead`` (predict every step, latch takeovers) or ``reference`` (decide
+            every ``decide_every`` steps from a ``predict_steps`` prediction, hold it).
+        lookahead: ``lookahead`` rule: H, control steps the novice is rolled forward.
+        latch_steps: ``lookahead`` rule: steps a takeover lasts before re-checking (≥ 1).
+        predict_steps: ``reference`` rule: control steps the novice is rolled forward.
+        decide_every: ``reference`` rule: control steps between decisions (≥ 1).
         max_tilt_deg: safety limit on |roll| and |pitch| at any predicted step (degrees).
         corridor_m: half-width of the corridor around ``expert.path`` (metres, 3-D distance).
-        latch_steps: control steps a takeover lasts before the rule is re-checked (≥ 1).
-        min_progress_m: least progress along ``expert.path`` over the H predicted steps
-            (metres; 0.05 m in 0.5 s = 0.1 m/s); ≤ 0 disables the stall check.
-        reuse_forecast: slide the last verified forecast by one step while the novice keeps
-            driving with the same weights, instead of re-predicting all H steps (identical
-            decisions, see :class:`PredictiveTakeover`).
+        min_progress_mps: least mean progress speed along ``expert.path`` over a prediction
+            (m/s; 0.1 m/s is 0.05 m in 5 steps, 0.2 m in 20); ≤ 0 disables the stall check.
+        reuse_forecast: ``lookahead`` rule: slide the last verified forecast by one step
+            while the novice keeps driving with the same weights, instead of re-predicting
+            all H steps (identical decisions, see :class:`PredictiveTakeover`).
     """
 
+    rule: TakeoverRule = "lookahead"
     lookahead: int = 5
+    latch_steps: int = 5
+    predict_steps: int = 20
+    decide_every: int = 10
     max_tilt_deg: float = 30.0
     corridor_m: float = 1.5
-    latch_steps: int = 5
-    min_progress_m: float = 0.05
+    min_progress_mps: float = 0.1
     reuse_forecast: bool = True
 
     def __post_init__(self) -> None:
-        if self.lookahead < 1 or self.latch_steps < 1:
-            raise ValueError("lookahead and latch_steps must be >= 1")
+        if self.rule not in ("lookahead", "reference"):
+            raise ValueError(f"takeover rule must be 'lookahead' or 'reference', got {self.rule!r}")
+        for name in ("lookahead", "latch_steps", "predict_steps", "decide_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+
+    @property
+    def horizon(self) -> int:
+        """Control steps one prediction covers under the chosen rule."""
+        return self.lookahead if self.rule == "lookahead" else self.predict_steps
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> TakeoverConfig:
+        """The fields of ``values`` (e.g. a run's ``config.json``) that name a field here;
+        ``takeover`` is read as ``rule``."""
+        names = {f.name for f in fields(cls)}
+        kw = {k: values[k] for k in names if k in values}
+        if "takeover" in values:
+            kw["rule"] = values["takeover"]
+        if "min_progress_m" in values and "min_progress_mps" not in values:  # older runs
+            steps = kw.get("lookahead", cls.lookahead)
+            kw["min_progress_mps"] = values["min_progress_m"] / (steps * CONTROL_DT)
+        return cls(**kw)
 
 
 def violation(state: RobotState, event: str, expert: ExpertLike, cfg: TakeoverConfig) -> str:
@@ -117,14 +158,17 @@ class PredictiveTakeover:
     def __init__(self, config: TakeoverConfig) -> None:
         self.config = config
         self.latch_left = 0
+        """Steps the expert still holds control without a new prediction."""
+        self.hold_left = 0
+        """``reference`` rule: steps the novice still drives without a new prediction."""
         self.forecast: Forecast | None = None
         self.rollouts = {"full": 0, "slid": 0}
         self.last_positions: list[np.ndarray] = []
         """Positions of the last roll-out checked, s_t first (for recordings)."""
 
     def reset(self) -> None:
-        """Clear the latch and the forecast (episode start)."""
-        self.latch_left = 0
+        """Clear the latch, the hold and the forecast (episode start)."""
+        self.latch_left = self.hold_left = 0
         self.forecast = None
 
     def predict_failure(
@@ -135,7 +179,8 @@ class PredictiveTakeover:
         policy: Callable[[dict], np.ndarray],
         version: int | None = None,
     ) -> str:
-        """Roll the novice forward H steps closed-loop; the first violation's reason or ``""``."""
+        """Roll the novice forward ``config.horizon`` steps closed-loop; the first violation's
+        reason or ``""``."""
         cfg = self.config
         self.forecast, positions = None, [np.array(sim.state().position, np.float64)]
         self.last_positions = positions
@@ -143,14 +188,14 @@ class PredictiveTakeover:
         snap = sim.snapshot()
         try:
             action = first_action
-            for h in range(cfg.lookahead):
+            for h in range(cfg.horizon):
                 obs, _, terminated, truncated, info = sim.step(action)
                 state = sim.state()
                 positions.append(np.array(state.position, np.float64))
                 reason = violation(state, str(info.get("event", "")), expert, cfg)
                 if reason or terminated or truncated:
                     return reason
-                if h + 1 < cfg.lookahead:
+                if h + 1 < cfg.horizon:
                     action = policy(obs)
             tail = sim.snapshot()
         finally:
@@ -181,9 +226,10 @@ class PredictiveTakeover:
         """Stall check over the whole window; keeps the forecast if the novice may drive."""
         cfg = self.config
         start, end = forecast.positions[0], forecast.positions[-1]
-        if cfg.min_progress_m > 0 and path_progress(expert.path, start, end) < cfg.min_progress_m:
+        floor = cfg.min_progress_mps * (len(forecast.positions) - 1) * CONTROL_DT
+        if cfg.min_progress_mps > 0 and path_progress(expert.path, start, end) < floor:
             return "stall"
-        if cfg.reuse_forecast:
+        if cfg.reuse_forecast and cfg.rule == "lookahead":
             self.forecast = forecast
         return ""
 
@@ -213,6 +259,15 @@ class PredictiveTakeover:
             self.latch_left -= 1
             self.forecast, self.last_positions = None, []
             return "latched"
+        if self.hold_left > 0:
+            self.hold_left -= 1
+            self.last_positions = []
+            return ""
+        if self.config.rule == "reference":
+            reason = self.predict_failure(sim, expert, first_action, policy)
+            hold = self.config.decide_every - 1
+            self.latch_left, self.hold_left = (hold, 0) if reason else (0, hold)
+            return reason
         if self._can_slide(sim, version):
             reason = self._slide(sim, expert, policy)
         else:

@@ -1,0 +1,204 @@
+"""``scppl reproduce --study ablation``: one factor at a time around the chosen configuration.
+
+Every row trains on the training routes and is scored on the **validation** routes
+(:func:`scppl.heldout.validation_routes`); the held-out routes are never read here, so the
+choices this study supports can be evaluated on them once, afterwards. The centre is the
+training defaults of :class:`scppl.train.TrainConfig`; each other row changes one thing.
+
+Rows run seed-major in :data:`ROWS` order (every row's seed 0 first, takeover rows early),
+so an interrupted study has already measured one seed of the most telling rows.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from scppl import figures, metrics
+
+CENTER_SEEDS = 3
+"""Seeds of the chosen configuration (SC-PPL's centre row)."""
+ROW_SEEDS = 2
+"""Seeds of every other row."""
+
+
+@dataclass(frozen=True)
+class AblationRow:
+    """One row: a method and the config fields it changes from the centre.
+
+    Attributes:
+        key: short id, part of the run directory's name.
+        method: registry name.
+        factor: what the row varies (``centre``, ``takeover``, ``objective``, …).
+        description: the table's wording.
+        overrides: ``(TrainConfig field, value)`` pairs.
+        seeds: training seeds 0…seeds−1 (capped by the study's ``--seeds``).
+        label_matched: BC on as many expert steps as the SC-PPL centre's D_h at the same
+            seed, with the centre's gradient-step count.
+    """
+
+    key: str
+    method: str
+    factor: str
+    description: str
+    overrides: tuple[tuple[str, Any], ...] = ()
+    seeds: int = ROW_SEEDS
+    label_matched: bool = False
+
+
+_LOOKAHEAD = (("takeover", "lookahead"),)
+
+ROWS: tuple[AblationRow, ...] = (
+    AblationRow("centre", "sc-ppl", "centre", "chosen configuration", seeds=CENTER_SEEDS),
+    AblationRow("centre", "bc", "centre", "BC, 20K expert steps"),
+    AblationRow("centre", "ppl", "centre", "chosen configuration"),
+    AblationRow(
+        "study-cfg",
+        "sc-ppl",
+        "reading",
+        "the study's reading (study objective, study pairs, lookahead rule, latch 5)",
+        (("pref_objective", "study"), ("pairs", "study"), *_LOOKAHEAD, ("latch_steps", 5)),
+    ),
+    *(
+        AblationRow(
+            f"latch{n}",
+            "sc-ppl",
+            "takeover",
+            f"lookahead rule (H = 5), latch {n}",
+            (*_LOOKAHEAD, ("latch_steps", n)),
+        )
+        for n in (5, 10, 20)
+    ),
+    AblationRow(
+        "latch5-nostall",
+        "sc-ppl",
+        "takeover",
+        "lookahead rule, latch 5, no stall trigger",
+        (*_LOOKAHEAD, ("latch_steps", 5), ("min_progress_mps", 0.0)),
+    ),
+    AblationRow(
+        "matched",
+        "bc",
+        "labels",
+        "BC on as many expert labels as SC-PPL's D_h",
+        (),
+        label_matched=True,
+    ),
+    AblationRow("study-pairs", "sc-ppl", "pairs", "study pairs (one state)", (("pairs", "study"),)),
+    *(
+        AblationRow(f"obj-{o}", m, "objective", f"{o} objective", (("pref_objective", o),))
+        for m in ("sc-ppl", "ppl")
+        for o in ("study", "dpo", "ipo", "slic")
+    ),
+    AblationRow("bc-only", "sc-ppl", "loss", "BC loss only (λ = 0)", (("pref_weight", 0.0),)),
+    AblationRow("pref-only", "sc-ppl", "loss", "preference loss only", (("bc_weight", 0.0),)),
+    AblationRow("rand-pos", "sc-ppl", "labels", "random a⁺", (("pair_ablation", "random-pos"),)),
+    AblationRow("rand-neg", "sc-ppl", "labels", "random a⁻", (("pair_ablation", "random-neg"),)),
+    *(
+        AblationRow(f"beta{b:g}", "sc-ppl", "beta", f"β = {b:g}", (("beta", b),))
+        for b in (1.0, 10.0)
+    ),
+    *(
+        AblationRow(
+            "budget5x",
+            m,
+            "budget",
+            "5× gradient samples (update every 10 steps)",
+            (("update_every", 10),),
+        )
+        for m in ("sc-ppl", "bc")
+    ),
+)
+"""The study's rows, in run order within each seed."""
+
+
+def row_label(row: AblationRow) -> str:
+    """``sc-ppl/latch10``-style name of a row."""
+    return f"{row.method}/{row.key}"
+
+
+def matched_overrides(
+    dh_size: int, centre_steps: int, update_every: int
+) -> tuple[tuple[str, Any], ...]:
+    """BC's ``steps`` = the SC-PPL centre's D_h size, at the centre's gradient-step count."""
+    steps = max(int(dh_size), 1)
+    every = max(1, round(update_every * steps / centre_steps))
+    return (("steps", steps), ("update_every", every))
+
+
+COLUMNS = {
+    "success": "Success",
+    "route_completion": "Route completion",
+    "expert_data_percentage": "Expert data (%)",
+    "dh_labels": "D_h labels",
+    "pref_acc": "Pref. accuracy",
+    "v_jitter": "V-jitter (m/s²)",
+}
+"""What the ablation table shows per row (mean ± std over seeds)."""
+
+
+def per_seed_extras(summary: Mapping[str, Any]) -> dict[str, float]:
+    """Row values a run's ``summary.json`` holds (NaN where the method has none)."""
+    sizes = summary.get("buffer_sizes") or {}
+    losses = summary.get("final_losses") or {}
+    dh = sizes.get("D_h", summary.get("total_steps") if summary.get("method") == "bc" else None)
+    return {
+        "dh_labels": float(dh) if dh is not None else np.nan,
+        "pref_acc": float(losses.get("pref_acc", np.nan)),
+    }
+
+
+def table_rows(done: Mapping[AblationRow, Sequence[Mapping[str, Any]]]) -> list[dict[str, Any]]:
+    """One entry per row with results: label, factor, seeds and (mean, std) per column."""
+    rows = []
+    for row in ROWS:
+        per_seed = list(done.get(row, ()))
+        if not per_seed:
+            continue
+        agg = metrics.aggregate(per_seed)
+        rows.append(
+            {
+                "row": row_label(row),
+                "method": row.method,
+                "factor": row.factor,
+                "description": row.description,
+                "seeds": len(per_seed),
+                "success_per_seed": [float(r.get("success", np.nan)) for r in per_seed],
+                **{k: agg.get(k, (np.nan, np.nan)) for k in COLUMNS},
+            }
+        )
+    return rows
+
+
+def write_outputs(out: Path, rows: list[dict[str, Any]], routes: int) -> None:
+    """``ablation.md``, ``ablation.csv`` and ``fig_ablation.png``."""
+    head = ["Row", "Factor", "Description", "Seeds", *COLUMNS.values()]
+    lines = [
+        f"**Ablation — validation success on {routes} routes (mean ± std over seeds)**",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "|".join("---" for _ in head) + "|",
+    ]
+    for r in rows:
+        cells = [r["row"], r["factor"], r["description"], str(r["seeds"])]
+        cells += [metrics.format_mean_std(*r[k], 2 if k != "dh_labels" else 0) for k in COLUMNS]
+        lines.append("| " + " | ".join(cells) + " |")
+    (out / "ablation.md").write_text("\n".join(lines) + "\n")
+    with open(out / "ablation.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(
+            ["row", "factor", "description", "seeds"]
+            + [f"{k}_{s}" for k in COLUMNS for s in ("mean", "std")]
+        )
+        for r in rows:
+            vals = [v for k in COLUMNS for v in r[k]]
+            w.writerow(
+                [r["row"], r["factor"], r["description"], r["seeds"]]
+                + ["" if np.isnan(v) else v for v in vals]
+            )
+    figures.ablation_bars(rows, out / "fig_ablation.png")
