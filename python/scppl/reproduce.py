@@ -104,6 +104,8 @@ class Setting:
     max_steps: int | None = None
     record: bool = True
     expert_row: bool = True
+    rows: Sequence[str] | None = None
+    """Ablation only: run just these rows (``sc-ppl/latch10``; default all)."""
 
 
 TrainFn = Callable[[Any, bool], dict]
@@ -437,7 +439,9 @@ def ablation_specs(setting: Setting) -> list[tuple[RunSpec, ablation.AblationRow
         )
         for seed in range(setting.seeds)
         for row in ablation.ROWS
-        if seed < min(row.seeds, setting.seeds) and row.method in setting.methods
+        if seed < min(row.seeds, setting.seeds)
+        and row.method in setting.methods
+        and (setting.rows is None or ablation.row_label(row) in setting.rows)
     ]
 
 
@@ -708,6 +712,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-steps", type=int, default=None, help="episode step limit")
     parser.add_argument("--no-record", action="store_true", help="skip the rerun recordings")
     parser.add_argument("--no-expert", action="store_true", help="skip the expert reference row")
+    parser.add_argument(
+        "--rows",
+        nargs="+",
+        default=None,
+        choices=[ablation.row_label(r) for r in ablation.ROWS],
+        metavar="METHOD/ROW",
+        help="ablation: run only these rows, e.g. sc-ppl/latch10 (default: all)",
+    )
 
 
 def setting_from_args(ns: argparse.Namespace) -> Setting:
@@ -728,4 +740,5 @@ def setting_from_args(ns: argparse.Namespace) -> Setting:
         max_steps=ns.max_steps,
         record=not ns.no_record,
         expert_row=not ns.no_expert,
+        rows=ns.rows,
     )

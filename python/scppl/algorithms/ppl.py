@@ -128,7 +128,7 @@ class PredictivePreferenceLearning(Algorithm):
         with ctx.timer("inference"):
             a_n = self._novice(ctx.obs)
         if self.prev_novice is not None:
-            dv, dw = np.abs(np.asarray(a_n, np.float64) - self.prev_novice)
+            dv, dw = (float(x) for x in np.abs(np.asarray(a_n, np.float64) - self.prev_novice))
             for acc in self.jitter.values():
                 acc[0], acc[1], acc[2] = acc[0] + dv, acc[1] + dw, acc[2] + 1
         self.prev_novice = np.asarray(a_n, np.float64)
