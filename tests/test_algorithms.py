@@ -357,3 +357,73 @@ def test_reusing_the_forecast_changes_no_decision(real: bool, tmp_path) -> None:
         )
     for a, b in zip(fast.algo.policy.parameters(), slow.algo.policy.parameters(), strict=True):
         assert torch.equal(a, b)
+
+
+# -- the reference takeover cadence -------------------------------------------------------------
+
+
+def test_reference_rule_decides_every_k_steps_and_holds_the_decision() -> None:
+    env = FakeTerrainNavEnv()
+    env.reset(seed=0)
+    cfg = TakeoverConfig(rule="reference", predict_steps=20, decide_every=10)
+    rule = PredictiveTakeover(cfg)
+    outcomes = iter(["", "stall", "", "corridor"])
+    calls: list[int] = []
+
+    def scripted(*args, **kwargs) -> str:
+        calls.append(step)
+        return next(outcomes)
+
+    rule.predict_failure = scripted
+    still = np.zeros(2, np.float32)
+    reasons = []
+    for step in range(40):
+        reasons.append(rule.decide(env, FakeExpert(env), still, lambda obs: still))
+    assert calls == [0, 10, 20, 30]  # predictions only at multiples of decide_every
+    assert reasons[:10] == [""] * 10  # a novice decision is held too
+    assert reasons[10:20] == ["stall"] + ["latched"] * 9
+    assert reasons[20:30] == [""] * 10
+    assert reasons[30:40] == ["corridor"] + ["latched"] * 9
+    rule.reset()
+    assert rule.latch_left == rule.hold_left == 0
+
+
+class _FailsAtCall:
+    """Expert stub: the ``n``-th cross-track query (the n-th predicted step) is off the path."""
+
+    path = np.array([[x, 0.0, 0.0] for x in range(-50, 51)], np.float64)
+
+    def __init__(self, n: int) -> None:
+        self.n, self.calls = n, 0
+
+    def cross_track_error(self, xyz: np.ndarray) -> float:
+        self.calls += 1
+        return 10.0 if self.calls == self.n else 0.0
+
+
+@pytest.mark.parametrize(("predict_steps", "fires"), [(20, True), (15, True), (14, False)])
+def test_reference_rule_sees_a_failure_at_step_15_of_20(predict_steps: int, fires: bool) -> None:
+    env = FakeTerrainNavEnv()
+    env.reset(seed=0)
+    cfg = TakeoverConfig(
+        rule="reference", predict_steps=predict_steps, decide_every=10, min_progress_mps=0.0
+    )
+    rule = PredictiveTakeover(cfg)
+    slow = np.array([0.3, 0.0], np.float32)
+    reason = rule.decide(env, _FailsAtCall(15), slow, lambda obs: slow)
+    assert reason == ("corridor" if fires else "")
+    assert env.state().step == 0  # the world is where it was
+
+
+def test_stall_floor_scales_with_the_prediction_length() -> None:
+    env = FakeTerrainNavEnv()
+    env.reset(seed=0)
+    expert = FakeExpert(env)
+    crawl = np.array([0.06, 0.0], np.float32)  # ≈ 0.05 m/s, under the 0.1 m/s floor
+    for rule in ("lookahead", "reference"):
+        cfg = TakeoverConfig(rule=rule, lookahead=5, predict_steps=20, min_progress_mps=0.1)
+        assert PredictiveTakeover(cfg).predict_failure(env, expert, crawl, lambda o: crawl) == (
+            "stall"
+        )
+        cfg = dataclasses.replace(cfg, min_progress_mps=0.01)
+        assert PredictiveTakeover(cfg).predict_failure(env, expert, crawl, lambda o: crawl) == ""

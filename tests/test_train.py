@@ -94,12 +94,23 @@ def _assert_same_run(a: Path, b: Path) -> None:
         assert sa.get(key) == sb.get(key), key
 
 
-@pytest.mark.parametrize("method", ["ppl", "moe"])
-def test_killed_run_resumed_equals_straight_run(method: str, tmp_path: Path, monkeypatch) -> None:
-    straight = train(cfg(tmp_path, "straight", method=method, steps=300))
+@pytest.mark.parametrize(
+    ("method", "extra"),
+    [
+        ("ppl", {}),
+        ("moe", {}),
+        # a frozen reference policy, and a reference-cadence decision held across the crash
+        ("sc-ppl", {"pref_objective": "dpo", "decide_every": 7}),
+        ("sc-ppl", {"takeover": "lookahead", "pairs": "study", "pref_objective": "ipo"}),
+    ],
+)
+def test_killed_run_resumed_equals_straight_run(
+    method: str, extra: dict, tmp_path: Path, monkeypatch
+) -> None:
+    straight = train(cfg(tmp_path, "straight", method=method, steps=300, **extra))
     assert straight["completed"]
     # Crash (as a SIGKILL would) at step 250: only the step-200 checkpoint survives.
-    broken = cfg(tmp_path, "resumed", method=method, steps=300)
+    broken = cfg(tmp_path, "resumed", method=method, steps=300, **extra)
     real_train_step = Trainer.train_step
 
     def train_step(self):
@@ -235,6 +246,17 @@ def test_arguments_round_trip_to_config() -> None:
     assert c.train_terrain_seeds == (4, 5) and ns.resume
     assert config_from_args(parser.parse_args([])) == TrainConfig()
     assert parser.parse_args(["--pref-horizon", "4"]).L == 4
+    c = config_from_args(
+        parser.parse_args(
+            ["--pref-objective", "dpo", "--pairs", "study", "--takeover", "lookahead"]
+            + ["--predict-steps", "12", "--decide-every", "4", "--pref-bias", "0.25"]
+        )
+    )
+    assert (c.pref_objective, c.pairs, c.takeover) == ("dpo", "study", "lookahead")
+    assert (c.predict_steps, c.decide_every, c.pref_bias) == (12, 4, 0.25)
+    for bad in (["--pref-objective", "kto"], ["--pairs", "both"], ["--takeover", "never"]):
+        with pytest.raises(SystemExit):
+            parser.parse_args(bad)
     with pytest.raises(SystemExit):
         parser.parse_args(["--method", "dqn"])
 

@@ -129,11 +129,13 @@ def training_terrain_seeds(config: Any) -> set[int]:
 
 
 def check_disjoint(train_seeds: Iterable[int], eval_seeds: Iterable[int] | None = None) -> None:
-    """Raise ``ValueError`` if any training terrain seed is also an evaluation seed."""
+    """Raise ``ValueError`` if any training terrain seed is also an evaluation seed
+    (``eval_seeds``, default the held-out set)."""
     held = set(HELDOUT_TERRAIN_SEEDS if eval_seeds is None else eval_seeds)
     overlap = sorted(set(train_seeds) & held)
     if overlap:
-        raise ValueError(f"training terrain seeds overlap the held-out set: {overlap}")
+        which = "validation" if held <= set(VALIDATION_TERRAIN_SEEDS) else "held-out"
+        raise ValueError(f"training terrain seeds overlap the {which} set: {overlap}")
 
 
 def check_training_config(config: Any, eval_seeds: Iterable[int] | None = None) -> None:

@@ -1,0 +1,106 @@
+"""The validation split and ``scppl reproduce --study ablation`` (with stand-in training)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from scppl import ablation, heldout, reproduce
+from test_cli import FakeTrainer, fake_build, fake_policies  # noqa: F401 - fixture
+from test_evaluate import FakeBackend
+
+
+def test_three_disjoint_seed_sets() -> None:
+    train = set(heldout.TRAINING_TERRAIN_SEEDS)
+    val = set(heldout.VALIDATION_TERRAIN_SEEDS)
+    held = set(heldout.HELDOUT_TERRAIN_SEEDS)
+    assert not train & val and not train & held and not val & held
+    routes = heldout.validation_routes()
+    assert len(routes) == 20 and {r.terrain_seed for r in routes} == set(range(2000, 2010))
+    assert not any(heldout.is_heldout(r) for r in routes)
+
+
+def test_training_configs_never_name_validation_or_heldout_seeds(tmp_path: Path) -> None:
+    train = pytest.importorskip("scppl.train")
+    with pytest.raises(ValueError, match="validation set: \\[2003\\]"):
+        heldout.check_training_config({"train_terrain_seeds": (1, 2003)})
+    setting = reproduce.Setting(study="ablation", seeds=3, routes=heldout.validation_routes())
+    specs = reproduce.run_specs(setting)
+    assert len(specs) >= len(ablation.ROWS)
+    for spec in specs:
+        config, _, _ = reproduce.build_config(spec, tmp_path)  # checks the split itself
+        assert isinstance(config, train.TrainConfig)
+        seeds = heldout.training_terrain_seeds(config)
+        assert seeds and seeds <= set(heldout.TRAINING_TERRAIN_SEEDS)
+        for name, value in spec.overrides:  # every override reached the config
+            assert getattr(config, name) == value, (spec.label, name)
+
+
+def test_ablation_is_chosen_on_validation_routes_only(tmp_path: Path) -> None:
+    ns = reproduce.argparse.Namespace(
+        quick=True,
+        study="ablation",
+        seeds=None,
+        steps=None,
+        out=tmp_path,
+        methods=["bc"],
+        routes=None,
+        workers=1,
+        max_steps=None,
+        no_record=True,
+        no_expert=True,
+        rows=None,
+    )
+    setting = reproduce.setting_from_args(ns)
+    assert setting.routes and all(
+        r.terrain_seed in heldout.VALIDATION_TERRAIN_SEEDS for r in setting.routes
+    )
+    held = reproduce.Setting(out=tmp_path, study="ablation", routes=heldout.heldout_routes()[:1])
+    with pytest.raises(ValueError, match="validation routes only"):
+        reproduce.reproduce(held, train_fn=FakeTrainer(), backend=FakeBackend(), build=fake_build)
+
+
+class _DhTrainer(FakeTrainer):
+    """Stand-in trainer that also reports a D_h size (what the label-matched row reads)."""
+
+    def __call__(self, config, resume):
+        summary = super().__call__(config, resume)
+        spec = config["spec"]
+        steps = dict(spec.overrides).get("steps", spec.steps)
+        summary["buffer_sizes"] = {"D_h": 17} if spec.method != "bc" else {"D_h": steps}
+        summary["final_losses"] = {"pref_acc": 0.75} if spec.method != "bc" else {}
+        (Path(config["out"]) / "summary.json").write_text(json.dumps(summary))
+        return summary
+
+
+def test_quick_ablation_writes_every_row_and_the_figure(tmp_path: Path, fake_policies) -> None:
+    routes = heldout.validation_routes()[:2]
+    setting = reproduce.Setting(
+        out=tmp_path / "abl",
+        seeds=1,
+        steps=50,
+        routes=routes,
+        workers=1,
+        max_steps=100,
+        study="ablation",
+    )
+    trainer = _DhTrainer()
+    result = reproduce.reproduce(setting, train_fn=trainer, backend=FakeBackend(), build=fake_build)
+    out = setting.out
+    for name in ("ablation.md", "ablation.csv", "fig_ablation.png", "results_ablation.json"):
+        assert (out / name).stat().st_size > 0, name
+    labels = [r["row"] for r in result["ablation"]]
+    assert labels == [ablation.row_label(r) for r in ablation.ROWS]  # every row, in order
+    table = (out / "ablation.md").read_text()
+    for label in labels:
+        assert f"| {label} |" in table
+    assert table.count("\n| ") == len(ablation.ROWS) + 1  # header + one line per row
+    # the label-matched BC trained on as many steps as the SC-PPL centre's D_h
+    matched = [c for c in trainer.calls if c.startswith("bc-s0-matched")]
+    assert len(matched) == 1
+    rows = {r["row"]: r for r in result["ablation"]}
+    assert rows["bc/matched"]["dh_labels"][0] == 17
+    assert rows["sc-ppl/centre"]["pref_acc"][0] == 0.75
+    assert not any(r.startswith("t10") for r in result["setting"]["routes"])  # no held-out route
