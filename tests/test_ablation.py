@@ -75,7 +75,8 @@ class _DhTrainer(FakeTrainer):
         return summary
 
 
-def test_quick_ablation_writes_every_row_and_the_figure(tmp_path: Path, fake_policies) -> None:
+@pytest.mark.usefixtures("fake_policies")
+def test_quick_ablation_writes_every_row_and_the_figure(tmp_path: Path) -> None:
     routes = heldout.validation_routes()[:2]
     setting = reproduce.Setting(
         out=tmp_path / "abl",

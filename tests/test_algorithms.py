@@ -369,15 +369,15 @@ def test_reference_rule_decides_every_k_steps_and_holds_the_decision() -> None:
     rule = PredictiveTakeover(cfg)
     outcomes = iter(["", "stall", "", "corridor"])
     calls: list[int] = []
+    reasons: list[str] = []
 
     def scripted(*args, **kwargs) -> str:
-        calls.append(step)
+        calls.append(len(reasons))  # the episode step being decided
         return next(outcomes)
 
     rule.predict_failure = scripted
     still = np.zeros(2, np.float32)
-    reasons = []
-    for step in range(40):
+    for _ in range(40):
         reasons.append(rule.decide(env, FakeExpert(env), still, lambda obs: still))
     assert calls == [0, 10, 20, 30]  # predictions only at multiples of decide_every
     assert reasons[:10] == [""] * 10  # a novice decision is held too
