@@ -1,6 +1,6 @@
 """A tiny pure-Python stand-in for ``scppl.TerrainNavEnv`` and ``scppl.expert.Expert``.
 
-Same API as the real pair (DESIGN.md §5–6), so learner tests run in seconds: a unicycle with
+Same API as the real pair (docs/architecture.md), so learner tests run in seconds: a unicycle with
 first-order velocity lag on an analytic gentle terrain, random camera/LiDAR arrays from a
 seeded sensor-noise RNG, ``snapshot``/``restore`` of everything ``step`` changes,
 ``predict``, and an expert steering at the current goalpoint with a ``path`` polyline.

@@ -290,7 +290,7 @@ def test_rust_vector_env_times_each_sub_environment_out_on_its_own_budget():
 
 
 # The one explained warning: both checkers recommend a normalised [-1, 1] action box. Ours
-# is (v m/s, omega rad/s) in [-2, 2]² in physical units by contract (DESIGN.md §3, §5);
+# is (v m/s, omega rad/s) in [-2, 2]² in physical units by contract (docs/architecture.md);
 # the policies normalise internally.
 UNNORMALISED_BOX = ".*symmetric and normalized"
 

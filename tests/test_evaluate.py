@@ -1,7 +1,7 @@
 """Evaluation pipeline: held-out split, episode loop, parallel evaluation, eval.json/CSV.
 
 Most tests drive a small kinematic stand-in of the environment contract
-(:class:`FakeEnv`, DESIGN.md §5) so the pipeline is checked whatever state the
+(:class:`FakeEnv`, docs/architecture.md) so the pipeline is checked whatever state the
 simulator is in; the ``real_env`` tests run the same code on ``scppl.TerrainNavEnv``
 once it exists.
 """

@@ -1,4 +1,4 @@
-"""Checkpoints as weights and plain data only (DESIGN.md §8): safetensors + JSON.
+"""Checkpoints as weights and plain data only (docs/architecture.md): safetensors + JSON.
 
 A checkpoint is a pair ``NAME.safetensors`` (named tensors) + ``NAME.json`` (plain data).
 Loading parses those two formats and nothing else, so it can never execute code from the

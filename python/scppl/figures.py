@@ -1,4 +1,4 @@
-"""Figures of the study (DESIGN.md §8) with matplotlib's Agg backend.
+"""Figures of the study (docs/architecture.md) with matplotlib's Agg backend.
 
 Every function takes plain per-method data and writes one PNG:
 

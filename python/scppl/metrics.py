@@ -1,4 +1,4 @@
-"""Evaluation metrics of DESIGN.md §8 as pure numpy functions.
+"""Evaluation metrics of docs/architecture.md as pure numpy functions.
 
 Every function takes plain arrays (SI units: metres, radians, m/s, rad/s) and
 returns plain floats, so the numbers in Table I / Table II can be checked by
@@ -13,7 +13,7 @@ from collections.abc import Iterable, Mapping, Sequence
 import numpy as np
 
 CONTROL_DT = 0.1
-"""Control period in seconds (10 Hz, DESIGN.md §3): the Δt of the jitter metrics."""
+"""Control period in seconds (10 Hz, docs/architecture.md): the Δt of the jitter metrics."""
 
 EPISODE_METRICS = (
     "success",

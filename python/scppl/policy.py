@@ -1,4 +1,4 @@
-"""The one multimodal policy architecture every learner uses (DESIGN.md §7).
+"""The one multimodal policy architecture every learner uses (docs/architecture.md).
 
 Per-modality encoders — a small CNN for the camera, a 1-D conv (or MLP) for the LiDAR, MLPs
 for the IMU and the goal — are concatenated, passed through an MLP trunk, and a tanh head

@@ -1,6 +1,6 @@
 """Observation and action preprocessing: the one place raw env data becomes network input.
 
-Raw observations (DESIGN.md §5) are dicts ``camera`` uint8 (3, 64, 64), ``lidar`` float32
+Raw observations (docs/architecture.md) are dicts ``camera`` uint8 (3, 64, 64), ``lidar`` float32
 (675,) in [0, 1], ``imu`` float32 (6,) = (ωx, ωy, ωz rad/s, ax, ay, az m/s²), ``goal``
 float32 (2,) = (distance m, heading rad). Buffers keep them raw (images stay uint8); this
 module turns a batch of them into float tensors:

@@ -1,6 +1,6 @@
 """Plain data shared across scppl: the robot's privileged state and a route.
 
-Frames (DESIGN.md §2): world ENU, z up; body x forward, y left, z up; SI units.
+Frames (docs/architecture.md): world ENU, z up; body x forward, y left, z up; SI units.
 """
 
 from __future__ import annotations

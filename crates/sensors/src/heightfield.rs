@@ -1,7 +1,7 @@
 //! The terrain grid every part of scppl shares: heights and surface classes on a
 //! regular grid, with bilinear height and normal queries.
 //!
-//! Conventions (DESIGN.md §2): `heights[row * cols + col]`, row ↔ world y,
+//! Conventions (docs/architecture.md): `heights[row * cols + col]`, row ↔ world y,
 //! col ↔ world x, origin at the grid centre, `cell_size` in metres, z up.
 //! Column `c` sits at `x = (c − (cols − 1)/2) · cell_size`, row `r` at
 //! `y = (r − (rows − 1)/2) · cell_size`.

@@ -3,7 +3,7 @@
 //!
 //! This crate knows nothing of rapier or Python: `terrain_sim` feeds it poses and
 //! physics readings, and it returns sensor values into caller-provided buffers.
-//! Frames follow DESIGN.md §2: world ENU z-up, body x forward / y left / z up,
+//! Frames follow docs/architecture.md: world ENU z-up, body x forward / y left / z up,
 //! poses map body → world, SI units.
 //!
 //! Everything sees the terrain as parry's triangulation of the [`Heightfield`]

@@ -1,7 +1,7 @@
 //! Physics hot-path benchmarks: one 0.1 s control step, and snapshot + restore.
 //!
 //! `cargo bench -p terrain_sim --bench sim` (pin to one core with `taskset -c 0` to match
-//! the DESIGN.md §9 "one core" targets: step ≤ 200 µs, snapshot + restore ≤ 20 µs).
+//! the "one core" speed targets of docs/benchmarks.md: step ≤ 200 µs, snapshot + restore ≤ 20 µs).
 //!
 //! Every benchmark runs twice: `wall/…` measures wall-clock time (criterion's default);
 //! `cpu/…` measures this thread's CPU time (`CLOCK_THREAD_CPUTIME_ID`), which stays honest

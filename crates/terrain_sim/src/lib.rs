@@ -2,7 +2,7 @@
 //! Jackal with skid-steer wheels, bit-exact snapshot/restore, and [`Sim`], the
 //! world plus its sensor rig.
 //!
-//! Frames follow DESIGN.md §2: world ENU with z up, body x forward / y left / z up.
+//! Frames follow docs/architecture.md: world ENU with z up, body x forward / y left / z up.
 
 pub mod collider;
 pub mod error;

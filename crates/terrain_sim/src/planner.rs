@@ -1,7 +1,7 @@
 //! Grid path planning for the expert: 8-connected A* over a cost grid.
 //!
 //! The grid is row-major, `costs[row * cols + col]`, row ↔ world y and col ↔ world x
-//! (DESIGN.md §2). A cell's cost is a dimensionless traversal weight ≥ 0 per metre;
+//! (docs/architecture.md). A cell's cost is a dimensionless traversal weight ≥ 0 per metre;
 //! `f32::INFINITY` (or any non-finite value) marks it untraversable. Moving between
 //! two neighbouring cells costs `step_length × (cost_a + cost_b) / 2`, with
 //! `step_length` 1 for an edge neighbour and √2 for a diagonal one (in cells; scale

@@ -1,5 +1,5 @@
 //! The Clearpath Jackal: geometry and mass from its public URDF, the `(v, ω)` → wheel
-//! speed map (DESIGN.md §3, eq. 2), action validation/clamping and the controller's
+//! speed map (docs/architecture.md), action validation/clamping and the controller's
 //! acceleration limiter.
 //!
 //! Body frame = the URDF's `base_link`: x forward, y left, z up, origin at the centre of

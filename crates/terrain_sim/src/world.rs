@@ -1,7 +1,7 @@
 //! [`World`]: the rapier3d scene of one Jackal on one terrain, advanced one 0.1 s control
 //! step at a time, and its [`WorldConfig`].
 //!
-//! Frames (DESIGN.md §2): world ENU, z up; body = the Jackal's `base_link` (x forward, y
+//! Frames (docs/architecture.md): world ENU, z up; body = the Jackal's `base_link` (x forward, y
 //! left, z up, origin at the centre of the chassis box's bottom face — see [`crate::robot`]).
 //!
 //! Physics: a dynamic chassis box (URDF mass, CoM and inertia) and four ball wheels, each on

@@ -35,7 +35,7 @@ from scppl.types import RobotState, Route
 
 
 class Sim(Protocol):
-    """What learners use of ``env.unwrapped`` (DESIGN.md §5)."""
+    """What learners use of ``env.unwrapped`` (docs/architecture.md)."""
 
     route: Route
 
@@ -47,7 +47,7 @@ class Sim(Protocol):
 
 
 class ExpertLike(Protocol):
-    """What learners use of ``scppl.expert.Expert`` (DESIGN.md §6)."""
+    """What learners use of ``scppl.expert.Expert`` (docs/architecture.md)."""
 
     path: np.ndarray
 

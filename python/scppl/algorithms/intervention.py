@@ -1,4 +1,4 @@
-"""The predictive takeover rules shared by PPL and SC-PPL (DESIGN.md §7).
+"""The predictive takeover rules shared by PPL and SC-PPL (docs/architecture.md).
 
 The novice's policy is rolled forward closed-loop in the physics engine (``snapshot`` →
 ``step`` … → ``restore``, world unchanged afterwards). The expert takes over if any predicted

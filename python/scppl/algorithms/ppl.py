@@ -1,4 +1,4 @@
-"""PPL and SC-PPL: one learner, two preference-label strategies (DESIGN.md §7).
+"""PPL and SC-PPL: one learner, two preference-label strategies (docs/architecture.md).
 
 The expert takes over when :class:`~scppl.algorithms.intervention.PredictiveTakeover`
 predicts the novice fails. On every step the expert drives, with a_n the rejected novice

@@ -1,4 +1,4 @@
-"""The privileged expert (DESIGN.md §6): a slope/roughness/step cost map, A* (in Rust)
+"""The privileged expert (docs/architecture.md): a slope/roughness/step cost map, A* (in Rust)
 through every goalpoint, and terrain-aware pure pursuit.
 
 >>> expert = Expert(env.unwrapped)        # or Expert.from_map(heights, cell_size, route)

@@ -1,6 +1,6 @@
 """Traversability cost map of a heightfield, for the expert's planner.
 
-Grid conventions (DESIGN.md §2): ``heights[row, col]`` in metres, row ↔ world y,
+Grid conventions (docs/architecture.md): ``heights[row, col]`` in metres, row ↔ world y,
 col ↔ world x, origin at the grid centre: col ``c`` is at
 ``x = (c − (cols−1)/2)·cell_size`` and row ``r`` at ``y = (r − (rows−1)/2)·cell_size``,
 ``cell_size`` in metres.

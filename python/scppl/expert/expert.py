@@ -1,6 +1,6 @@
-"""The privileged expert (DESIGN.md §6): plans once per route, then acts on any state.
+"""The privileged expert (docs/architecture.md): plans once per route, then acts on any state.
 
-Frames (DESIGN.md §2): world ENU, z up; heightfields ``heights[row, col]`` in metres,
+Frames (docs/architecture.md): world ENU, z up; heightfields ``heights[row, col]`` in metres,
 row ↔ y, col ↔ x, origin at the grid centre, ``cell_size`` in metres.
 """
 

@@ -1,6 +1,6 @@
 """Route planning on a cost map: A* through every goalpoint, smoothed, on the surface.
 
-Grid conventions (DESIGN.md §2): ``heights[row, col]`` in metres, row ↔ world y,
+Grid conventions (docs/architecture.md): ``heights[row, col]`` in metres, row ↔ world y,
 col ↔ world x, origin at the grid centre; ``cell_size`` in metres.
 """
 

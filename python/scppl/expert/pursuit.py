@@ -1,6 +1,6 @@
 """Terrain-aware pure pursuit along a planned path.
 
-Frames (DESIGN.md §2): world ENU, z up; body x forward, y left; SI units. Everything
+Frames (docs/architecture.md): world ENU, z up; body x forward, y left; SI units. Everything
 here is a pure function of the robot state and the precomputed :class:`Track`.
 """
 
