@@ -6,7 +6,7 @@ PIP := $(VENV)/bin/pip
 export VIRTUAL_ENV := $(abspath $(VENV))
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: install venv build run test test-rust test-py bench lint fmt clean
+.PHONY: install venv build run test test-rust test-py test-slow bench lint fmt clean
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -40,6 +40,10 @@ test-rust:
 test-py: install
 	$(PY) -m pytest -q tests
 
+# Soaks: 100K-step random runs that must stay finite and flat in memory (a few minutes).
+test-slow: install
+	$(PY) -m pytest -q tests -m slow
+
 bench: install
 	cargo bench --workspace
 	$(PY) benches/env_throughput.py
@@ -47,13 +51,13 @@ bench: install
 lint: venv
 	cargo fmt --all -- --check
 	cargo clippy --workspace --all-targets --release -- -D warnings
-	$(VENV)/bin/ruff check python tests benches
-	$(VENV)/bin/ruff format --check python tests benches
+	$(VENV)/bin/ruff check python tests benches tools
+	$(VENV)/bin/ruff format --check python tests benches tools
 
 fmt: venv
 	cargo fmt --all
-	$(VENV)/bin/ruff format python tests benches
-	$(VENV)/bin/ruff check --fix python tests benches
+	$(VENV)/bin/ruff format python tests benches tools
+	$(VENV)/bin/ruff check --fix python tests benches tools
 
 clean:
 	cargo clean

@@ -23,7 +23,7 @@ from scppl.types import Route
 def native_vec_sim(native: Any, envs: list[TerrainNavEnv], spin_us: int = 200) -> Any:
     """An empty ``native.VecSim`` for ``envs`` (sensor settings of the first one's config).
 
-    ``native`` is the ``scppl._native`` module, or another build of it (benches/vec_ab.py).
+    ``native`` is the ``scppl._native`` module, or another build of it (tools/vec_ab.py).
     """
     cfg = envs[0].config
     h, w = cfg.camera_size

@@ -1,6 +1,6 @@
 """Two builds of the native module, compared in one process: the vector env's speed-up.
 
-    .venv/bin/python benches/vec_ab.py BASE.so NEW.so [--envs 2] [--blocks 40]
+    .venv/bin/python tools/vec_ab.py BASE.so NEW.so [--envs 2] [--blocks 40]
 
 Each ``.so`` is a build of ``scppl._native`` (``target/release/lib_native.so`` of a
 ``cargo build --release -p scppl_py`` in a worktree of the other commit, or a copy of
