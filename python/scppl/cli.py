@@ -2,6 +2,11 @@
 
 Heavy modules (torch, the simulator) are imported only by the subcommand that
 needs them, so ``scppl --help`` is instant.
+
+Expected errors — a bad argument value, a missing or corrupt run directory, a failed
+evaluation worker (the :class:`scppl.ScpplError` family, :class:`FileNotFoundError`
+and :class:`ValueError`) — print one line, ``scppl: error: <message>``, on stderr and
+exit with status 2; ``scppl --debug <command> …`` lets them through, with a traceback.
 """
 
 from __future__ import annotations
@@ -10,6 +15,13 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+
+from scppl.errors import CheckpointError, ConfigError, ScpplError
+
+EXIT_USAGE = 2
+"""Exit status of an expected error (argparse's own, for a bad command line)."""
+POLICY_FILES = ("policy.safetensors", "policy.json")
+"""A run's deployable policy (``scppl.checkpoint.POLICY_NAME``; that module loads torch)."""
 
 
 def _train(ns: argparse.Namespace) -> int:
@@ -31,7 +43,9 @@ def _evaluate(ns: argparse.Namespace) -> int:
     )
     spec = AgentSpec.parse(ns.policy) if ns.policy else None
     if ns.run is None and spec is None:
-        raise SystemExit("scppl evaluate: give --run runs/NAME or --policy expert|random")
+        raise ConfigError("evaluate: give --run runs/NAME or --policy expert|random")
+    if spec is None:
+        _check_run_dir(ns.run)
     run_dir = ns.run or Path("runs") / (ns.policy or "eval")
     evaluate_run(
         run_dir,
@@ -39,11 +53,23 @@ def _evaluate(ns: argparse.Namespace) -> int:
         episodes=ns.episodes,
         workers=ns.workers,
         max_steps=ns.max_steps,
+        progress=sys.stderr.isatty(),  # no bar in a log: stderr stays for errors
         spec=spec,
         out_dir=ns.out,
     )
     print(f"wrote {(ns.out or run_dir) / 'eval.json'}")
     return 0
+
+
+def _check_run_dir(run: Path) -> None:
+    """Fail before any worker starts when ``--run`` names no trained run."""
+    if not run.is_dir():
+        raise CheckpointError(f"--run {run}: no such run directory")
+    missing = [name for name in POLICY_FILES if not (run / name).is_file()]
+    if missing:
+        raise CheckpointError(
+            f"--run {run}: no trained policy ({', '.join(str(run / m) for m in missing)} missing)"
+        )
 
 
 def _reproduce(ns: argparse.Namespace) -> int:
@@ -55,8 +81,8 @@ def _reproduce(ns: argparse.Namespace) -> int:
 
 
 def _record(ns: argparse.Namespace) -> int:
-    from scppl.evaluate import AgentSpec
     from scppl.heldout import EvalRoute
+    from scppl.rollout import AgentSpec
     from scppl.viz import PredictiveMonitor, record_episode
 
     spec = AgentSpec.parse(ns.policy)
@@ -85,6 +111,11 @@ def build_parser(with_train: bool = True) -> argparse.ArgumentParser:
     """
     parser = argparse.ArgumentParser(
         prog="scppl", description="SC-PPL on uneven terrain: train, evaluate, reproduce, record."
+    )
+    parser.add_argument(
+        "--debug",
+        action="store_true",
+        help="show the traceback of an error instead of a one-line message",
     )
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -155,10 +186,27 @@ def _missing(command: str, err: Exception) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``scppl`` console script."""
+    """Entry point of the ``scppl`` console script.
+
+    Returns the exit status: that of the subcommand, or :data:`EXIT_USAGE` after
+    printing ``scppl: error: <message>`` for an expected error (see the module notes).
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
-    ns = build_parser(with_train=bool(argv) and argv[0] == "train").parse_args(argv)
-    return int(ns.func(ns) or 0)
+    command = next((a for a in argv if not a.startswith("-")), None)  # after --debug
+    ns = build_parser(with_train=command == "train").parse_args(argv)
+    try:
+        return int(ns.func(ns) or 0)
+    except (ScpplError, FileNotFoundError, ValueError) as err:
+        if ns.debug:
+            raise
+        print(f"scppl: error: {_one_line(err)}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+def _one_line(err: BaseException) -> str:
+    """The error's message on one line (a worker's message may hold several)."""
+    text = " ".join(line.strip() for line in str(err).splitlines() if line.strip())
+    return text or type(err).__name__
 
 
 if __name__ == "__main__":

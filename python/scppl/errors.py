@@ -30,10 +30,15 @@ class CheckpointError(ScpplError, RuntimeError):
     """A checkpoint or run directory is missing, corrupt or unsafe to load."""
 
 
+class EvaluationError(ScpplError, RuntimeError):
+    """An evaluation episode failed in a worker process (it raised, or the pool broke)."""
+
+
 __all__ = [
     "ActionError",
     "CheckpointError",
     "ConfigError",
+    "EvaluationError",
     "PlanningError",
     "ScpplError",
     "SimulationError",

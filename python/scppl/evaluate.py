@@ -6,10 +6,12 @@
 ``runs/NAME/eval_episodes.csv`` and ``runs/NAME/eval_cte.npz`` (per-step
 cross-track errors, for the CTE distribution figure).
 
-The reference path for the cross-track error is the expert's planned path
-(``expert.path``, a polyline on the terrain surface); the robot is compared through
-its footprint on that surface, ``(x, y, h(x, y))``, so driving exactly on the path
-scores 0 whatever the chassis height.
+The agents and the episode loop live in :mod:`scppl.rollout`; this module runs them
+over route sets (a process pool, :func:`evaluate_routes`) and writes the results. The
+rollout names are re-exported here for existing callers, as aliases: assigning one
+here (``monkeypatch.setattr(scppl.evaluate, "load_policy", fake)``) assigns it in
+:mod:`scppl.rollout` too, so :meth:`AgentSpec.build` and :func:`run_episode` see it
+wherever they are called from, as they did when both lived in this module.
 """
 
 from __future__ import annotations
@@ -19,358 +21,93 @@ import json
 import multiprocessing as mp
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
+import types
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import asdict
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
-from scppl import metrics
+from scppl import metrics, rollout
+from scppl.errors import EvaluationError
 from scppl.heldout import EvalRoute, heldout_routes
-from scppl.types import ACTION_HIGH, ACTION_LOW
+from scppl.rollout import (
+    Agent,
+    AgentSpec,
+    Backend,
+    EpisodeTrace,
+    ExpertAgent,
+    Observer,
+    PolicyAgent,
+    RandomAgent,
+    footprint,
+    load_policy,
+    run_episode,
+    single_threaded_torch,
+    surface_height,
+)
 
 EVAL_JSON = "eval.json"
 EVAL_CSV = "eval_episodes.csv"
 EVAL_CTE = "eval_cte.npz"
 
-
-class Agent(Protocol):
-    """What the evaluation loop drives: reset once per episode, then act per step."""
-
-    def reset(self, env: Any, expert: Any) -> None:
-        """Start an episode on ``env`` (the expert is given for privileged agents)."""
-
-    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        """Action ``(v, ω)`` for one observation."""
-
-
-class PolicyAgent:
-    """A learned policy (anything with ``act(obs) -> action``), e.g. ``load_policy(run)``."""
-
-    def __init__(self, policy: Any) -> None:
-        self.policy = policy
-
-    def reset(self, env: Any, expert: Any) -> None:
-        """Stateless policies need no reset; call the policy's own if it has one."""
-        if hasattr(self.policy, "reset"):
-            self.policy.reset()
-
-    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        """The policy's action."""
-        return np.asarray(self.policy.act(obs), dtype=np.float32).reshape(2)
+__all__ = [
+    "EVAL_CSV",
+    "EVAL_CTE",
+    "EVAL_JSON",
+    "Agent",
+    "AgentSpec",
+    "Backend",
+    "EpisodeTrace",
+    "EvalRoute",
+    "ExpertAgent",
+    "Observer",
+    "PolicyAgent",
+    "RandomAgent",
+    "evaluate_routes",
+    "evaluate_run",
+    "footprint",
+    "load_policy",
+    "run_episode",
+    "single_threaded_torch",
+    "surface_height",
+    "training_summary",
+    "write_results",
+]
 
 
-class ExpertAgent:
-    """The privileged expert: acts on the true state of the environment."""
+class _EvaluateModule(types.ModuleType):
+    """This module's type: setting a re-exported :mod:`scppl.rollout` name sets it there too."""
 
-    def reset(self, env: Any, expert: Any) -> None:
-        """Bind to the episode's env and expert."""
-        self.env, self.expert = env.unwrapped, expert
-
-    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        """``expert.act(env.state())``."""
-        return np.asarray(self.expert.act(self.env.state()), dtype=np.float32).reshape(2)
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in rollout.__all__:
+            setattr(rollout, name, value)
+        super().__setattr__(name, value)
 
 
-class RandomAgent:
-    """Uniform random actions in the action box, reseeded every episode (reproducible)."""
-
-    def __init__(self, seed: int = 0) -> None:
-        self.seed = seed
-        self.rng = np.random.default_rng(seed)
-
-    def reset(self, env: Any, expert: Any) -> None:
-        """Restart the action sequence, so results do not depend on episode order."""
-        self.rng = np.random.default_rng(self.seed)
-
-    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        """A uniform sample of ``[-2, 2]²``."""
-        return self.rng.uniform(ACTION_LOW, ACTION_HIGH).astype(np.float32)
-
-
-@dataclass(frozen=True)
-class AgentSpec:
-    """A picklable recipe for an agent, rebuilt inside each worker process.
-
-    Attributes:
-        kind: ``"run"`` (a trained run directory), ``"expert"`` or ``"random"``.
-        run_dir: the run directory for ``kind="run"``.
-        seed: RNG seed for ``kind="random"``.
-    """
-
-    kind: str
-    run_dir: str | None = None
-    seed: int = 0
-
-    @classmethod
-    def parse(cls, text: str) -> AgentSpec:
-        """``"expert"``, ``"random"`` or a run directory."""
-        if text in ("expert", "random"):
-            return cls(kind=text)
-        return cls(kind="run", run_dir=str(text))
-
-    def build(self) -> Agent:
-        """Instantiate the agent (loads the checkpoint for a run)."""
-        if self.kind == "expert":
-            return ExpertAgent()
-        if self.kind == "random":
-            return RandomAgent(self.seed)
-        if self.kind == "run" and self.run_dir:
-            return PolicyAgent(load_policy(self.run_dir))
-        raise ValueError(f"unknown agent kind {self.kind!r}")
-
-
-def load_policy(run_dir: str | Path) -> Any:
-    """``scppl.load_policy`` (or ``scppl.checkpoint.load_policy``) on a run directory."""
-    import scppl
-
-    fn = getattr(scppl, "load_policy", None)
-    if fn is None:
-        from scppl.checkpoint import load_policy as fn
-    return fn(str(run_dir))
-
-
-class Backend:
-    """Builds the environment and the expert for a route (the real simulator by default).
-
-    Subclass it (at module level, so it pickles) to evaluate on another simulator.
-    """
-
-    def make_env(self, route: EvalRoute, max_steps: int | None = None) -> Any:
-        """``scppl.TerrainNavEnv(terrain_seed=…, route_seed=…)``."""
-        import scppl
-
-        overrides: dict[str, Any] = {"terrain_seed": route.terrain_seed}
-        overrides["route_seed"] = route.route_seed
-        if max_steps is not None:
-            overrides["max_steps"] = int(max_steps)
-        return scppl.TerrainNavEnv(**overrides)
-
-    def make_expert(self, env: Any) -> Any:
-        """``scppl.Expert(env.unwrapped)`` with its plan computed."""
-        import scppl
-
-        cls = getattr(scppl, "Expert", None)
-        if cls is None:
-            from scppl.expert import Expert as cls
-        expert = cls(env.unwrapped)
-        if hasattr(expert, "plan"):
-            expert.plan()
-        return expert
-
-
-def surface_height(heightfield: np.ndarray, cell_size: float, xy: np.ndarray) -> np.ndarray:
-    """Bilinear terrain height at world points.
-
-    Args:
-        heightfield: ``heights[row, col]`` in metres, row ↔ y, col ↔ x, origin at the
-            grid centre (cell ``(r, c)`` at ``x = (c - (cols-1)/2)·cell_size``,
-            ``y = (r - (rows-1)/2)·cell_size``).
-        cell_size: grid spacing in metres.
-        xy: shape (N, 2), world points; outside the grid the edge is extended.
-    """
-    h = np.asarray(heightfield, dtype=np.float64)
-    rows, cols = h.shape
-    xy = np.atleast_2d(np.asarray(xy, dtype=np.float64))
-    c = np.clip(xy[:, 0] / cell_size + (cols - 1) / 2.0, 0.0, cols - 1.0)
-    r = np.clip(xy[:, 1] / cell_size + (rows - 1) / 2.0, 0.0, rows - 1.0)
-    c0 = np.minimum(np.floor(c).astype(int), cols - 2 if cols > 1 else 0)
-    r0 = np.minimum(np.floor(r).astype(int), rows - 2 if rows > 1 else 0)
-    c1, r1 = np.minimum(c0 + 1, cols - 1), np.minimum(r0 + 1, rows - 1)
-    fc, fr = c - c0, r - r0
-    top = h[r0, c0] * (1 - fc) + h[r0, c1] * fc
-    bottom = h[r1, c0] * (1 - fc) + h[r1, c1] * fc
-    return top * (1 - fr) + bottom * fr
-
-
-def footprint(env: Any, positions: np.ndarray) -> np.ndarray:
-    """The robot's positions dropped onto the terrain surface: ``(x, y, h(x, y))``."""
-    u = env.unwrapped
-    pts = np.asarray(positions, dtype=np.float64).reshape(-1, 3).copy()
-    if len(pts):
-        pts[:, 2] = surface_height(u.heightfield, float(u.cell_size), pts[:, :2])
-    return pts
-
-
-@dataclass
-class EpisodeTrace:
-    """Everything recorded over one episode (T control steps).
-
-    Attributes:
-        route: the evaluated route.
-        positions, rpy: shape (T, 3), pose after each step (m, rad).
-        actions: shape (T, 2), the commanded, bound-clipped ``(v, ω)``.
-        events: ``info["event"]`` after each step.
-        cte: shape (T,), per-step cross-track error (m); NaN without an expert path.
-        goalpoints_reached, num_goalpoints, success: route progress at the end.
-        metrics: the per-episode metrics of :data:`scppl.metrics.EPISODE_METRICS`.
-    """
-
-    route: EvalRoute
-    positions: np.ndarray
-    rpy: np.ndarray
-    actions: np.ndarray
-    events: list[str]
-    cte: np.ndarray
-    goalpoints_reached: int
-    num_goalpoints: int
-    success: bool
-    wall_time_s: float
-    metrics: dict[str, float] = field(default_factory=dict)
-
-    @property
-    def final_event(self) -> str:
-        """The event that ended the episode."""
-        return self.events[-1] if self.events else "running"
-
-    def row(self) -> dict[str, Any]:
-        """One flat CSV/JSON row: route, outcome and every metric."""
-        return {
-            "route": self.route.name,
-            "terrain_seed": self.route.terrain_seed,
-            "route_seed": self.route.route_seed,
-            "steps": len(self.actions),
-            "final_event": self.final_event,
-            "goalpoints_reached": self.goalpoints_reached,
-            "num_goalpoints": self.num_goalpoints,
-            "wall_time_s": round(self.wall_time_s, 3),
-            **self.metrics,
-        }
-
-
-class Observer(Protocol):
-    """Optional hooks into :func:`run_episode` (recordings, monitors)."""
-
-    def on_reset(self, env: Any, obs: dict, info: dict, expert: Any) -> None: ...
-
-    def before_step(self, t: int, obs: dict, action: np.ndarray, env: Any) -> np.ndarray: ...
-
-    def after_step(self, t: int, obs: dict, info: dict, action: np.ndarray) -> None: ...
-
-
-def run_episode(
-    agent: Agent,
-    route: EvalRoute,
-    *,
-    backend: Backend | None = None,
-    max_steps: int | None = None,
-    observer: Any = None,
-) -> EpisodeTrace:
-    """Drive ``agent`` over one route until success, failure or timeout.
-
-    Args:
-        agent: the driver (see :class:`Agent`).
-        route: which terrain and route.
-        backend: builds env and expert (default :class:`Backend`, the simulator).
-        max_steps: episode limit override (default: the env's own timeout).
-        observer: optional object with any of ``on_reset``, ``before_step`` (may
-            return a replacement action, e.g. an expert takeover) and ``after_step``.
-    """
-    backend = backend or Backend()
-    start = time.perf_counter()
-    env = backend.make_env(route, max_steps)
-    try:
-        obs, info = env.reset(seed=route.route_seed)
-        u = env.unwrapped
-        num_goals = len(u.route.goalpoints)
-        try:
-            expert = backend.make_expert(env)
-            path = np.asarray(expert.path, dtype=np.float64).reshape(-1, 3)
-        except (ImportError, ValueError, RuntimeError) as err:  # no plan: no CTE reference
-            print(f"warning: no expert path for {route.name}: {err}", file=sys.stderr)
-            expert, path = None, None
-        agent.reset(env, expert)
-        if observer is not None and hasattr(observer, "on_reset"):
-            observer.on_reset(env, obs, info, expert)
-        positions, rpy, actions, events = [], [], [], []
-        reached, done, t = 0, False, 0
-        while not done:
-            action = np.clip(agent.act(obs), ACTION_LOW, ACTION_HIGH).astype(np.float32)
-            if observer is not None and hasattr(observer, "before_step"):
-                action = np.asarray(observer.before_step(t, obs, action, env), np.float32)
-            obs, _, terminated, truncated, info = env.step(action)
-            pose = np.asarray(info["pose"], dtype=np.float64)
-            positions.append(pose[:3])
-            rpy.append(pose[3:6])
-            actions.append(action)
-            events.append(str(info["event"]))
-            reached = max(reached, int(info.get("waypoint_index", 0)))
-            if observer is not None and hasattr(observer, "after_step"):
-                observer.after_step(t, obs, info, action)
-            done = bool(terminated or truncated)
-            t += 1
-        success = events[-1] == "success" if events else False
-        if success:
-            reached = num_goals
-        pos = np.asarray(positions).reshape(-1, 3)
-        ground = footprint(env, pos)
-        cte = (
-            metrics.point_to_polyline_distance(ground, path)
-            if path is not None and len(pos)
-            else np.full(len(pos), np.nan)
-        )
-        trace = EpisodeTrace(
-            route=route,
-            positions=pos,
-            rpy=np.asarray(rpy).reshape(-1, 3),
-            actions=np.asarray(actions, dtype=np.float32).reshape(-1, 2),
-            events=events,
-            cte=cte,
-            goalpoints_reached=reached,
-            num_goalpoints=num_goals,
-            success=success,
-            wall_time_s=0.0,
-        )
-        trace.metrics = metrics.episode_metrics(
-            positions=trace.positions,
-            rpy=trace.rpy,
-            actions=trace.actions,
-            path=path if path is not None else pos[:1],
-            cte_positions=ground,
-            goalpoints_reached=reached,
-            num_goalpoints=num_goals,
-            success=success,
-        )
-        if path is None:
-            trace.metrics["mean_cte"] = float("nan")
-    finally:
-        env.close()
-    trace.wall_time_s = time.perf_counter() - start
-    return trace
-
+sys.modules[__name__].__class__ = _EvaluateModule
 
 # ---------------------------------------------------------------- parallel evaluation
 _WORKER: dict[str, Any] = {}
 
 
-@contextmanager
-def single_threaded_torch() -> Iterator[None]:
-    """Batch-1 inference on one torch thread (restored afterwards).
-
-    A small policy runs ~10× faster on one thread than on two contended ones, and
-    the evaluation's parallelism is across episodes anyway.
-    """
-    torch = sys.modules.get("torch")
-    before = torch.get_num_threads() if torch is not None else None
-    if torch is not None:
-        torch.set_num_threads(1)
-    try:
-        yield
-    finally:
-        if torch is not None and before is not None:
-            torch.set_num_threads(before)
-
-
 def _init_worker(spec: AgentSpec, backend: Backend, max_steps: int | None) -> None:
-    _WORKER.update(agent=spec.build(), backend=backend, max_steps=max_steps)
+    try:
+        agent = spec.build()
+    except Exception as err:  # kept for the first episode to raise, back in the parent
+        _WORKER.update(error=err)  # (an initializer's own exception only breaks the pool)
+        return
+    _WORKER.update(agent=agent, backend=backend, max_steps=max_steps)
     if "torch" in sys.modules:  # one core per worker: the pool is the parallelism
         sys.modules["torch"].set_num_threads(1)
 
 
 def _worker_episode(route: EvalRoute) -> EpisodeTrace:
+    if "error" in _WORKER:
+        raise _WORKER["error"]
     return run_episode(
         _WORKER["agent"], route, backend=_WORKER["backend"], max_steps=_WORKER["max_steps"]
     )
@@ -391,6 +128,11 @@ def evaluate_routes(
     Each worker builds the agent once from ``spec`` (so a checkpoint loads once per
     core) and runs whole episodes; results come back in route order. ``workers=1``
     runs in this process.
+
+    Raises:
+        EvaluationError: a worker's episode (or its agent's build, e.g. a corrupt
+            checkpoint) raised, or a worker process died; the message names the route
+            and the worker's own error, which is chained as ``__cause__``.
     """
     from tqdm.auto import tqdm
 
@@ -411,7 +153,11 @@ def evaluate_routes(
             ) as pool:
                 futures = {pool.submit(_worker_episode, r): i for i, r in enumerate(routes)}
                 for fut in as_completed(futures):
-                    traces[futures[fut]] = fut.result()
+                    try:
+                        traces[futures[fut]] = fut.result()
+                    except Exception as err:
+                        pool.shutdown(cancel_futures=True)
+                        raise _worker_error(routes[futures[fut]], err) from err
                     succ = sum(t.success for t in traces.values()) / len(traces)
                     bar.set_postfix(success=f"{succ:.2f}")
                     bar.update()
@@ -419,6 +165,15 @@ def evaluate_routes(
         bar.close()
         _WORKER.clear()
     return [traces[i] for i in range(len(routes))]
+
+
+def _worker_error(route: EvalRoute, err: Exception) -> EvaluationError:
+    """One scppl error for a failed worker episode, naming the route and the cause."""
+    if isinstance(err, BrokenProcessPool):
+        cause = f"a worker process died ({err})"
+    else:
+        cause = f"{type(err).__name__}: {err}"
+    return EvaluationError(f"evaluating route {route.name} failed in a worker: {cause}")
 
 
 def training_summary(run_dir: Path) -> dict[str, Any]:

@@ -32,7 +32,9 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from scppl.evaluate import (
+from scppl.heldout import EvalRoute
+from scppl.metrics import CONTROL_DT
+from scppl.rollout import (
     Agent,
     Backend,
     EpisodeTrace,
@@ -40,8 +42,6 @@ from scppl.evaluate import (
     single_threaded_torch,
     surface_height,
 )
-from scppl.heldout import EvalRoute
-from scppl.metrics import CONTROL_DT
 
 SURFACE_COLORS = np.array(
     [[86, 140, 58], [135, 98, 62], [150, 148, 138], [104, 100, 98]], dtype=np.uint8
@@ -158,7 +158,7 @@ class PredictiveMonitor:
 
 
 class Recorder:
-    """An :func:`scppl.evaluate.run_episode` observer that logs everything to rerun.
+    """An :func:`scppl.rollout.run_episode` observer that logs everything to rerun.
 
     Args:
         path: output ``.rrd`` file.

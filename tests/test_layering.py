@@ -1,0 +1,151 @@
+"""The package's layering (docs/architecture.md): no module imports one above it.
+
+The import graph is read from the sources with :mod:`ast` — every ``import`` and
+``from … import`` statement, at module level or inside functions, classes and
+``if TYPE_CHECKING:`` blocks alike — without importing anything. An import of
+``scppl.a.b`` also runs ``scppl/__init__.py`` and ``scppl/a/__init__.py``, so those
+count as imported too, and the checks follow the graph transitively: ``env`` importing
+``routes`` that imported ``evaluate`` would be caught in ``env``.
+
+Lower layers, bottom up: the environment (``env``, ``vector``, ``routes``, ``config``),
+then the expert and the learners, then ``rollout`` (agents, episodes), then ``evaluate``
+and ``viz`` side by side, then ``reproduce`` and the CLI.
+"""
+
+from __future__ import annotations
+
+import ast
+from collections import deque
+from functools import cache
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "python"
+PACKAGE = "scppl"
+
+ENVIRONMENT = ["scppl.env", "scppl.routes", "scppl.vector", "scppl.config"]
+ABOVE_ENVIRONMENT = [
+    "scppl.expert",
+    "scppl.algorithms",
+    "scppl.train",
+    "scppl.rollout",
+    "scppl.evaluate",
+    "scppl.viz",
+    "scppl.reproduce",
+]
+
+KNOWN_VIOLATION = ("scppl.routes", "scppl.expert")
+"""``routes.sample_route`` plans with the expert's A* (owned by a later change).
+
+Left out of the graph so that the other checks still guard everything else; its own
+check, :func:`test_routes_does_not_import_the_expert`, is a strict xfail that fails
+once the import is gone: then delete this constant and that marker.
+"""
+
+
+def _module_files() -> dict[str, Path]:
+    files = {}
+    for path in sorted((SRC / PACKAGE).rglob("*.py")):
+        parts = list(path.relative_to(SRC).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts.pop()
+        files[".".join(parts)] = path
+    return files
+
+
+MODULES = _module_files()
+
+
+def _is_package(name: str) -> bool:
+    return MODULES.get(name, Path()).name == "__init__.py"
+
+
+def _with_parents(name: str) -> set[str]:
+    """``a.b.c`` and the packages its import runs: ``a``, ``a.b``."""
+    parts = name.split(".")
+    return {".".join(parts[:i]) for i in range(1, len(parts) + 1)}
+
+
+@cache
+def direct_imports(module: str) -> frozenset[str]:
+    """The ``scppl`` modules that ``module``'s own import statements import."""
+    tree = ast.parse(MODULES[module].read_text(), filename=str(MODULES[module]))
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                found |= _with_parents(alias.name)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:  # relative: from the module's package, up level - 1
+                package = module if _is_package(module) else module.rpartition(".")[0]
+                parts = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                base = ".".join(parts + ([node.module] if node.module else []))
+            else:
+                base = node.module or ""
+            found |= _with_parents(base)
+            for alias in node.names:  # ``from scppl import metrics`` imports a module
+                if f"{base}.{alias.name}" in MODULES:
+                    found.add(f"{base}.{alias.name}")
+    found.discard(module)
+    return frozenset(n for n in found if n == PACKAGE or n.startswith(PACKAGE + "."))
+
+
+def _edges(module: str) -> frozenset[str]:
+    out = direct_imports(module)
+    if module == KNOWN_VIOLATION[0]:
+        out = frozenset(n for n in out if not _within(n, KNOWN_VIOLATION[1]))
+    return out
+
+
+def _within(name: str, target: str) -> bool:
+    return name == target or name.startswith(target + ".")
+
+
+def import_chain(start: str, target: str) -> list[str] | None:
+    """The shortest chain of imports from ``start`` to ``target`` (or a submodule of it)."""
+    seen = {start: [start]}
+    queue = deque([start])
+    while queue:
+        module = queue.popleft()
+        for dep in sorted(_edges(module)):
+            if dep in seen or dep not in MODULES:
+                continue  # ``scppl._native`` and friends: compiled, no imports to follow
+            seen[dep] = [*seen[module], dep]
+            if _within(dep, target):
+                return seen[dep]
+            queue.append(dep)
+    return None
+
+
+def _assert_never_imports(lower: str, upper: str) -> None:
+    assert lower in MODULES, f"{lower} has moved: update this test"
+    chain = import_chain(lower, upper)
+    assert chain is None, f"{lower} imports {upper}: {' -> '.join(chain or [])}"
+
+
+def test_the_graph_is_read():
+    assert MODULES.keys() >= {*ENVIRONMENT, *ABOVE_ENVIRONMENT, "scppl"}
+    assert "scppl.rollout" in direct_imports("scppl.viz")
+    assert {"scppl", "scppl.checkpoint"} <= direct_imports("scppl.rollout")  # in functions
+    assert "scppl.metrics" in direct_imports("scppl.ablation")  # ``from scppl import metrics``
+
+
+@pytest.mark.parametrize("upper", ABOVE_ENVIRONMENT)
+@pytest.mark.parametrize("lower", ENVIRONMENT)
+def test_environment_imports_nothing_above_it(lower: str, upper: str):
+    _assert_never_imports(lower, upper)
+
+
+def test_viz_does_not_import_evaluate():
+    _assert_never_imports("scppl.viz", "scppl.evaluate")
+
+
+@pytest.mark.parametrize("upper", ["scppl.evaluate", "scppl.viz", "scppl.reproduce"])
+def test_rollout_imports_nothing_that_consumes_episodes(upper: str):
+    _assert_never_imports("scppl.rollout", upper)
+
+
+@pytest.mark.xfail(strict=True, reason="routes.sample_route plans with scppl.expert's A*")
+def test_routes_does_not_import_the_expert():
+    assert not any(_within(n, "scppl.expert") for n in direct_imports("scppl.routes"))
