@@ -47,8 +47,11 @@ from scppl.heldout import (
     validation_routes,
 )
 
-METHODS = method_names()
-"""Training methods, as ``scppl train --method`` names them (the registry's)."""
+METHODS = tuple(m.name for m in REGISTRY.values() if not m.optional)
+"""The study's training methods, as ``scppl train --method`` names them (the registry's
+non-optional ones: what ``scppl reproduce`` runs by default)."""
+ALL_METHODS = method_names()
+"""Every registered method, the optional baselines included (``--methods`` choices)."""
 DISPLAY = {**{m.name: m.display for m in REGISTRY.values()}, "expert": "Expert (oracle)"}
 HUMAN_IN_LOOP = {m.name: m.human_in_the_loop for m in REGISTRY.values()}
 STUDIES = ("horizon", "beta", "ablation")
@@ -701,7 +704,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="horizon: sweep L ∈ {1,2,4,8}; beta: sweep β ∈ {0.1,1,10} (PPL and SC-PPL); "
         "ablation: one factor at a time around the defaults, on the validation routes",
     )
-    parser.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
+    parser.add_argument("--methods", nargs="+", choices=ALL_METHODS, default=list(METHODS))
     parser.add_argument(
         "--routes",
         type=int,

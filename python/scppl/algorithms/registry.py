@@ -33,7 +33,9 @@ class MethodSpec:
         display: as in tables and figures.
         human_in_the_loop: whether an expert supervises the novice while it drives.
         build: ``(config, rng) → Algorithm``.
-        predictive: uses the predictive takeover rule (PPL family).
+        predictive: uses the predictive takeover rule (PPL, SC-PPL, HG-DAgger, PVP).
+        optional: a baseline outside the study's five methods (``scppl reproduce`` runs it
+            only when named in ``--methods``).
     """
 
     name: str
@@ -41,6 +43,7 @@ class MethodSpec:
     human_in_the_loop: bool
     build: Builder
     predictive: bool = False
+    optional: bool = False
 
 
 REGISTRY: dict[str, MethodSpec] = {}
@@ -144,8 +147,29 @@ def _moe(c: Any, rng: np.random.Generator) -> Algorithm:
     return MixtureOfExperts(heads=c.ensemble_size, tau=c.tau, chi=c.chi, **_common(c, rng))
 
 
+def _hg_dagger(c: Any, rng: np.random.Generator) -> Algorithm:
+    from scppl.algorithms.hg_dagger import HGDAgger
+
+    return HGDAgger(takeover=takeover_config(c), **_common(c, rng))
+
+
+def _thrifty_dagger(c: Any, rng: np.random.Generator) -> Algorithm:
+    from scppl.algorithms.thrifty_dagger import ThriftyDAgger
+
+    return ThriftyDAgger(members=c.ensemble_size, **_common(c, rng))
+
+
+def _pvp(c: Any, rng: np.random.Generator) -> Algorithm:
+    from scppl.algorithms.pvp import ProxyValuePropagation
+
+    return ProxyValuePropagation(takeover=takeover_config(c), **_common(c, rng))
+
+
 register(MethodSpec("bc", "BC", False, _bc))
 register(MethodSpec("ensemble-dagger", "Ensemble DAgger", True, _ensemble_dagger))
 register(MethodSpec("moe", "MoE", True, _moe))
 register(MethodSpec("ppl", "PPL", True, _preference("broadcast"), predictive=True))
 register(MethodSpec("sc-ppl", "SC-PPL", True, _preference("state_corrected"), predictive=True))
+register(MethodSpec("hg-dagger", "HG-DAgger", True, _hg_dagger, predictive=True, optional=True))
+register(MethodSpec("thrifty-dagger", "ThriftyDAgger", True, _thrifty_dagger, optional=True))
+register(MethodSpec("pvp", "PVP", True, _pvp, predictive=True, optional=True))
