@@ -76,7 +76,7 @@ def run(job: Job) -> Result | None:
     """Drive one route; None when no route can be sampled on that terrain."""
     import scppl
     from scppl.expert import Expert
-    from scppl.expert.planner import _CACHE
+    from scppl.planning.planner import _CACHE
 
     try:
         env = scppl.TerrainNavEnv(

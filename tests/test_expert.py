@@ -19,7 +19,7 @@ from scppl.expert import (
     plan_path,
     plan_route,
 )
-from scppl.expert.planner import cost_at, resample, surface_height
+from scppl.planning.planner import cost_at, resample, surface_height
 from scppl.types import ACTION_HIGH, ACTION_LOW, RobotState, Route
 
 CELL = 0.25
@@ -206,6 +206,36 @@ def test_native_planner_rejects_bad_input():
         _native.plan_grid_path(bad, (0, 0), [(3, 3)])
     with pytest.raises(ValueError, match="at least one goal"):
         _native.plan_grid_path(cost, (0, 0), [])
+
+
+def test_planner_failures_reach_python_as_planning_errors_with_the_goal_index():
+    from scppl import ConfigError, PlanningError
+
+    cost = np.ones((6, 6), np.float32)
+    cost[:, 3] = np.inf  # a wall: the right half is unreachable from the left
+    with pytest.raises(PlanningError) as caught:
+        _native.plan_grid_path(cost, (0, 0), [(1, 1), (2, 2), (4, 5)])
+    assert caught.value.goal_index == 2  # structured: nothing parses the message
+    with pytest.raises(PlanningError) as caught:
+        _native.plan_grid_path(cost, (0, 0), [(1, 1), (0, 3)])  # a goal on the wall
+    assert caught.value.goal_index == 1
+    with pytest.raises(PlanningError) as caught:
+        _native.plan_grid_path(cost, (5, 3), [(1, 1)])  # the start on the wall
+    assert caught.value.goal_index is None
+    with pytest.raises(ConfigError):  # a bad argument is a ConfigError, not a PlanningError
+        _native.plan_grid_path(cost, (0, 0), [(9, 9)])
+
+
+def test_plan_route_names_the_unreachable_goalpoint():
+    from scppl import PlanningError
+    from scppl.planning import plan_route
+
+    heights = np.zeros((81, 81), np.float32)
+    heights[:, 50:53] = 30.0  # a cliff wall from top to bottom, x ≈ 2.5–3 m
+    with pytest.raises(PlanningError) as caught:
+        plan_route(heights, 0.25, np.array([-5.0, 0.0]), np.array([[-3.0, 2.0], [7.0, 0.0]]))
+    assert caught.value.goal_index == 1
+    assert "goalpoint 1" in str(caught.value)
 
 
 # ----------------------------------------------------------------------------- planner

@@ -7,7 +7,7 @@ import pytest
 
 import scppl
 from scppl.expert import Expert, build_costmap
-from scppl.expert.planner import cost_at, resample
+from scppl.planning.planner import cost_at, resample
 
 FIXED_ROUTES = [
     (0, 0),

@@ -35,15 +35,6 @@ ABOVE_ENVIRONMENT = [
     "scppl.reproduce",
 ]
 
-KNOWN_VIOLATION = ("scppl.routes", "scppl.expert")
-"""``routes.sample_route`` plans with the expert's A* (owned by a later change).
-
-Left out of the graph so that the other checks still guard everything else; its own
-check, :func:`test_routes_does_not_import_the_expert`, is a strict xfail that fails
-once the import is gone: then delete this constant and that marker.
-"""
-
-
 def _module_files() -> dict[str, Path]:
     files = {}
     for path in sorted((SRC / PACKAGE).rglob("*.py")):
@@ -92,10 +83,7 @@ def direct_imports(module: str) -> frozenset[str]:
 
 
 def _edges(module: str) -> frozenset[str]:
-    out = direct_imports(module)
-    if module == KNOWN_VIOLATION[0]:
-        out = frozenset(n for n in out if not _within(n, KNOWN_VIOLATION[1]))
-    return out
+    return direct_imports(module)
 
 
 def _within(name: str, target: str) -> bool:
@@ -146,6 +134,15 @@ def test_rollout_imports_nothing_that_consumes_episodes(upper: str):
     _assert_never_imports("scppl.rollout", upper)
 
 
-@pytest.mark.xfail(strict=True, reason="routes.sample_route plans with scppl.expert's A*")
-def test_routes_does_not_import_the_expert():
-    assert not any(_within(n, "scppl.expert") for n in direct_imports("scppl.routes"))
+def test_routes_plan_with_the_planning_layer_not_the_expert():
+    imports = direct_imports("scppl.routes")
+    assert not any(_within(n, "scppl.expert") for n in imports)
+    assert any(_within(n, "scppl.planning") for n in imports)
+
+
+def test_planning_sits_below_env_and_expert():
+    planning = [m for m in _module_files() if _within(m, "scppl.planning")]
+    assert len(planning) >= 3
+    for module in planning:
+        for target in ("scppl.expert", "scppl.env", "scppl.routes", "scppl.algorithms"):
+            assert not any(_within(n, target) for n in direct_imports(module)), (module, target)

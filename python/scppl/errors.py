@@ -23,7 +23,18 @@ class SimulationError(ScpplError, RuntimeError):
 
 
 class PlanningError(ScpplError, RuntimeError):
-    """The expert's planner cannot connect the route."""
+    """The planner cannot connect the route.
+
+    Attributes:
+        goal_index: the goalpoint that cannot be reached or stands on untraversable
+            ground; ``None`` for the start or the route as a whole.
+    """
+
+    goal_index: int | None
+
+    def __init__(self, *args: object, goal_index: int | None = None) -> None:
+        super().__init__(*args)
+        self.goal_index = goal_index
 
 
 class CheckpointError(ScpplError, RuntimeError):

@@ -44,8 +44,7 @@ def sample_route(
     Raises:
         TerrainError: when no feasible route is found in ``MAX_ATTEMPTS`` draws.
     """
-    from scppl.expert import plan_route
-    from scppl.expert.planner import cached_costmap
+    from scppl.planning import cached_costmap, plan_route
 
     rng = np.random.default_rng(route_seed)
     # The same cached map plan_route uses below, so each terrain pays for it once.

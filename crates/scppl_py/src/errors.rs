@@ -3,6 +3,7 @@
 //! The exception classes live in `scppl.errors` (so they can also derive from
 //! `ValueError`/`RuntimeError`); they are looked up once and cached.
 
+use planning::PlanError;
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
@@ -20,6 +21,8 @@ pub enum Kind {
     Action,
     /// `SimulationError`
     Simulation,
+    /// `PlanningError`
+    Planning,
 }
 
 impl Kind {
@@ -29,13 +32,14 @@ impl Kind {
             Kind::Terrain => "TerrainError",
             Kind::Action => "ActionError",
             Kind::Simulation => "SimulationError",
+            Kind::Planning => "PlanningError",
         }
     }
 }
 
 /// Builds a `scppl.errors` exception of the given kind.
 pub fn raise(kind: Kind, message: impl Into<String>) -> PyErr {
-    static CLASSES: [PyOnceLock<Py<PyType>>; 4] = [const { PyOnceLock::new() }; 4];
+    static CLASSES: [PyOnceLock<Py<PyType>>; 5] = [const { PyOnceLock::new() }; 5];
     let message = message.into();
     Python::attach(|py| {
         let class = CLASSES[kind as usize].get_or_try_init(py, || {
@@ -61,6 +65,31 @@ pub fn to_py(err: SimError) -> PyErr {
         SimError::Diverged(_) => Kind::Simulation,
     };
     raise(kind, err.to_string())
+}
+
+/// Maps a planner error: a bad grid or cell is a `ConfigError`; a blocked start or goal or
+/// an unreachable goal is a `PlanningError` whose `goal_index` attribute names the goal
+/// (`None` for the start), so Python never parses the message.
+pub fn plan_to_py(err: PlanError) -> PyErr {
+    let goal_index = match &err {
+        PlanError::GoalBlocked { index, .. } | PlanError::Unreachable { index, .. } => Some(*index),
+        _ => None,
+    };
+    let kind = match err {
+        PlanError::StartBlocked { .. }
+        | PlanError::GoalBlocked { .. }
+        | PlanError::Unreachable { .. } => Kind::Planning,
+        _ => Kind::Config,
+    };
+    let e = raise(kind, err.to_string());
+    if matches!(kind, Kind::Planning) {
+        Python::attach(|py| {
+            // Setting an attribute on a fresh exception instance cannot fail in practice;
+            // if it did, the message still names the goal.
+            let _ = e.value(py).setattr("goal_index", goal_index);
+        });
+    }
+    e
 }
 
 /// Runs `f`, turning a simulator error into its exception and a panic into

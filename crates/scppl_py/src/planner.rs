@@ -1,9 +1,11 @@
-//! `plan_grid_path`: the expert's A* (`terrain_sim::planner`) over a numpy cost grid.
+//! `plan_grid_path`: the expert's A* (the `planning` crate) over a numpy cost grid.
 
 use numpy::{IntoPyArray, PyReadonlyArray2};
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use planning::{plan_through, Cell, CostGrid};
+use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
-use terrain_sim::planner::{plan_through, Cell, CostGrid, PlanError};
+
+use crate::errors::{plan_to_py, raise, Kind};
 
 type PlanResult<'py> = (
     Bound<'py, numpy::PyArray2<i64>>,
@@ -13,32 +15,12 @@ type PlanResult<'py> = (
 
 fn to_cell(what: &str, (row, col): (i64, i64)) -> PyResult<Cell> {
     if row < 0 || col < 0 {
-        return Err(PyValueError::new_err(format!(
-            "{what} cell ({row}, {col}) has a negative index"
-        )));
+        return Err(raise(
+            Kind::Config,
+            format!("{what} cell ({row}, {col}) has a negative index"),
+        ));
     }
     Ok((row as usize, col as usize))
-}
-
-fn to_pyerr(py: Python<'_>, err: PlanError) -> PyErr {
-    let goal_index = match &err {
-        PlanError::GoalBlocked { index, .. } | PlanError::Unreachable { index, .. } => Some(*index),
-        _ => None,
-    };
-    let msg = err.to_string();
-    match err {
-        PlanError::StartBlocked { .. }
-        | PlanError::GoalBlocked { .. }
-        | PlanError::Unreachable { .. } => {
-            let e = PyRuntimeError::new_err(msg);
-            if let Some(i) = goal_index {
-                // Best effort: lets Python callers name the goal without parsing the text.
-                let _ = e.value(py).setattr("goal_index", i);
-            }
-            e
-        }
-        _ => PyValueError::new_err(msg),
-    }
 }
 
 /// Optimal 8-connected A* from `start` through every cell of `goals` in order.
@@ -57,10 +39,10 @@ fn to_pyerr(py: Python<'_>, err: PlanError) -> PyErr {
 ///     cost × cells.
 ///
 /// Raises:
-///     ValueError: bad grid (shape, NaN or negative cost), an index outside the grid or
+///     ConfigError: bad grid (shape, NaN or negative cost), an index outside the grid or
 ///         no goals.
-///     RuntimeError: the start or a goal is untraversable or a goal is unreachable; the
-///         exception's `goal_index` attribute names the goal where known.
+///     PlanningError: the start or a goal is untraversable or a goal is unreachable; its
+///         `goal_index` attribute names the goal (`None` for the start).
 #[pyfunction]
 #[pyo3(signature = (costs, start, goals))]
 pub fn plan_grid_path<'py>(
@@ -85,7 +67,7 @@ pub fn plan_grid_path<'py>(
         let grid = CostGrid::new(&data, rows, cols)?;
         plan_through(&grid, start, &goals)
     });
-    let legs = result.map_err(|e| to_pyerr(py, e))?;
+    let legs = result.map_err(plan_to_py)?;
     let mut cells: Vec<i64> = Vec::new();
     let mut leg_ends = Vec::with_capacity(legs.len());
     let mut leg_costs = Vec::with_capacity(legs.len());

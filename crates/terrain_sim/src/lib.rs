@@ -7,7 +7,6 @@
 pub mod collider;
 pub mod error;
 pub mod events;
-pub mod planner;
 pub mod robot;
 pub mod sim;
 pub mod snapshot;

@@ -10,10 +10,17 @@ route sampler uses it to reject infeasible routes).
 """
 
 from scppl.errors import PlanningError
-from scppl.expert.costmap import CostMap, CostmapConfig, build_costmap
 from scppl.expert.expert import Expert, ExpertConfig
-from scppl.expert.planner import PlannedPath, PlannerConfig, plan_path, plan_route
 from scppl.expert.pursuit import PursuitConfig
+from scppl.planning import (  # the planning layer, re-exported for the expert's users
+    CostMap,
+    CostmapConfig,
+    PlannedPath,
+    PlannerConfig,
+    build_costmap,
+    plan_path,
+    plan_route,
+)
 
 __all__ = [
     "CostMap",

@@ -12,9 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from scppl.expert.costmap import CostMap, CostmapConfig
-from scppl.expert.planner import PlannerConfig, cached_costmap, plan_path, surface_height
 from scppl.expert.pursuit import PursuitConfig, Track, pursuit_action
+from scppl.planning.costmap import CostMap, CostmapConfig
+from scppl.planning.planner import PlannerConfig, cached_costmap, plan_path, surface_height
 from scppl.types import RobotState, Route
 
 

@@ -7,7 +7,6 @@ col ↔ world x, origin at the grid centre; ``cell_size`` in metres.
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -15,7 +14,7 @@ import numpy as np
 
 from scppl import _native
 from scppl.errors import PlanningError
-from scppl.expert.costmap import CostMap, CostmapConfig, build_costmap
+from scppl.planning.costmap import CostMap, CostmapConfig, build_costmap
 
 
 @dataclass(frozen=True)
@@ -100,13 +99,18 @@ def cost_at(costmap: CostMap, xy: np.ndarray) -> np.ndarray:
     return out
 
 
-def _snap(costmap: CostMap, xy: np.ndarray, what: str, radius: float) -> tuple[int, int]:
-    """Cell of ``xy``, or the nearest traversable cell within ``radius`` metres of it."""
+def _snap(
+    costmap: CostMap, xy: np.ndarray, what: str, radius: float, goal_index: int | None = None
+) -> tuple[int, int]:
+    """Cell of ``xy``, or the nearest traversable cell within ``radius`` metres of it;
+    ``goal_index`` goes on the :class:`PlanningError` raised otherwise."""
     rows, cols = costmap.shape
     rc = world_to_cell(xy, costmap.shape, costmap.cell_size)[0]
     r, c = int(round(rc[0])), int(round(rc[1]))
     if not (0 <= r < rows and 0 <= c < cols):
-        raise PlanningError(f"{what} at ({xy[0]:.2f}, {xy[1]:.2f}) m is outside the map")
+        raise PlanningError(
+            f"{what} at ({xy[0]:.2f}, {xy[1]:.2f}) m is outside the map", goal_index=goal_index
+        )
     if np.isfinite(costmap.cost[r, c]):
         return r, c
     k = int(math.ceil(radius / costmap.cell_size))
@@ -117,7 +121,8 @@ def _snap(costmap: CostMap, xy: np.ndarray, what: str, radius: float) -> tuple[i
     if not ok.any():
         raise PlanningError(
             f"{what} at ({xy[0]:.2f}, {xy[1]:.2f}) m lies on untraversable ground "
-            f"(no traversable cell within {radius} m)"
+            f"(no traversable cell within {radius} m)",
+            goal_index=goal_index,
         )
     i = int(np.argmin(np.where(ok, d, np.inf)))
     return int(rr.flat[i]), int(cc.flat[i])
@@ -229,14 +234,6 @@ def _smooth_legs(
     return _join(pieces)
 
 
-def _goal_index(err: BaseException) -> int | None:
-    idx = getattr(err, "goal_index", None)
-    if idx is None:
-        m = re.search(r"goal (\d+)", str(err))
-        idx = int(m.group(1)) if m else None
-    return None if idx is None else int(idx)
-
-
 def plan_path(
     costmap: CostMap,
     heights: np.ndarray,
@@ -259,17 +256,20 @@ def plan_path(
     if not (np.isfinite(start).all() and np.isfinite(goals).all()):
         raise PlanningError("start and goalpoints must be finite")
     s_cell = _snap(costmap, start, "start", cfg.snap_radius)
-    g_cells = [_snap(costmap, g, f"goalpoint {i}", cfg.snap_radius) for i, g in enumerate(goals)]
+    g_cells = [
+        _snap(costmap, g, f"goalpoint {i}", cfg.snap_radius, goal_index=i)
+        for i, g in enumerate(goals)
+    ]
     try:
         cells, leg_ends, _ = _native.plan_grid_path(costmap.cost, s_cell, g_cells)
-    except (RuntimeError, ValueError) as err:
-        i = _goal_index(err)
+    except PlanningError as err:  # the binding's: goal_index names the goal (None: start)
+        i = err.goal_index
         what = (
             f"goalpoint {i} at ({goals[i, 0]:.2f}, {goals[i, 1]:.2f}) m"
             if i is not None
             else "route"
         )
-        raise PlanningError(f"cannot plan {what}: {err}") from err
+        raise PlanningError(f"cannot plan {what}: {err}", goal_index=i) from err
     ends = [cell_to_world([c], costmap.shape, costmap.cell_size)[0] for c in [s_cell, *g_cells]]
     # Exact start/goalpoints where they are traversable, else their snapped cells.
     exact = [start, *goals]
