@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scppl import cli, evaluate, reproduce
+from scppl import cli, evaluate, reproduce, rollout
 from scppl.heldout import HELDOUT_TERRAIN_SEEDS, EvalRoute
 from test_evaluate import FakeBackend
 
@@ -97,7 +97,7 @@ def fake_policies(monkeypatch):
         method = json.loads((Path(run_dir) / "summary.json").read_text())["method"]
         return GoalSeeker(gains[method])
 
-    monkeypatch.setattr(evaluate, "load_policy", load)
+    monkeypatch.setattr(rollout, "load_policy", load)
 
 
 def _setting(tmp_path: Path, **kw) -> reproduce.Setting:

@@ -1,4 +1,4 @@
-"""Evaluate a policy on held-out routes (DESIGN.md §8): per-episode and per-run metrics.
+"""Evaluate a policy on held-out routes (docs/architecture.md): per-episode and per-run metrics.
 
 ``scppl evaluate --run runs/NAME`` drives the run's policy over the held-out set
 (:mod:`scppl.heldout`), one process per core, and writes ``runs/NAME/eval.json``
@@ -8,10 +8,7 @@ cross-track errors, for the CTE distribution figure).
 
 The agents and the episode loop live in :mod:`scppl.rollout`; this module runs them
 over route sets (a process pool, :func:`evaluate_routes`) and writes the results. The
-rollout names are re-exported here for existing callers, as aliases: assigning one
-here (``monkeypatch.setattr(scppl.evaluate, "load_policy", fake)``) assigns it in
-:mod:`scppl.rollout` too, so :meth:`AgentSpec.build` and :func:`run_episode` see it
-wherever they are called from, as they did when both lived in this module.
+rollout names are re-exported here for existing callers.
 """
 
 from __future__ import annotations
@@ -21,7 +18,6 @@ import json
 import multiprocessing as mp
 import sys
 import time
-import types
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
@@ -31,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from scppl import metrics, rollout
+from scppl import metrics
 from scppl.errors import EvaluationError
 from scppl.heldout import EvalRoute, heldout_routes
 from scppl.rollout import (
@@ -78,17 +74,6 @@ __all__ = [
     "write_results",
 ]
 
-
-class _EvaluateModule(types.ModuleType):
-    """This module's type: setting a re-exported :mod:`scppl.rollout` name sets it there too."""
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name in rollout.__all__:
-            setattr(rollout, name, value)
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _EvaluateModule
 
 # ---------------------------------------------------------------- parallel evaluation
 _WORKER: dict[str, Any] = {}

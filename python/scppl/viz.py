@@ -1,4 +1,4 @@
-"""Rerun recordings of episodes (DESIGN.md §8, issue 4 item 6).
+"""Rerun recordings of episodes (docs/architecture.md, issue 4 item 6).
 
 :func:`record_episode` drives an agent over one route and writes a ``.rrd`` file:
 
