@@ -52,6 +52,7 @@ def test_ablation_is_chosen_on_validation_routes_only(tmp_path: Path) -> None:
         no_record=True,
         no_expert=True,
         rows=None,
+        only_finished=False,
     )
     setting = reproduce.setting_from_args(ns)
     assert setting.routes and all(
@@ -105,3 +106,17 @@ def test_quick_ablation_writes_every_row_and_the_figure(tmp_path: Path) -> None:
     assert rows["bc/matched"]["dh_labels"][0] == 17
     assert rows["sc-ppl/centre"]["pref_acc"][0] == 0.75
     assert not any(r.startswith("t10") for r in result["setting"]["routes"])  # no held-out route
+
+
+@pytest.mark.usefixtures("fake_policies")
+def test_only_finished_tabulates_what_is_there_and_trains_nothing(tmp_path: Path) -> None:
+    routes = heldout.validation_routes()[:1]
+    kw = dict(out=tmp_path / "abl", seeds=1, steps=50, routes=routes, workers=1, max_steps=50)
+    some = reproduce.Setting(study="ablation", rows=["sc-ppl/centre", "bc/centre"], **kw)
+    trainer = _DhTrainer()
+    reproduce.reproduce(some, train_fn=trainer, backend=FakeBackend(), build=fake_build)
+    assert len(trainer.calls) == 2
+    every = reproduce.Setting(study="ablation", only_finished=True, **kw)
+    result = reproduce.reproduce(every, train_fn=trainer, backend=FakeBackend(), build=fake_build)
+    assert len(trainer.calls) == 2  # nothing new was trained
+    assert [r["row"] for r in result["ablation"]] == ["sc-ppl/centre", "bc/centre"]

@@ -109,6 +109,8 @@ class Setting:
     expert_row: bool = True
     rows: Sequence[str] | None = None
     """Ablation only: run just these rows (``sc-ppl/latch10``; default all)."""
+    only_finished: bool = False
+    """Train and evaluate nothing: tabulate the runs already trained and evaluated."""
 
 
 TrainFn = Callable[[Any, bool], dict]
@@ -185,6 +187,14 @@ def config_hash(argv: Sequence[str], config: Any = None) -> str:
         {"argv": list(argv), "config": fields, "env": env_defaults}, sort_keys=True, default=str
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:10]
+
+
+def _finished(run_dir: Path, setting: Setting) -> bool:
+    """Whether ``run_dir`` holds a finished training evaluated on ``setting.routes``."""
+    path = run_dir / EVAL_JSON
+    if not (run_dir / "summary.json").exists() or not path.exists():
+        return False
+    return json.loads(path.read_text()).get("routes") == [r.name for r in setting.routes]
 
 
 def ensure_trained(config: Any, run_dir: Path, train_fn: TrainFn) -> dict:
@@ -522,6 +532,9 @@ def reproduce(
             spec = matched
         overall.set_postfix_str(spec.label)
         config, run_dir, _ = build(spec, out / "runs")
+        if setting.only_finished and not _finished(run_dir, setting):
+            overall.write(f"{spec.label}: not trained and evaluated yet, left out")
+            continue
         t0 = time.perf_counter()
         summary = ensure_trained(config, run_dir, train_fn)
         evaluation = ensure_evaluated(run_dir, setting, backend)
@@ -723,6 +736,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="METHOD/ROW",
         help="ablation: run only these rows, e.g. sc-ppl/latch10 (default: all)",
     )
+    parser.add_argument(
+        "--only-finished",
+        action="store_true",
+        help="train and evaluate nothing: tables and figures of the runs already done",
+    )
 
 
 def setting_from_args(ns: argparse.Namespace) -> Setting:
@@ -744,4 +762,5 @@ def setting_from_args(ns: argparse.Namespace) -> Setting:
         record=not ns.no_record,
         expert_row=not ns.no_expert,
         rows=ns.rows,
+        only_finished=ns.only_finished,
     )
