@@ -29,8 +29,11 @@ build: venv
 
 install: build
 
+# A smoke-sized study (its Table I is printed), then the committed study's policies on two
+# held-out routes and where its figures and recordings are.
 run: install
 	$(VENV)/bin/scppl reproduce --quick --out results/quick
+	$(VENV)/bin/scppl showcase --results results/full --routes 2
 
 test: install test-rust test-py
 

@@ -76,7 +76,18 @@ def _reproduce(ns: argparse.Namespace) -> int:
     from scppl.reproduce import reproduce, setting_from_args
 
     result = reproduce(setting_from_args(ns))
+    study = result["setting"]["study"]
+    table = Path(ns.out) / ("table1.md" if study is None else f"{study}.md")
+    if table.exists():
+        print("\n" + table.read_text())
     print(f"wrote {ns.out} in {result['setting']['wall_time_s']:.0f}s")
+    return 0
+
+
+def _showcase(ns: argparse.Namespace) -> int:
+    from scppl.showcase import showcase
+
+    print(showcase(ns.results, routes=ns.routes, workers=ns.workers))
     return 0
 
 
@@ -147,6 +158,12 @@ def build_parser(with_train: bool = True) -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="train + evaluate all methods, write tables/figures")
     add_arguments(p)
     p.set_defaults(func=_reproduce)
+
+    p = sub.add_parser("showcase", help="the committed study's policies on a few held-out routes")
+    p.add_argument("--results", type=Path, default=Path("results/full"))
+    p.add_argument("--routes", type=int, default=2, help="first N held-out routes")
+    p.add_argument("--workers", type=int, default=2, help="parallel episode processes")
+    p.set_defaults(func=_showcase)
 
     p = sub.add_parser("record", help="write one episode to a rerun .rrd file")
     p.add_argument("--terrain-seed", type=int, default=0)
