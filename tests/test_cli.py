@@ -239,7 +239,23 @@ def test_horizon_study_splits_by_method():
     assert len(specs) == 3 * len(reproduce.HORIZONS)
 
 
-def test_build_config_uses_train_parser_and_checks_split(tmp_path: Path):
+def test_built_configs_equal_what_scppl_train_parses_from_their_argv(tmp_path: Path):
+    train = pytest.importorskip("scppl.train")
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    train.add_train_arguments(parser)
+    s = reproduce.Setting(study="ablation", seeds=1)
+    specs = reproduce.run_specs(s) + [reproduce.RunSpec("ppl", 1, 300, horizon=4, beta=1.0)]
+    for spec in specs:
+        config, run_dir, _ = reproduce.build_config(spec, tmp_path)
+        argv = reproduce._argv(spec) + ["--out", str(run_dir)]
+        assert config == train.config_from_args(parser.parse_args(argv)), spec.label
+    with pytest.raises(reproduce.ConfigError, match="no field 'gamma'"):
+        reproduce.build_config(reproduce.RunSpec("bc", 0, 10, overrides=(("gamma", 1),)), tmp_path)
+
+
+def test_build_config_checks_split_and_hash(tmp_path: Path):
     pytest.importorskip("scppl.train")
     config, run_dir, digest = reproduce.build_config(reproduce.RunSpec("sc-ppl", 1, 300), tmp_path)
     assert run_dir.name == f"sc-ppl-s1-{digest}" and run_dir.parent == tmp_path

@@ -11,7 +11,6 @@ so an interrupted study has already measured one seed of the most telling rows.
 
 from __future__ import annotations
 
-import csv
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from scppl import figures, metrics
+from scppl import figures, metrics, tables
 
 CENTER_SEEDS = 3
 """Seeds of the chosen configuration (SC-PPL's centre row)."""
@@ -177,28 +176,30 @@ def table_rows(done: Mapping[AblationRow, Sequence[Mapping[str, Any]]]) -> list[
 
 def write_outputs(out: Path, rows: list[dict[str, Any]], routes: int) -> None:
     """``ablation.md``, ``ablation.csv`` and ``fig_ablation.png``."""
-    head = ["Row", "Factor", "Description", "Seeds", *COLUMNS.values()]
-    lines = [
-        f"**Ablation — validation success on {routes} routes (mean ± std over seeds)**",
-        "",
-        "| " + " | ".join(head) + " |",
-        "|" + "|".join("---" for _ in head) + "|",
-    ]
-    for r in rows:
-        cells = [r["row"], r["factor"], r["description"], str(r["seeds"])]
-        cells += [metrics.format_mean_std(*r[k], 2 if k != "dh_labels" else 0) for k in COLUMNS]
-        lines.append("| " + " | ".join(cells) + " |")
-    (out / "ablation.md").write_text("\n".join(lines) + "\n")
-    with open(out / "ablation.csv", "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(
-            ["row", "factor", "description", "seeds"]
-            + [f"{k}_{s}" for k in COLUMNS for s in ("mean", "std")]
-        )
-        for r in rows:
-            vals = [v for k in COLUMNS for v in r[k]]
-            w.writerow(
-                [r["row"], r["factor"], r["description"], r["seeds"]]
-                + ["" if np.isnan(v) else v for v in vals]
-            )
+    head = ["Row", "Factor", "Description", "Seeds"]
+    tables.write_md(
+        out / "ablation.md",
+        f"Ablation — validation success on {routes} routes (mean ± std over seeds)",
+        head + list(COLUMNS.values()),
+        [
+            [r["row"], r["factor"], r["description"], str(r["seeds"])]
+            + [tables.fmt(r[k], 0 if k == "dh_labels" else 2) for k in COLUMNS]
+            for r in rows
+        ],
+    )
+    tables.write_csv(
+        out / "ablation.csv",
+        ["row", "factor", "description", "seeds"]
+        + [f"{k}_{s}" for k in COLUMNS for s in ("mean", "std")],
+        [
+            [
+                r["row"],
+                r["factor"],
+                r["description"],
+                r["seeds"],
+                *(v for k in COLUMNS for v in r[k]),
+            ]
+            for r in rows
+        ],
+    )
     figures.ablation_bars(rows, out / "fig_ablation.png")

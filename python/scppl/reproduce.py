@@ -22,7 +22,6 @@ evaluation is redone only when the route set changed).
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
 import hashlib
 import json
@@ -36,8 +35,9 @@ from typing import Any
 
 import numpy as np
 
-from scppl import ablation, figures, metrics
+from scppl import ablation, figures, metrics, tables
 from scppl.algorithms.registry import REGISTRY, method_names
+from scppl.errors import ConfigError
 from scppl.evaluate import EVAL_CTE, EVAL_JSON, AgentSpec, Backend, evaluate_run
 from scppl.heldout import (
     EvalRoute,
@@ -46,19 +46,17 @@ from scppl.heldout import (
     heldout_routes,
     validation_routes,
 )
+from scppl.tables import DISPLAY, write_tables
 
 METHODS = tuple(m.name for m in REGISTRY.values() if not m.optional)
 """The study's training methods, as ``scppl train --method`` names them (the registry's
 non-optional ones: what ``scppl reproduce`` runs by default)."""
 ALL_METHODS = method_names()
 """Every registered method, the optional baselines included (``--methods`` choices)."""
-DISPLAY = {**{m.name: m.display for m in REGISTRY.values()}, "expert": "Expert (oracle)"}
-HUMAN_IN_LOOP = {m.name: m.human_in_the_loop for m in REGISTRY.values()}
 STUDIES = ("horizon", "beta", "ablation")
 HORIZONS = (1, 2, 4, 8)
 DEFAULT_HORIZON = 2
 """The learners' default preference horizon L; the L = 2 sweep point reuses the main runs."""
-HORIZON_FLAGS = ("--L", "--pref-horizon", "--horizon", "--label-horizon", "-L")
 BETAS = (0.1, 1.0, 10.0)
 DEFAULT_BETA = 0.1
 """The learners' default preference temperature β; the β = 0.1 point reuses the main runs."""
@@ -122,41 +120,38 @@ def _default_train(config: Any, resume: bool) -> dict:
     return train.train(config, resume=resume)
 
 
-def _train_parser() -> argparse.ArgumentParser:
-    from scppl import train
-
-    parser = argparse.ArgumentParser(prog="scppl train", add_help=False)
-    train.add_train_arguments(parser)
-    return parser
-
-
-def _argv(spec: RunSpec, parser: argparse.ArgumentParser) -> list[str]:
+def _argv(spec: RunSpec) -> list[str]:
+    """The ``scppl train`` command line of a run: what the run-directory hash is made of
+    (with the config's fields), and how a user would train it by hand."""
     argv = ["--method", spec.method, "--steps", str(spec.steps), "--seed", str(spec.seed)]
     if spec.horizon is not None:
-        flag = next((f for f in HORIZON_FLAGS if f in parser._option_string_actions), None)
-        if flag is None:
-            raise RuntimeError(f"scppl train has none of {HORIZON_FLAGS}: cannot sweep L")
-        argv += [flag, str(spec.horizon)]
+        argv += ["--L", str(spec.horizon)]
     if spec.beta is not None:
         argv += ["--beta", repr(float(spec.beta))]
     for name, value in spec.overrides:
         flag = "--" + name.replace("_", "-")
-        if flag not in parser._option_string_actions:
-            raise RuntimeError(f"scppl train has no {flag}: cannot set {name}")
         argv += [flag, repr(value) if isinstance(value, float) else str(value)]
     return argv
 
 
 def build_config(spec: RunSpec, runs_dir: Path) -> tuple[Any, Path, str]:
-    """``(TrainConfig, run_dir, config_hash)`` for a run, via ``scppl train``'s own parser."""
+    """``(TrainConfig, run_dir, config_hash)`` for a run, built directly from the spec."""
     from scppl import train
 
-    parser = _train_parser()
-    argv = _argv(spec, parser)
-    probe = train.config_from_args(parser.parse_args(argv + ["--out", "@OUT@"]))
-    digest = config_hash(argv, probe)
+    fields = {f.name for f in dataclasses.fields(train.TrainConfig)}
+    values: dict[str, Any] = {"method": spec.method, "steps": spec.steps, "seed": spec.seed}
+    if spec.horizon is not None:
+        values["L"] = spec.horizon
+    if spec.beta is not None:
+        values["beta"] = float(spec.beta)
+    for name, value in spec.overrides:
+        if name not in fields:
+            raise ConfigError(f"TrainConfig has no field {name!r} (run {spec.label})")
+        values[name] = value
+    config = train.TrainConfig(**values)
+    digest = config_hash(_argv(spec), config)
     run_dir = runs_dir / f"{spec.label}-{digest}"
-    config = train.config_from_args(parser.parse_args(argv + ["--out", str(run_dir)]))
+    config = dataclasses.replace(config, out=str(run_dir))
     check_training_config(config)
     return config, run_dir, digest
 
@@ -251,110 +246,6 @@ def _cte(run_dir: Path) -> np.ndarray:
         return np.zeros(0, np.float32)
     with np.load(path) as data:
         return np.concatenate([data[k] for k in data.files] or [np.zeros(0, np.float32)])
-
-
-# ------------------------------------------------------------------------------ tables
-TABLE2 = (
-    ("mean_cte", "Mean CTE (m)"),
-    ("distance", "Avg distance (m)"),
-    ("attitude_rms", "Attitude RMS (rad)"),
-    ("v_jitter", "V-jitter (m/s²)"),
-    ("w_jitter", "W-jitter (rad/s²)"),
-    ("max_roll", "Max roll (rad)"),
-    ("max_pitch", "Max pitch (rad)"),
-)
-
-
-def _fmt(ms: tuple[float, float], digits: int = 3) -> str:
-    return metrics.format_mean_std(ms[0], ms[1], digits)
-
-
-def write_tables(out: Path, agg: dict[str, dict], methods: Sequence[str]) -> None:
-    """Write ``table1.md/.csv`` and ``table2.md/.csv`` from ``{method: aggregate}``."""
-    nan = (np.nan, np.nan)
-    t1_head = [
-        "Method",
-        "Human-in-the-loop",
-        "Expert data (%)",
-        "Total data usage",
-        "Success rate",
-        "Route completion",
-    ]
-    t1_md, t1_csv = [], []
-    t2_md, t2_csv = [], []
-    for m in methods:
-        a = agg[m]
-        hil = {True: "yes", False: "no"}.get(HUMAN_IN_LOOP.get(m), "—")
-        usage = a.get("total_data_usage", nan)
-        t1_md.append(
-            [
-                DISPLAY.get(m, m),
-                hil,
-                _fmt(a.get("expert_data_percentage", nan), 1),
-                "—" if np.isnan(usage[0]) else f"{usage[0]:,.0f}",
-                _fmt(a.get("success", nan), 2),
-                _fmt(a.get("route_completion", nan), 2),
-            ]
-        )
-        t1_csv.append(
-            [
-                m,
-                hil,
-                *a.get("expert_data_percentage", nan),
-                usage[0],
-                *a.get("success", nan),
-                *a.get("route_completion", nan),
-            ]
-        )
-        t2_md.append([DISPLAY.get(m, m)] + [_fmt(a.get(k, nan)) for k, _ in TABLE2])
-        t2_csv.append([m] + [v for k, _ in TABLE2 for v in a.get(k, nan)])
-    _md(out / "table1.md", "Table I — held-out success (mean ± std over seeds)", t1_head, t1_md)
-    _csv(
-        out / "table1.csv",
-        [
-            "method",
-            "human_in_the_loop",
-            "expert_data_pct_mean",
-            "expert_data_pct_std",
-            "total_data_usage",
-            "success_mean",
-            "success_std",
-            "route_completion_mean",
-            "route_completion_std",
-        ],
-        t1_csv,
-    )
-    _md(
-        out / "table2.md",
-        "Table II — driving quality (mean ± std over seeds)",
-        ["Method"] + [h for _, h in TABLE2],
-        t2_md,
-    )
-    _csv(
-        out / "table2.csv",
-        ["method"] + [f"{k}_{s}" for k, _ in TABLE2 for s in ("mean", "std")],
-        t2_csv,
-    )
-
-
-def _md(path: Path, title: str, head: list[str], rows: list[list[str]]) -> None:
-    lines = [
-        f"**{title}**",
-        "",
-        "| " + " | ".join(head) + " |",
-        "|" + "|".join("---" for _ in head) + "|",
-    ]
-    lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows]
-    path.write_text("\n".join(lines) + "\n")
-
-
-def _csv(path: Path, head: list[str], rows: list[list[Any]]) -> None:
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(head)
-        w.writerows(
-            [[("" if isinstance(v, float) and np.isnan(v) else v) for v in r] for r in rows]
-        )
 
 
 # ------------------------------------------------------------------------- side outputs
@@ -635,7 +526,7 @@ def horizon_outputs(out: Path, done: dict[RunSpec, tuple[Path, dict]]) -> list[d
     """``horizon.md/.csv`` and ``fig_horizon.png``: success and label error against L."""
     rows = _sweep_rows(done, "L", HORIZONS, lambda s: s.horizon or DEFAULT_HORIZON, HORIZON_COLUMNS)
     title = "Horizon study — PPL vs SC-PPL against the preference horizon L"
-    _sweep_tables(out / "horizon", title, "L", "L", rows, HORIZON_COLUMNS)
+    tables.sweep_tables(out / "horizon", title, "L", "L", rows, HORIZON_COLUMNS)
     figures.horizon_study(rows, out / "fig_horizon.png")
     return rows
 
@@ -646,7 +537,7 @@ def beta_outputs(out: Path, done: dict[RunSpec, tuple[Path, dict]]) -> list[dict
         done, "beta", BETAS, lambda s: DEFAULT_BETA if s.beta is None else s.beta, BETA_COLUMNS
     )
     title = "β study — PPL vs SC-PPL against the preference temperature β"
-    _sweep_tables(out / "beta", title, "beta", "β", rows, BETA_COLUMNS)
+    tables.sweep_tables(out / "beta", title, "beta", "β", rows, BETA_COLUMNS)
     figures.beta_study(rows, out / "fig_beta.png")
     return rows
 
@@ -677,27 +568,6 @@ def _sweep_rows(
                 }
             )
     return rows
-
-
-def _sweep_tables(
-    stem: Path, title: str, key: str, header: str, rows: list[dict], columns: Mapping[str, str]
-) -> None:
-    """``<stem>.md`` (mean ± std) and ``<stem>.csv`` (mean and std columns) of a sweep."""
-    _md(
-        stem.with_suffix(".md"),
-        title,
-        ["Method", header, "Seeds", *columns.values()],
-        [
-            [r["method"], f"{r[key]:g}", r["seeds"]]
-            + [_fmt(r[k], 2 if k == "success" else 3) for k in columns]
-            for r in rows
-        ],
-    )
-    _csv(
-        stem.with_suffix(".csv"),
-        ["method", key, "seeds"] + [f"{k}_{x}" for k in columns for x in ("mean", "std")],
-        [[r["method"], r[key], r["seeds"], *(v for k in columns for v in r[k])] for r in rows],
-    )
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

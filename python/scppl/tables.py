@@ -1,0 +1,147 @@
+"""The study's tables as Markdown and CSV: Table I, Table II and the sweeps' tables.
+
+Every table is written twice: ``.md`` with mean ± std cells for people, ``.csv`` with mean
+and std columns (NaN as empty) for programs.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from scppl import metrics
+from scppl.algorithms.registry import REGISTRY
+
+DISPLAY = {**{m.name: m.display for m in REGISTRY.values()}, "expert": "Expert (oracle)"}
+"""Table name of each method (and of the expert's reference row)."""
+HUMAN_IN_LOOP = {m.name: m.human_in_the_loop for m in REGISTRY.values()}
+"""Table I's "Human-in-the-loop" column."""
+
+TABLE2 = (
+    ("mean_cte", "Mean CTE (m)"),
+    ("distance", "Avg distance (m)"),
+    ("attitude_rms", "Attitude RMS (rad)"),
+    ("v_jitter", "V-jitter (m/s²)"),
+    ("w_jitter", "W-jitter (rad/s²)"),
+    ("max_roll", "Max roll (rad)"),
+    ("max_pitch", "Max pitch (rad)"),
+)
+
+
+def fmt(ms: tuple[float, float], digits: int = 3) -> str:
+    return metrics.format_mean_std(ms[0], ms[1], digits)
+
+
+def write_tables(out: Path, agg: dict[str, dict], methods: Sequence[str]) -> None:
+    """Write ``table1.md/.csv`` and ``table2.md/.csv`` from ``{method: aggregate}``."""
+    nan = (np.nan, np.nan)
+    t1_head = [
+        "Method",
+        "Human-in-the-loop",
+        "Expert data (%)",
+        "Total data usage",
+        "Success rate",
+        "Route completion",
+    ]
+    t1_md, t1_csv = [], []
+    t2_md, t2_csv = [], []
+    for m in methods:
+        a = agg[m]
+        hil = {True: "yes", False: "no"}.get(HUMAN_IN_LOOP.get(m), "—")
+        usage = a.get("total_data_usage", nan)
+        t1_md.append(
+            [
+                DISPLAY.get(m, m),
+                hil,
+                fmt(a.get("expert_data_percentage", nan), 1),
+                "—" if np.isnan(usage[0]) else f"{usage[0]:,.0f}",
+                fmt(a.get("success", nan), 2),
+                fmt(a.get("route_completion", nan), 2),
+            ]
+        )
+        t1_csv.append(
+            [
+                m,
+                hil,
+                *a.get("expert_data_percentage", nan),
+                usage[0],
+                *a.get("success", nan),
+                *a.get("route_completion", nan),
+            ]
+        )
+        t2_md.append([DISPLAY.get(m, m)] + [fmt(a.get(k, nan)) for k, _ in TABLE2])
+        t2_csv.append([m] + [v for k, _ in TABLE2 for v in a.get(k, nan)])
+    write_md(
+        out / "table1.md", "Table I — held-out success (mean ± std over seeds)", t1_head, t1_md
+    )
+    write_csv(
+        out / "table1.csv",
+        [
+            "method",
+            "human_in_the_loop",
+            "expert_data_pct_mean",
+            "expert_data_pct_std",
+            "total_data_usage",
+            "success_mean",
+            "success_std",
+            "route_completion_mean",
+            "route_completion_std",
+        ],
+        t1_csv,
+    )
+    write_md(
+        out / "table2.md",
+        "Table II — driving quality (mean ± std over seeds)",
+        ["Method"] + [h for _, h in TABLE2],
+        t2_md,
+    )
+    write_csv(
+        out / "table2.csv",
+        ["method"] + [f"{k}_{s}" for k, _ in TABLE2 for s in ("mean", "std")],
+        t2_csv,
+    )
+
+
+def write_md(path: Path, title: str, head: list[str], rows: list[list[str]]) -> None:
+    lines = [
+        f"**{title}**",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "|".join("---" for _ in head) + "|",
+    ]
+    lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def write_csv(path: Path, head: list[str], rows: list[list[Any]]) -> None:
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(head)
+        w.writerows(
+            [[("" if isinstance(v, float) and np.isnan(v) else v) for v in r] for r in rows]
+        )
+
+
+def sweep_tables(
+    stem: Path, title: str, key: str, header: str, rows: list[dict], columns: Mapping[str, str]
+) -> None:
+    """``<stem>.md`` (mean ± std) and ``<stem>.csv`` (mean and std columns) of a sweep."""
+    write_md(
+        stem.with_suffix(".md"),
+        title,
+        ["Method", header, "Seeds", *columns.values()],
+        [
+            [r["method"], f"{r[key]:g}", r["seeds"]]
+            + [fmt(r[k], 2 if k == "success" else 3) for k in columns]
+            for r in rows
+        ],
+    )
+    write_csv(
+        stem.with_suffix(".csv"),
+        ["method", key, "seeds"] + [f"{k}_{x}" for k in columns for x in ("mean", "std")],
+        [[r["method"], r[key], r["seeds"], *(v for k in columns for v in r[k])] for r in rows],
+    )
