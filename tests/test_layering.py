@@ -35,6 +35,7 @@ ABOVE_ENVIRONMENT = [
     "scppl.reproduce",
 ]
 
+
 def _module_files() -> dict[str, Path]:
     files = {}
     for path in sorted((SRC / PACKAGE).rglob("*.py")):
