@@ -4,7 +4,10 @@
 
 Times ``PolicyActor.act`` end to end (raw observation dict → preprocessing → network →
 env-scale action) under ``torch.inference_mode``, median over repeats after warm-up, and one
-Adam step of the BC loss on a batch of 128 (the PPL update's D_h + D_pref batch).
+Adam step of the BC loss on a batch of 128. ``--layout-ab`` also times the reference-pairs PPL
+update's batch of 192 (64 demos + 64 positive + 64 negative states) with the camera CNN in
+NCHW and in NHWC (channels-last, the default for training), in alternating rounds so both
+see the same load.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import torch
 from scppl.algorithms.base import bc_loss
 from scppl.policy import (
     EnsemblePolicy,
+    MultimodalEncoder,
     MultimodalPolicy,
     PolicyActor,
     PolicyConfig,
@@ -79,12 +83,51 @@ def bench(name: str, module: torch.nn.Module, threads: int) -> dict[str, object]
     return row
 
 
+def layout_ab(threads: int, rounds: int) -> dict[str, float]:
+    """Median train-step ms at batch 192 with the camera CNN in NCHW vs NHWC, interleaved."""
+    torch.set_num_threads(threads)
+    module = MultimodalPolicy(PolicyConfig()).train()
+    opt = torch.optim.Adam(module.parameters(), lr=1e-4)
+    batch, target = random_obs(192), torch.zeros(192, 2)
+
+    def train_step() -> None:
+        loss = bc_loss(module(to_tensors(batch)), target)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+
+    times: dict[bool, list[float]] = {False: [], True: []}
+    try:
+        for _ in range(rounds):
+            for nhwc in (False, True):
+                MultimodalEncoder.nhwc_training = nhwc
+                times[nhwc].append(median_ms(train_step, 3, warmup=1))
+    finally:
+        MultimodalEncoder.nhwc_training = True
+    return {
+        "threads": threads,
+        "nchw_ms": statistics.median(times[False]),
+        "nhwc_ms": statistics.median(times[True]),
+    }
+
+
 def main() -> None:
     """Print a Markdown table (and optionally write JSON)."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--json", default=None, help="also write the rows to this file")
+    parser.add_argument(
+        "--layout-ab", type=int, default=0, metavar="ROUNDS", help="NCHW vs NHWC train step"
+    )
     args = parser.parse_args()
+    if args.layout_ab:
+        for t in args.threads:
+            r = layout_ab(t, args.layout_ab)
+            print(
+                f"train step, batch 192, {t} thread(s): NCHW {r['nchw_ms']:.1f} ms, "
+                f"NHWC {r['nhwc_ms']:.1f} ms ({r['nhwc_ms'] / r['nchw_ms'] - 1:+.0%})"
+            )
+        return
     torch.manual_seed(0)
     archs = {
         "single (BC, PPL, SC-PPL)": lambda: MultimodalPolicy(PolicyConfig()),

@@ -123,6 +123,13 @@ def test_reproduce_smoke_with_stand_ins(tmp_path: Path, fake_policies):
     assert "| BC | no | 100.0 ± 0.0 |" in table1
     assert len(trainer.calls) == 5
     assert result["aggregate"]["expert"]["success"][0] == 1.0
+    # paired differences of the study's five comparisons, per route, for both Table I metrics
+    pairs = {(d["a"], d["b"], d["metric"]) for d in result["paired"]}
+    assert len(pairs) == 10 and ("sc-ppl", "ppl", "success") in pairs
+    for d in result["paired"]:
+        assert d["routes"] == len(ROUTES) and d["lo"] <= d["mean"] <= d["hi"]
+    assert "Paired differences" in table1 and "| SC-PPL − PPL | Success rate |" in table1
+    assert (out / "paired.csv").read_text().count("\n") == 11
     # the predicted rollouts are in the PPL/SC-PPL recordings only
     from scppl.viz import read_entities
 

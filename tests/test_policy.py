@@ -9,6 +9,7 @@ import torch
 from fake_env import random_obs
 from scppl.policy import (
     EnsemblePolicy,
+    MultimodalEncoder,
     MultimodalPolicy,
     PolicyActor,
     PolicyConfig,
@@ -75,6 +76,39 @@ def test_actor_single_and_batched_agree_and_respect_bounds() -> None:
     one = actor.act({k: v[1] for k, v in batch.items()})
     assert one.shape == (2,)
     np.testing.assert_allclose(one, acts[1], atol=1e-6)
+
+
+def _camera_grads(net: MultimodalPolicy, obs: dict, nhwc: bool) -> tuple[torch.Tensor, list]:
+    MultimodalEncoder.nhwc_training = nhwc
+    try:
+        net.zero_grad()
+        mu = net(obs)
+        mu.square().sum().backward()
+    finally:
+        MultimodalEncoder.nhwc_training = True
+    return mu.detach(), [p.grad.clone() for p in net.encoder.camera.parameters()]
+
+
+def test_channels_last_training_matches_nchw_and_leaves_inference_alone() -> None:
+    torch.manual_seed(5)
+    net = MultimodalPolicy(PolicyConfig())
+    obs = to_tensors(random_obs(4, seed=2))
+    mu_a, grads_a = _camera_grads(net, obs, nhwc=False)
+    mu_b, grads_b = _camera_grads(net, obs, nhwc=True)
+    torch.testing.assert_close(mu_b, mu_a, rtol=1e-5, atol=1e-6)
+    for ga, gb in zip(grads_a, grads_b, strict=True):
+        assert ga.abs().sum() > 0  # the comparison below is not of zeros
+        torch.testing.assert_close(gb, ga, rtol=1e-4, atol=1e-6)
+    # Acting never records a graph: the switch must not change a single bit of its output.
+    outs = []
+    for nhwc in (False, True):
+        MultimodalEncoder.nhwc_training = nhwc
+        try:
+            with torch.inference_mode():
+                outs.append(net(obs))
+        finally:
+            MultimodalEncoder.nhwc_training = True
+    assert torch.equal(outs[0], outs[1])
 
 
 def test_action_normalisation_round_trip() -> None:

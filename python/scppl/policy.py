@@ -71,6 +71,11 @@ def _mlp(sizes: list[int]) -> nn.Sequential:
 class MultimodalEncoder(nn.Module):
     """Camera CNN + LiDAR encoder + IMU/goal MLPs + trunk → feature vector (B, trunk_hidden[-1])."""
 
+    nhwc_training: bool = True
+    """Run the camera CNN channels-last (NHWC) when autograd records: oneDNN's kernels for these
+    thin convolutions are ~20 % faster forward + backward that way (benches/train_step.py).
+    Inference (acting, evaluation) keeps NCHW, so its outputs do not depend on this switch."""
+
     def __init__(self, cfg: PolicyConfig) -> None:
         super().__init__()
         c = cfg.camera_channels
@@ -109,9 +114,12 @@ class MultimodalEncoder(nn.Module):
 
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         """Preprocessed batched observation tensors → features."""
+        camera = obs["camera"]
+        if self.nhwc_training and torch.is_grad_enabled():
+            camera = camera.contiguous(memory_format=torch.channels_last)
         z = torch.cat(
             [
-                self.camera(obs["camera"]),
+                self.camera(camera),
                 self.lidar(obs["lidar"]),
                 self.imu(obs["imu"]),
                 self.goal(obs["goal"]),

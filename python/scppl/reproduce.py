@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from scppl import ablation, figures, metrics, tables
+from scppl import ablation, figures, metrics, paired, tables
 from scppl.algorithms.registry import REGISTRY, method_names
 from scppl.errors import ConfigError
 from scppl.evaluate import EVAL_CTE, EVAL_JSON, AgentSpec, Backend, evaluate_run
@@ -46,7 +46,7 @@ from scppl.heldout import (
     heldout_routes,
     validation_routes,
 )
-from scppl.tables import DISPLAY, write_tables
+from scppl.tables import DISPLAY, write_paired, write_tables
 
 METHODS = tuple(m.name for m in REGISTRY.values() if not m.optional)
 """The study's training methods, as ``scppl train --method`` names them (the registry's
@@ -238,6 +238,11 @@ def _per_seed(run_dir: Path, evaluation: dict, summary: dict) -> dict[str, Any]:
     row["pref_loss"] = (summary.get("final_losses") or {}).get("pref_loss", np.nan)
     row["run"] = run_dir.name
     return row
+
+
+def _episodes(run_dir: Path) -> list[dict[str, Any]]:
+    """The evaluated episodes of a run (``eval.json``), for per-route comparisons."""
+    return json.loads((run_dir / EVAL_JSON).read_text())["episodes"]
 
 
 def _cte(run_dir: Path) -> np.ndarray:
@@ -459,7 +464,7 @@ def reproduce(
         result["ablation"] = ablation.table_rows(rows_done)
         ablation.write_outputs(out, result["ablation"], len(setting.routes))
     else:
-        result["aggregate"] = main_outputs(out, setting, done, backend)
+        result["aggregate"], result["paired"] = main_outputs(out, setting, done, backend)
     result["setting"]["wall_time_s"] = round(time.perf_counter() - start, 1)
     name = "results.json" if setting.study is None else f"results_{setting.study}.json"
     (out / name).write_text(json.dumps(result, indent=2, default=_json_default))
@@ -474,8 +479,11 @@ def _json_default(obj: Any) -> Any:
 
 def main_outputs(
     out: Path, setting: Setting, done: dict[RunSpec, tuple[Path, dict]], backend: Backend | None
-) -> dict:
-    """Tables, figures, terrain maps and recordings of the five-method comparison."""
+) -> tuple[dict, list[dict]]:
+    """Tables, figures, terrain maps and recordings of the five-method comparison.
+
+    Returns the per-method aggregates and the paired differences (:mod:`scppl.paired`).
+    """
     methods = [m for m in setting.methods if any(s.method == m for s in done)]
     rows = {m: [row for s, (_, row) in done.items() if s.method == m] for m in methods}
     agg = {m: metrics.aggregate(rows[m]) for m in methods}
@@ -492,6 +500,9 @@ def main_outputs(
         cte[DISPLAY["expert"]] = _cte(expert_dir)
         table_methods.append("expert")
     write_tables(out, agg, table_methods)
+    episodes = {m: [_episodes(d) for s, (d, _) in done.items() if s.method == m] for m in methods}
+    diffs = paired.compare(episodes, [r.name for r in setting.routes])
+    write_paired(out, diffs)
     named = {DISPLAY[m]: agg[m] for m in table_methods}
     figures.success_bars(named, out / "fig3_success.png")
     figures.cte_distribution(cte, out / "fig4_cte.png")
@@ -502,7 +513,8 @@ def main_outputs(
         if setting.expert_row:
             first_runs["expert"] = expert_dir
         record_methods(out, first_runs, setting.routes[0], backend)
-    return {m: {k: list(v) for k, v in a.items()} for m, a in agg.items()}
+    aggregate = {m: {k: list(v) for k, v in a.items()} for m, a in agg.items()}
+    return aggregate, [dataclasses.asdict(d) for d in diffs]
 
 
 HORIZON_COLUMNS = {

@@ -15,6 +15,7 @@ import numpy as np
 
 from scppl import metrics
 from scppl.algorithms.registry import REGISTRY
+from scppl.paired import PairedDiff
 
 DISPLAY = {**{m.name: m.display for m in REGISTRY.values()}, "expert": "Expert (oracle)"}
 """Table name of each method (and of the expert's reference row)."""
@@ -103,6 +104,46 @@ def write_tables(out: Path, agg: dict[str, dict], methods: Sequence[str]) -> Non
         out / "table2.csv",
         ["method"] + [f"{k}_{s}" for k, _ in TABLE2 for s in ("mean", "std")],
         t2_csv,
+    )
+
+
+PAIRED_METRICS = {"success": "Success rate", "route_completion": "Route completion"}
+
+
+def write_paired(out: Path, diffs: Sequence[PairedDiff]) -> None:
+    """``paired.md/.csv`` (A − B per route, bootstrap interval), also appended to table1.md."""
+    if not diffs:
+        return
+    d0 = diffs[0]
+    title = (
+        f"Paired differences — A − B on the same {d0.routes} routes, "
+        f"{d0.level:.0%} bootstrap interval over routes and seeds"
+    )
+    head = ["A − B", "Metric", "Difference", "Interval", "Seeds (A, B)", "Verdict"]
+    rows = [
+        [
+            f"{DISPLAY.get(d.a, d.a)} − {DISPLAY.get(d.b, d.b)}",
+            PAIRED_METRICS.get(d.metric, d.metric),
+            f"{d.mean:+.3f}",
+            f"[{d.lo:+.3f}, {d.hi:+.3f}]",
+            f"{d.seeds_a}, {d.seeds_b}",
+            d.verdict.replace(d.a, DISPLAY.get(d.a, d.a)).replace(d.b, DISPLAY.get(d.b, d.b))
+            if d.verdict != "no decision"
+            else "no decision (interval holds 0)",
+        ]
+        for d in diffs
+    ]
+    write_md(out / "paired.md", title, head, rows)
+    table1 = out / "table1.md"
+    if table1.exists():
+        table1.write_text(table1.read_text() + "\n" + (out / "paired.md").read_text())
+    write_csv(
+        out / "paired.csv",
+        ["a", "b", "metric", "mean", "lo", "hi", "level", "routes", "seeds_a", "seeds_b"],
+        [
+            [d.a, d.b, d.metric, d.mean, d.lo, d.hi, d.level, d.routes, d.seeds_a, d.seeds_b]
+            for d in diffs
+        ],
     )
 
 

@@ -1,0 +1,158 @@
+"""Paired comparisons of two methods on the same held-out routes.
+
+Every method is evaluated on the same routes, so the fair question is not "how far apart are
+two means with their own spreads" but "how large is the per-route gap, and how sure are we
+of it". A route that every method finds hard cancels out of a paired difference; it does not
+in two separate standard deviations.
+
+:func:`paired_bootstrap` resamples both sources of chance at once (a two-stage bootstrap):
+the routes, shared by the two methods (the pairing), and each method's training seeds,
+drawn independently (seed *i* of one method has nothing to do with seed *i* of another).
+A gap is a **win** only where its interval excludes 0 (:attr:`PairedDiff.verdict`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+DEFAULT_PAIRS: tuple[tuple[str, str], ...] = (
+    ("sc-ppl", "ppl"),
+    ("ppl", "bc"),
+    ("sc-ppl", "bc"),
+    ("sc-ppl", "ensemble-dagger"),
+    ("sc-ppl", "moe"),
+)
+"""The comparisons the study's claims rest on, as (A, B) for A − B."""
+
+
+@dataclass(frozen=True)
+class PairedDiff:
+    """``A − B`` of one metric over the same routes, with its bootstrap interval."""
+
+    a: str
+    b: str
+    metric: str
+    mean: float
+    lo: float
+    hi: float
+    level: float
+    routes: int
+    seeds_a: int
+    seeds_b: int
+
+    @property
+    def verdict(self) -> str:
+        """``"A wins"`` / ``"B wins"`` where the interval excludes 0, else ``"no decision"``."""
+        if self.lo > 0:
+            return f"{self.a} wins"
+        if self.hi < 0:
+            return f"{self.b} wins"
+        return "no decision"
+
+
+def route_matrix(
+    runs: Sequence[Sequence[Mapping[str, object]]], metric: str, routes: Sequence[str]
+) -> np.ndarray:
+    """``(seeds, routes)`` values of ``metric`` from each run's evaluated episodes.
+
+    Args:
+        runs: one list of episode records (``eval.json``'s ``episodes``) per training seed.
+        metric: the episode field, e.g. ``"success"``.
+        routes: route names in column order; every run must have evaluated each exactly once.
+
+    Raises:
+        ValueError: naming the run and the route that is missing or evaluated twice.
+    """
+    out = np.empty((len(runs), len(routes)), dtype=np.float64)
+    col = {name: j for j, name in enumerate(routes)}
+    for i, episodes in enumerate(runs):
+        seen = np.zeros(len(routes), dtype=bool)
+        for ep in episodes:
+            j = col.get(str(ep["route"]))
+            if j is None:
+                continue
+            if seen[j]:
+                raise ValueError(f"run {i}: route {ep['route']!r} evaluated more than once")
+            seen[j] = True
+            out[i, j] = float(ep[metric])  # type: ignore[arg-type]
+        if not seen.all():
+            missing = [r for r, s in zip(routes, seen, strict=True) if not s]
+            raise ValueError(f"run {i}: routes {missing[:3]} not evaluated ({len(missing)} in all)")
+    return out
+
+
+def paired_bootstrap(
+    a: np.ndarray,
+    b: np.ndarray,
+    *,
+    resamples: int = 10_000,
+    level: float = 0.95,
+    seed: int = 0,
+) -> tuple[float, float, float]:
+    """Mean of ``A − B`` and its percentile interval from a two-stage bootstrap.
+
+    Args:
+        a: ``(seeds_a, routes)`` per-route values of method A.
+        b: ``(seeds_b, routes)`` of method B on the same routes, in the same column order.
+        resamples: bootstrap replicates.
+        level: interval coverage, in (0, 1).
+        seed: seed of the resampling (the same inputs give the same interval).
+
+    Each replicate draws the routes with replacement (the same draw for A and B) and each
+    method's seeds with replacement, and takes the difference of the two weighted means.
+    """
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if a.ndim != 2 or b.ndim != 2 or a.shape[1] != b.shape[1] or 0 in a.shape or 0 in b.shape:
+        raise ValueError(
+            f"a and b must be non-empty (seeds, routes) arrays over the same routes, "
+            f"got shapes {a.shape} and {b.shape}"
+        )
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    if resamples < 1:
+        raise ValueError(f"resamples must be >= 1, got {resamples}")
+    rng = np.random.default_rng(seed)
+    n_routes = a.shape[1]
+
+    def weights(n: int) -> np.ndarray:
+        # Multinomial counts / n: the weight each item gets in one resample, (resamples, n).
+        return rng.multinomial(n, np.full(n, 1.0 / n), size=resamples) / n
+
+    w_route = weights(n_routes)
+    w_a, w_b = weights(a.shape[0]), weights(b.shape[0])
+    diff = np.einsum("ks,sr,kr->k", w_a, a, w_route) - np.einsum("ks,sr,kr->k", w_b, b, w_route)
+    tail = 0.5 * (1.0 - level)
+    lo, hi = np.quantile(diff, [tail, 1.0 - tail])
+    return float(a.mean() - b.mean()), float(lo), float(hi)
+
+
+def compare(
+    episodes: Mapping[str, Sequence[Sequence[Mapping[str, object]]]],
+    routes: Sequence[str],
+    pairs: Sequence[tuple[str, str]] = DEFAULT_PAIRS,
+    metrics: Sequence[str] = ("success", "route_completion"),
+    **bootstrap: float,
+) -> list[PairedDiff]:
+    """Every pair × metric whose two methods were both evaluated (others are skipped).
+
+    Args:
+        episodes: ``{method: [episodes of seed 0, episodes of seed 1, …]}``.
+        routes: the route names every run was evaluated on.
+        pairs: (A, B) for A − B.
+        metrics: episode fields to compare.
+        **bootstrap: passed to :func:`paired_bootstrap` (``resamples``, ``level``, ``seed``).
+    """
+    out = []
+    level = float(bootstrap.get("level", 0.95))
+    for a, b in pairs:
+        if not episodes.get(a) or not episodes.get(b):
+            continue
+        for metric in metrics:
+            ma = route_matrix(episodes[a], metric, routes)
+            mb = route_matrix(episodes[b], metric, routes)
+            mean, lo, hi = paired_bootstrap(ma, mb, **bootstrap)  # type: ignore[arg-type]
+            out.append(PairedDiff(a, b, metric, mean, lo, hi, level, len(routes), len(ma), len(mb)))
+    return out
