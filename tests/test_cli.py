@@ -295,7 +295,13 @@ def test_cli_parses_every_subcommand():
     assert all(r.terrain_seed in HELDOUT_TERRAIN_SEEDS for r in setting.routes)
     setting = reproduce.setting_from_args(parser.parse_args(["reproduce", "--study", "horizon"]))
     assert setting.seeds == 3 and setting.steps == 20_000 and setting.study == "horizon"
-    assert len(setting.routes) == 50
+    assert len(setting.routes) == 100 and {r.scale for r in setting.routes} == {"study"}
+    setting = reproduce.setting_from_args(
+        parser.parse_args(["reproduce", "--study", "long-routes"])
+    )
+    assert len(setting.routes) == 50 and setting.route_scale == "long"
+    setting = reproduce.setting_from_args(parser.parse_args(["reproduce", "--study", "ablation"]))
+    assert len(setting.routes) == 20 and setting.route_scale == "long"
     ns = parser.parse_args(["record", "--terrain-seed", "3", "--policy", "random", "--out", "e"])
     assert ns.terrain_seed == 3 and ns.route_seed == 0 and ns.policy == "random"
     with pytest.raises(SystemExit):

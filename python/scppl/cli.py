@@ -36,11 +36,7 @@ def _evaluate(ns: argparse.Namespace) -> int:
     from scppl.evaluate import AgentSpec, evaluate_run
     from scppl.heldout import heldout_routes
 
-    routes = (
-        heldout_routes(ns.terrain_seeds, ns.routes_per_seed or 5)
-        if (ns.terrain_seeds or ns.routes_per_seed)
-        else heldout_routes()
-    )
+    routes = heldout_routes(ns.terrain_seeds, ns.routes_per_seed or 5, ns.route_scale)
     spec = AgentSpec.parse(ns.policy) if ns.policy else None
     if ns.run is None and spec is None:
         raise ConfigError("evaluate: give --run runs/NAME or --policy expert|random")
@@ -148,6 +144,12 @@ def build_parser(with_train: bool = True) -> argparse.ArgumentParser:
         help="evaluate on these terrains instead of the held-out ones",
     )
     p.add_argument("--routes-per-seed", type=int, default=None, help="routes per terrain (5)")
+    p.add_argument(
+        "--route-scale",
+        choices=("study", "long"),
+        default="study",
+        help="route length: study (45–55 m expert path) | long (the earlier ~90 m routes)",
+    )
     p.add_argument("--workers", type=int, default=2, help="parallel episode processes")
     p.add_argument("--max-steps", type=int, default=None, help="episode step limit")
     p.add_argument("--out", type=Path, default=None, help="output directory (the run's)")

@@ -32,7 +32,12 @@ class EnvConfig:
         route_seed: seed of the generated route (start pose and goalpoints).
         start_pose: optional ``(x, y, yaw)`` in metres/radians; overrides the generated start.
         goalpoints: optional list of ``(x, y)`` in metres; overrides the generated goalpoints.
-        num_goalpoints: goalpoints of a generated route, 3–8 (None: drawn from the seed).
+        num_goalpoints: goalpoints of a generated route, 3–8 (None: drawn from the seed
+            within the route scale's range).
+        route_scale: length of generated routes, a name in ``scppl.routes.ROUTE_SCALES``:
+            ``"study"`` (default) an expert path of 45–55 m over 3–5 goalpoints, the
+            study's scale; ``"long"`` the earlier 40–70 m straight-line routes over 3–8
+            goalpoints (expert paths of about 90 m).
         reach_radius: a goalpoint counts as reached within this distance (m).
         max_steps: episode step limit; None derives it from the route length
             (time at 0.4 m/s plus 30 s, at 10 control steps per second).
@@ -53,6 +58,7 @@ class EnvConfig:
     start_pose: tuple[float, float, float] | None = None
     goalpoints: list[tuple[float, float]] | None = None
     num_goalpoints: int | None = None
+    route_scale: str = "study"
     reach_radius: float = 1.0
     max_steps: int | None = None
     imu_noise: float = 0.005
@@ -91,6 +97,12 @@ class EnvConfig:
         _float_range("friction", self.friction, 0.0, 5.0)
         if self.num_goalpoints is not None:
             _int_range("num_goalpoints", self.num_goalpoints, 3, 8)
+        from scppl.routes import ROUTE_SCALES
+
+        if self.route_scale not in ROUTE_SCALES:
+            raise ConfigError(
+                f"route_scale must be one of {sorted(ROUTE_SCALES)}, got {self.route_scale!r}"
+            )
         if self.max_steps is not None:
             _int_range("max_steps", self.max_steps, 1, 10_000_000)
         if (

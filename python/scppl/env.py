@@ -48,10 +48,11 @@ def _cached_route(
     route_seed: int,
     n: int | None,
     radius: float,
+    scale: str,
 ) -> Route:
     terrain = procedural_terrain(seed, size, cell_size, difficulty)
     return sample_route(
-        terrain.heights, cell_size, route_seed, num_goalpoints=n, reach_radius=radius
+        terrain.heights, cell_size, route_seed, num_goalpoints=n, reach_radius=radius, scale=scale
     )
 
 
@@ -148,6 +149,7 @@ class TerrainNavEnv(gym.Env):
                 route_seed,
                 num_goalpoints=cfg.num_goalpoints,
                 reach_radius=cfg.reach_radius,
+                scale=cfg.route_scale,
             )
         else:
             route = _cached_route(
@@ -158,6 +160,7 @@ class TerrainNavEnv(gym.Env):
                 route_seed,
                 cfg.num_goalpoints,
                 float(cfg.reach_radius),
+                cfg.route_scale,
             )
         start = cfg.start_pose if cfg.start_pose is not None else route.start_pose
         goals = (

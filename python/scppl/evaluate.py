@@ -167,6 +167,12 @@ def training_summary(run_dir: Path) -> dict[str, Any]:
     return json.loads(path.read_text()) if path.exists() else {}
 
 
+def _one_scale(traces: Sequence[EpisodeTrace]) -> str | list[str]:
+    """The route scale of an evaluation (a sorted list if its routes mix scales)."""
+    scales = sorted({getattr(t.route, "scale", "study") for t in traces})
+    return scales[0] if len(scales) == 1 else scales
+
+
 def write_results(out_dir: Path, spec: AgentSpec, traces: Sequence[EpisodeTrace]) -> dict:
     """Write ``eval.json``, ``eval_episodes.csv`` and ``eval_cte.npz`` into ``out_dir``."""
     out_dir = Path(out_dir)
@@ -177,6 +183,7 @@ def write_results(out_dir: Path, spec: AgentSpec, traces: Sequence[EpisodeTrace]
         "agent": asdict(spec),
         "num_episodes": len(rows),
         "routes": [t.route.name for t in traces],
+        "route_scale": _one_scale(traces),
         "summary": metrics.mean_over_episodes([t.metrics for t in traces]),
         "training": {
             "method": train.get("method", spec.kind),

@@ -6,15 +6,16 @@ Seed split, the contract between training, selection and evaluation (three disjo
 * **validation** uses terrain seeds ``2000 … 2009`` (:data:`VALIDATION_TERRAIN_SEEDS`), each
   with route seeds ``0, 1``: 20 routes on which every configuration choice is made
   (objective, pairs, takeover, β, budget — the ablation);
-* **held-out evaluation** uses terrain seeds ``1000 … 1009``
+* **held-out evaluation** uses terrain seeds ``1000 … 1019``
   (:data:`HELDOUT_TERRAIN_SEEDS`), each with route seeds ``0 … 4``
-  (:data:`HELDOUT_ROUTES_PER_SEED`): 50 routes on 10 terrains no policy trained on, and no
-  choice was made on; evaluated once, with the chosen configuration.
+  (:data:`HELDOUT_ROUTES_PER_SEED`): 100 routes on 20 terrains no policy trained on, and no
+  choice was made on; evaluated once, with the chosen configuration. The earlier long-route
+  study kept its 50 routes on ``1000 … 1009`` (:data:`LONG_HELDOUT_TERRAIN_SEEDS`).
 
-A route is fully determined by ``(terrain_seed, route_seed)`` through the
-environment's own generator (``scppl.TerrainNavEnv(terrain_seed=…, route_seed=…)``),
-so nothing is stored by hand. :func:`check_training_config` asserts that a training
-configuration never touches a held-out terrain seed.
+A route is fully determined by ``(terrain_seed, route_seed, scale)`` through the
+environment's own generator (``scppl.TerrainNavEnv(terrain_seed=…, route_seed=…,
+route_scale=…)``), so nothing is stored by hand. :func:`check_training_config` asserts
+that a training configuration never touches a held-out terrain seed.
 """
 
 from __future__ import annotations
@@ -26,8 +27,10 @@ from typing import Any
 
 TRAINING_TERRAIN_SEEDS = range(0, 100)
 """Terrain seeds the learners may train on."""
-HELDOUT_TERRAIN_SEEDS = range(1000, 1010)
+HELDOUT_TERRAIN_SEEDS = range(1000, 1020)
 """Terrain seeds reserved for evaluation; disjoint from :data:`TRAINING_TERRAIN_SEEDS`."""
+LONG_HELDOUT_TERRAIN_SEEDS = range(1000, 1010)
+"""The long-route study's held-out terrains (its 50 routes, as first measured)."""
 HELDOUT_ROUTES_PER_SEED = 5
 """Routes per held-out terrain (route seeds ``0 … K-1``)."""
 
@@ -43,10 +46,15 @@ assert not set(VALIDATION_TERRAIN_SEEDS) & set(HELDOUT_TERRAIN_SEEDS)
 
 @dataclass(frozen=True, order=True)
 class EvalRoute:
-    """One evaluation route: a terrain seed and a route seed on that terrain."""
+    """One evaluation route: a terrain seed, a route seed on that terrain, and the route scale.
+
+    The name leaves the scale out (``t1000-r3`` at either scale); evaluation files record
+    the scale beside the names (``eval.json``'s ``route_scale``).
+    """
 
     terrain_seed: int
     route_seed: int
+    scale: str = "study"
 
     @property
     def name(self) -> str:
@@ -55,7 +63,9 @@ class EvalRoute:
 
 
 def heldout_routes(
-    terrain_seeds: Sequence[int] | None = None, routes_per_seed: int = HELDOUT_ROUTES_PER_SEED
+    terrain_seeds: Sequence[int] | None = None,
+    routes_per_seed: int = HELDOUT_ROUTES_PER_SEED,
+    scale: str = "study",
 ) -> list[EvalRoute]:
     """The evaluation route set, route-major: route 0 on every terrain, then route 1, …
 
@@ -66,16 +76,24 @@ def heldout_routes(
         terrain_seeds: terrains to use (default :data:`HELDOUT_TERRAIN_SEEDS`); any
             seeds may be given to evaluate on a route set of one's own.
         routes_per_seed: route seeds ``0 … routes_per_seed-1`` on each terrain.
+        scale: route scale (``scppl.routes.ROUTE_SCALES``).
     """
     seeds = list(HELDOUT_TERRAIN_SEEDS if terrain_seeds is None else terrain_seeds)
     if routes_per_seed < 1:
         raise ValueError(f"routes_per_seed must be ≥ 1, got {routes_per_seed}")
-    return [EvalRoute(int(t), r) for r in range(routes_per_seed) for t in seeds]
+    return [EvalRoute(int(t), r, scale) for r in range(routes_per_seed) for t in seeds]
 
 
-def validation_routes(routes_per_seed: int = VALIDATION_ROUTES_PER_SEED) -> list[EvalRoute]:
+def long_heldout_routes() -> list[EvalRoute]:
+    """The long-route study's 50 held-out routes (``--study long-routes``)."""
+    return heldout_routes(LONG_HELDOUT_TERRAIN_SEEDS, HELDOUT_ROUTES_PER_SEED, "long")
+
+
+def validation_routes(
+    routes_per_seed: int = VALIDATION_ROUTES_PER_SEED, scale: str = "study"
+) -> list[EvalRoute]:
     """The validation route set (route-major, like :func:`heldout_routes`)."""
-    return heldout_routes(VALIDATION_TERRAIN_SEEDS, routes_per_seed)
+    return heldout_routes(VALIDATION_TERRAIN_SEEDS, routes_per_seed, scale)
 
 
 def is_heldout(route: EvalRoute) -> bool:

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from scppl import ablation, figures, metrics, paired, tables
+from scppl import config as env_config
 from scppl.algorithms.registry import REGISTRY, method_names
 from scppl.errors import ConfigError
 from scppl.evaluate import EVAL_CTE, EVAL_JSON, AgentSpec, Backend, evaluate_run
@@ -44,6 +45,7 @@ from scppl.heldout import (
     check_selection_routes,
     check_training_config,
     heldout_routes,
+    long_heldout_routes,
     validation_routes,
 )
 from scppl.tables import DISPLAY, write_paired, write_tables
@@ -53,7 +55,7 @@ METHODS = tuple(m.name for m in REGISTRY.values() if not m.optional)
 non-optional ones: what ``scppl reproduce`` runs by default)."""
 ALL_METHODS = method_names()
 """Every registered method, the optional baselines included (``--methods`` choices)."""
-STUDIES = ("horizon", "beta", "ablation")
+STUDIES = ("horizon", "beta", "ablation", "long-routes")
 HORIZONS = (1, 2, 4, 8)
 DEFAULT_HORIZON = 2
 """The learners' default preference horizon L; the L = 2 sweep point reuses the main runs."""
@@ -80,6 +82,8 @@ class RunSpec:
     """Further ``(TrainConfig field, value)`` pairs (the ablation's rows)."""
     tag: str = ""
     """Names the overrides in the run directory (``sc-ppl-s0-latch10``)."""
+    route_scale: str | None = None
+    """Scale of the training routes (the study's evaluation scale; None: the env default)."""
 
     @property
     def label(self) -> str:
@@ -110,6 +114,14 @@ class Setting:
     only_finished: bool = False
     """Train and evaluate nothing: tabulate the runs already trained and evaluated."""
 
+    @property
+    def route_scale(self) -> str:
+        """The one route scale of :attr:`routes`; runs train at the scale they are tested at."""
+        scales = {r.scale for r in self.routes} or {env_config.EnvConfig().route_scale}
+        if len(scales) != 1:
+            raise ConfigError(f"a study's routes must share one scale, got {sorted(scales)}")
+        return scales.pop()
+
 
 TrainFn = Callable[[Any, bool], dict]
 
@@ -120,10 +132,13 @@ def _default_train(config: Any, resume: bool) -> dict:
     return train.train(config, resume=resume)
 
 
-def _argv(spec: RunSpec) -> list[str]:
-    """The ``scppl train`` command line of a run: what the run-directory hash is made of
-    (with the config's fields), and how a user would train it by hand."""
+def _argv(spec: RunSpec, *, scale: bool = True) -> list[str]:
+    """The ``scppl train`` command line of a run: how a user would train it by hand, and
+    (without its route scale, which the hash takes from the config) what the run-directory
+    hash is made of with the config's fields."""
     argv = ["--method", spec.method, "--steps", str(spec.steps), "--seed", str(spec.seed)]
+    if scale and spec.route_scale is not None:
+        argv += ["--route-scale", spec.route_scale]
     if spec.horizon is not None:
         argv += ["--L", str(spec.horizon)]
     if spec.beta is not None:
@@ -148,8 +163,10 @@ def build_config(spec: RunSpec, runs_dir: Path) -> tuple[Any, Path, str]:
         if name not in fields:
             raise ConfigError(f"TrainConfig has no field {name!r} (run {spec.label})")
         values[name] = value
+    if spec.route_scale is not None:
+        values["route_scale"] = spec.route_scale
     config = train.TrainConfig(**values)
-    digest = config_hash(_argv(spec), config)
+    digest = config_hash(_argv(spec, scale=False), config)
     run_dir = runs_dir / f"{spec.label}-{digest}"
     config = dataclasses.replace(config, out=str(run_dir))
     check_training_config(config)
@@ -158,14 +175,19 @@ def build_config(spec: RunSpec, runs_dir: Path) -> tuple[Any, Path, str]:
 
 HASH_IGNORED = frozenset({"out", "progress", "tensorboard"})
 """TrainConfig fields that do not change what a run learns (left out of the hash)."""
+LEGACY_ROUTE_SCALE = "long"
+"""The route scale every run before ``route_scale`` existed used: at that scale the field is
+left out of the hash (config and env defaults alike), so those runs keep their directories."""
 
 
-def config_hash(argv: Sequence[str], config: Any = None) -> str:
+def config_hash(argv: Sequence[str], config: Any = None, route_scale: str | None = None) -> str:
     """First 10 hex digits of the SHA-256 of the argv and the config's fields.
 
     Every field counts except :data:`HASH_IGNORED`, and so do the defaults of
     :class:`~scppl.config.EnvConfig`, so a changed default (or a new field) of either
-    makes a new run instead of reusing a stale one.
+    makes a new run instead of reusing a stale one. The route scale counts as the scale the
+    run drives (its own, else the env default, else ``route_scale``), except at
+    :data:`LEGACY_ROUTE_SCALE`.
     """
     fields: Any = None
     if dataclasses.is_dataclass(config) and not isinstance(config, type):
@@ -175,9 +197,13 @@ def config_hash(argv: Sequence[str], config: Any = None) -> str:
             if k not in HASH_IGNORED and "@OUT@" not in str(v)
         }
     # The env's defaults shape every run too (a training config leaves most at None).
-    from scppl.config import EnvConfig
-
-    env_defaults = dataclasses.asdict(EnvConfig())
+    env_defaults = dataclasses.asdict(env_config.EnvConfig())
+    scale = (fields or {}).get("route_scale") or route_scale or env_defaults["route_scale"]
+    for d in (fields, env_defaults):
+        if d is not None:
+            d.pop("route_scale", None)
+            if scale != LEGACY_ROUTE_SCALE:
+                d["route_scale"] = scale
     blob = json.dumps(
         {"argv": list(argv), "config": fields, "env": env_defaults}, sort_keys=True, default=str
     )
@@ -189,7 +215,15 @@ def _finished(run_dir: Path, setting: Setting) -> bool:
     path = run_dir / EVAL_JSON
     if not (run_dir / "summary.json").exists() or not path.exists():
         return False
-    return json.loads(path.read_text()).get("routes") == [r.name for r in setting.routes]
+    return _covers(json.loads(path.read_text()), setting)
+
+
+def _covers(evaluation: dict, setting: Setting) -> bool:
+    """Whether an ``eval.json`` is of exactly ``setting.routes`` (names and scale)."""
+    # Evaluations from before route scales existed are of long routes.
+    scale = evaluation.get("route_scale", LEGACY_ROUTE_SCALE)
+    names = [r.name for r in setting.routes]
+    return evaluation.get("routes") == names and scale == setting.route_scale
 
 
 def ensure_trained(config: Any, run_dir: Path, train_fn: TrainFn) -> dict:
@@ -213,10 +247,9 @@ def ensure_evaluated(
 ) -> dict:
     """Evaluate unless ``eval.json`` already covers exactly ``setting.routes``."""
     path = run_dir / EVAL_JSON
-    names = [r.name for r in setting.routes]
     if path.exists():
         cached = json.loads(path.read_text())
-        if cached.get("routes") == names:
+        if _covers(cached, setting):
             return cached
     return evaluate_run(
         run_dir,
@@ -343,6 +376,7 @@ def ablation_specs(setting: Setting) -> list[tuple[RunSpec, ablation.AblationRow
                 setting.steps,
                 overrides=row.overrides,
                 tag="" if row.key == "centre" else row.key,
+                route_scale=setting.route_scale,
             ),
             row,
         )
@@ -359,7 +393,7 @@ def _label_matched(
 ) -> RunSpec | None:
     """The label-matched BC run: as many expert steps as the SC-PPL centre's D_h at the same
     seed (read from its finished run), or ``None`` while that run has not finished."""
-    centre = RunSpec("sc-ppl", spec.seed, setting.steps)
+    centre = RunSpec("sc-ppl", spec.seed, setting.steps, route_scale=setting.route_scale)
     _, centre_dir, _ = build(centre, Path(setting.out) / "runs")
     summary_path, config_path = centre_dir / "summary.json", centre_dir / "config.json"
     if not summary_path.exists():
@@ -383,19 +417,35 @@ def run_specs(setting: Setting) -> list[RunSpec]:
     sweeping = [m for m in ("ppl", "sc-ppl") if m in setting.methods]
     if setting.study == "horizon":
         return [
-            RunSpec(m, s, setting.steps, None if h == DEFAULT_HORIZON else h)
+            RunSpec(
+                m,
+                s,
+                setting.steps,
+                None if h == DEFAULT_HORIZON else h,
+                route_scale=setting.route_scale,
+            )
             for m in sweeping
             for h in HORIZONS
             for s in seeds
         ]
     if setting.study == "beta":
         return [
-            RunSpec(m, s, setting.steps, beta=None if b == DEFAULT_BETA else b)
+            RunSpec(
+                m,
+                s,
+                setting.steps,
+                beta=None if b == DEFAULT_BETA else b,
+                route_scale=setting.route_scale,
+            )
             for m in sweeping
             for b in BETAS
             for s in seeds
         ]
-    return [RunSpec(m, s, setting.steps) for m in setting.methods for s in seeds]
+    return [
+        RunSpec(m, s, setting.steps, route_scale=setting.route_scale)
+        for m in setting.methods
+        for s in seeds
+    ]
 
 
 def reproduce(
@@ -450,6 +500,7 @@ def reproduce(
             "quick": setting.quick,
             "study": setting.study,
             "routes": [r.name for r in setting.routes],
+            "route_scale": setting.route_scale,
             "git_commit": _git_commit(),
             "machine": platform.platform(),
             "processor": platform.processor() or platform.machine(),
@@ -494,7 +545,8 @@ def main_outputs(
     first_runs = {m: next(d for s, (d, _) in done.items() if s.method == m) for m in methods}
     table_methods = list(methods)
     if setting.expert_row:
-        expert_dir = out / "runs" / f"expert-{config_hash([r.name for r in setting.routes])}"
+        names = [r.name for r in setting.routes]
+        expert_dir = out / "runs" / f"expert-{config_hash(names, route_scale=setting.route_scale)}"
         ev = ensure_evaluated(expert_dir, setting, backend, AgentSpec(kind="expert"))
         agg["expert"] = metrics.aggregate([ev["summary"]])
         cte[DISPLAY["expert"]] = _cte(expert_dir)
@@ -627,7 +679,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def setting_from_args(ns: argparse.Namespace) -> Setting:
     """A :class:`Setting` from parsed ``scppl reproduce`` options (``--quick`` defaults)."""
-    pool = validation_routes() if ns.study == "ablation" else heldout_routes()
+    if ns.study == "ablation":
+        # Begun on long routes; finished on them so its rows stay comparable.
+        pool = validation_routes(scale="long")
+    elif ns.study == "long-routes":
+        pool = long_heldout_routes()
+    else:
+        pool = heldout_routes()
     routes = pool[:QUICK_ROUTES] if ns.quick else pool
     if ns.routes is not None:
         routes = pool[: ns.routes]

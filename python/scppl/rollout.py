@@ -158,11 +158,12 @@ class Backend:
     """
 
     def make_env(self, route: EvalRoute, max_steps: int | None = None) -> Any:
-        """``scppl.TerrainNavEnv(terrain_seed=…, route_seed=…)``."""
+        """``scppl.TerrainNavEnv(terrain_seed=…, route_seed=…, route_scale=…)``."""
         import scppl
 
         overrides: dict[str, Any] = {"terrain_seed": route.terrain_seed}
         overrides["route_seed"] = route.route_seed
+        overrides["route_scale"] = route.scale
         if max_steps is not None:
             overrides["max_steps"] = int(max_steps)
         return scppl.TerrainNavEnv(**overrides)

@@ -39,6 +39,7 @@ from scppl import checkpoint
 from scppl.algorithms import Algorithm, StepContext, Stopwatch, objectives, registry
 from scppl.errors import ConfigError
 from scppl.policy import parameter_count
+from scppl.routes import ROUTE_SCALES
 
 Method = str
 """A name in :data:`scppl.algorithms.registry.REGISTRY`."""
@@ -109,6 +110,12 @@ class TrainConfig:
     train_route_seeds: tuple[int, ...] = _f((0, 1, 2, 3), "route seeds of training routes")
     difficulty: float | None = _f(None, "terrain difficulty override (None: env default)")
     max_episode_steps: int | None = _f(None, "episode step limit override (None: env default)")
+    route_scale: str | None = _f(
+        None,
+        "length of the training routes: study (45–55 m expert path) | long (about 90 m) "
+        "(None: env default)",
+        choices=tuple(ROUTE_SCALES),
+    )
     lidar_encoder: Literal["conv", "mlp"] = _f("conv", "LiDAR encoder of the policy")
     device: str = _f("cpu", "torch device (determinism is guaranteed on cpu)")
     num_threads: int = _f(1, "torch intra-op threads for gradient updates (2+ only on idle cores)")
@@ -122,6 +129,11 @@ class TrainConfig:
         if self.method not in registry.REGISTRY:
             raise ConfigError(
                 f"method must be one of {registry.method_names()}, got {self.method!r}"
+            )
+        if self.route_scale is not None and self.route_scale not in ROUTE_SCALES:
+            raise ConfigError(
+                f"route_scale must be one of {sorted(ROUTE_SCALES)} or None, "
+                f"got {self.route_scale!r}"
             )
         if self.pref_objective not in objectives.OBJECTIVES:
             raise ConfigError(
@@ -283,6 +295,8 @@ class Trainer:
                 overrides["difficulty"] = self.config.difficulty
             if self.config.max_episode_steps is not None:
                 overrides["max_steps"] = self.config.max_episode_steps
+            if self.config.route_scale is not None:
+                overrides["route_scale"] = self.config.route_scale
             self.env, self.env_key = self.make_env(**overrides), key
         self.obs, _ = self.env.reset(seed=self.config.seed * 1_000_003 + self.episode)
         self.expert = self.make_expert(self.env.unwrapped)

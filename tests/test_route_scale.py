@@ -1,0 +1,108 @@
+"""Route scales: the study's 45–55 m expert paths, the long routes kept bit for bit, and the
+run hashes of the long-route results that must not move."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from scppl import reproduce
+from scppl.config import EnvConfig
+from scppl.env import procedural_terrain
+from scppl.errors import ConfigError
+from scppl.heldout import long_heldout_routes, validation_routes
+from scppl.planning import plan_route
+from scppl.routes import ROUTE_SCALES, path_length, sample_route
+
+ROOT = Path(__file__).resolve().parents[1]
+ABLATION = ROOT / "results" / "ablation"
+
+
+@pytest.mark.parametrize("terrain_seed", [0, 3, 6])
+def test_study_scale_expert_paths_fall_in_the_window(terrain_seed: int) -> None:
+    terrain = procedural_terrain(terrain_seed, 100.0, 0.25, 1.0)
+    lo, hi = ROUTE_SCALES["study"].path_m
+    for route_seed in (0, 1):
+        route = sample_route(terrain.heights, 0.25, route_seed, scale="study")
+        assert 3 <= len(route.goalpoints) <= 5
+        assert lo <= route.meta["path_length"] <= hi
+        # The route is a prefix of a longer candidate: planning it afresh must give the path
+        # the expert will drive, of the recorded length.
+        replanned = plan_route(terrain.heights, 0.25, route.start_pose[:2], route.goalpoints)
+        assert path_length(replanned.path) == pytest.approx(route.meta["path_length"], rel=1e-9)
+
+
+def test_a_fixed_goalpoint_count_is_respected_at_study_scale() -> None:
+    terrain = procedural_terrain(1, 100.0, 0.25, 1.0)
+    route = sample_route(terrain.heights, 0.25, 0, num_goalpoints=3, scale="study")
+    assert len(route.goalpoints) == 3 and 45.0 <= route.meta["path_length"] <= 55.0
+
+
+def _committed_eval(name_prefix: str) -> dict:
+    tracked = subprocess.run(
+        ["git", "ls-files", "results/ablation/runs"], cwd=ROOT, capture_output=True, text=True
+    ).stdout.split()
+    path = next(p for p in tracked if p.startswith(f"results/ablation/runs/{name_prefix}-"))
+    return json.loads((ROOT / Path(path).parent / "eval.json").read_text())
+
+
+def test_long_scale_regenerates_the_routes_the_ablation_was_evaluated_on() -> None:
+    # The ablation's seed-0 BC run was evaluated before route scales existed: the long
+    # generator must give every one of its validation routes the same goalpoint count.
+    episodes = {e["route"]: e for e in _committed_eval("bc-s0")["episodes"]}
+    routes = validation_routes(scale="long")
+    assert set(episodes) == {r.name for r in routes}
+    for r in routes:
+        cfg = EnvConfig(terrain_seed=r.terrain_seed, route_seed=r.route_seed, route_scale="long")
+        terrain = procedural_terrain(cfg.terrain_seed, 100.0, 0.25, 1.0)
+        route = sample_route(terrain.heights, 0.25, r.route_seed, scale=cfg.route_scale)
+        assert len(route.goalpoints) == episodes[r.name]["num_goalpoints"], r.name
+
+
+def test_long_route_runs_keep_their_run_directories() -> None:
+    tracked = subprocess.run(
+        ["git", "ls-files", "results/ablation/runs"], cwd=ROOT, capture_output=True, text=True
+    ).stdout.split()
+    committed = {Path(p).parts[3] for p in tracked}
+    committed = {d for d in committed if "-matched-" not in d}
+    assert len(committed) >= 10
+    setting = reproduce.Setting(
+        out=ABLATION, seeds=3, study="ablation", routes=validation_routes(scale="long")
+    )
+    built = {
+        reproduce.build_config(spec, ABLATION / "runs")[1].name
+        for spec, row in reproduce.ablation_specs(setting)
+        if not row.label_matched
+    }
+    assert committed <= built, sorted(committed - built)
+    # ... and the same runs at the study's scale are new runs.
+    study = reproduce.Setting(out=ABLATION, seeds=1, study="ablation", routes=validation_routes())
+    spec = reproduce.ablation_specs(study)[0][0]
+    assert reproduce.build_config(spec, ABLATION / "runs")[1].name not in committed
+
+
+def test_evaluations_without_a_scale_count_as_long_routes() -> None:
+    long = reproduce.Setting(routes=long_heldout_routes())
+    study = reproduce.Setting()
+    assert len(long.routes) == 50 and len(study.routes) == 100
+    old = {"routes": [r.name for r in long.routes]}  # an eval.json from before route scales
+    assert reproduce._covers(old, long)
+    assert not reproduce._covers({"routes": [r.name for r in long.routes]}, study)
+    assert reproduce._covers(
+        {"routes": [r.name for r in study.routes], "route_scale": "study"}, study
+    )
+
+
+def test_bad_route_scales_are_named() -> None:
+    with pytest.raises(ConfigError, match="route_scale"):
+        EnvConfig(route_scale="medium").validate()
+    from scppl.train import TrainConfig
+
+    with pytest.raises(ConfigError, match="route_scale"):
+        TrainConfig(route_scale="medium")
+    with pytest.raises(ValueError, match="scale"):
+        sample_route(np.zeros((200, 200), np.float32), 0.25, 0, scale="medium")
