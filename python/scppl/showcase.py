@@ -15,7 +15,7 @@ from pathlib import Path
 
 from scppl.errors import CheckpointError
 from scppl.evaluate import evaluate_run
-from scppl.heldout import quick_routes
+from scppl.heldout import EvalRoute, heldout_routes, long_heldout_routes
 
 DEFAULT_RESULTS = Path("results/full")
 
@@ -44,10 +44,19 @@ def table(rows: dict[str, dict], title: str) -> str:
     return "\n".join(lines)
 
 
+def study_routes(results: Path) -> list[EvalRoute]:
+    """The held-out routes of the study in ``results`` at the scale it was run at
+    (studies from before route scales existed are of long routes)."""
+    setting = json.loads((results / "results.json").read_text()).get("setting", {})
+    return (
+        long_heldout_routes() if setting.get("route_scale", "long") == "long" else heldout_routes()
+    )
+
+
 def showcase(results: Path = DEFAULT_RESULTS, routes: int = 2, workers: int = 2) -> str:
     """Evaluate the committed first-seed policies on ``routes`` held-out routes; the report."""
     runs = first_seed_runs(results)
-    route_set = quick_routes(routes)
+    route_set = study_routes(results)[:routes]
     rows: dict[str, dict] = {}
     with tempfile.TemporaryDirectory() as scratch:
         for method, run_dir in runs.items():
