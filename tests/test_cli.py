@@ -80,6 +80,7 @@ class FakeTrainer:
             "total_steps": spec.steps,
             "expert_data_percentage": 100.0 if spec.method == "bc" else 20.0,
             "interventions": 3,
+            "expert_labelled_states": 7 * spec.steps if spec.method == "bc" else 123,
             "wall_time_s": 0.1,
             "label_error_by_horizon": label_err if ppl else None,
             # A stand-in loss that falls with β, so the β table has something to show.
@@ -120,7 +121,8 @@ def test_reproduce_smoke_with_stand_ins(tmp_path: Path, fake_policies):
     table1 = (out / "table1.md").read_text()
     for name in ["BC", "Ensemble DAgger", "MoE", "PPL", "SC-PPL", "Expert (oracle)"]:
         assert f"| {name} |" in table1
-    assert "| BC | no | 100.0 ± 0.0 |" in table1
+    assert "| BC | no | 100.0 ± 0.0 | 350 ± 0 |" in table1  # expert labels from the summary
+    assert "| Expert (oracle) | — | n/a | — |" in table1
     assert len(trainer.calls) == 5
     assert result["aggregate"]["expert"]["success"][0] == 1.0
     # paired differences of the study's five comparisons, per route, for both Table I metrics
@@ -370,3 +372,14 @@ def test_reproduce_quick_real(tmp_path: Path):
     for method in reproduce.METHODS:
         assert (out / "recordings" / f"{method}.rrd").exists(), method
     assert list(out.glob("fig2_terrain_*.png"))
+
+
+def test_label_efficiency_curve_runs_stay_out_of_table1(tmp_path: Path, fake_policies):
+    trainer = FakeTrainer()
+    setting = _setting(tmp_path, methods=("bc", "sc-ppl"), bc_curve=(20, 50, 80), record=False)
+    reproduce.reproduce(setting, train_fn=trainer, backend=FakeBackend(), build=fake_build)
+    # BC at 20 expert steps joins the curve (50 is the main run itself, 80 exceeds the budget)
+    assert sorted(c for c in trainer.calls if c.startswith("bc")) == ["bc-s0", "bc-s0-n20"]
+    table1 = (setting.out / "table1.md").read_text()
+    assert "| BC | no | 100.0 ± 0.0 | 350 ± 0 |" in table1  # the 50-step run only
+    assert (setting.out / "fig_label_efficiency.png").stat().st_size > 0

@@ -106,3 +106,21 @@ def test_compare_reports_each_pair_present_and_calls_a_win_only_outside_zero() -
     assert by["sc-ppl", "ppl", "success"].verdict == "sc-ppl wins"
     assert by["ppl", "bc", "success"].verdict == "no decision"
     assert by["ppl", "bc", "success"].routes == 30 and by["ppl", "bc", "success"].seeds_a == 3
+
+
+def test_bootstrap_mean_of_one_method() -> None:
+    from scppl.paired import bootstrap_mean
+
+    flat = np.full((3, 40), 0.25)
+    assert bootstrap_mean(flat, resamples=500) == pytest.approx((0.25, 0.25, 0.25))
+    rng = np.random.default_rng(2)
+    a = (rng.random((4, 60)) < 0.4).astype(float)
+    mean, lo, hi = bootstrap_mean(a, resamples=4000)
+    assert mean == pytest.approx(a.mean()) and lo < mean < hi
+    # With no true seed effect, resampling seeds and routes both count the episodes' own
+    # binomial noise: the variance is about twice p(1 − p)/240 (conservative by design).
+    p = a.mean()
+    expected = 2 * 1.96 * np.sqrt(2 * p * (1 - p) / a.size)
+    assert 0.7 * expected < hi - lo < 1.3 * expected
+    with pytest.raises(ValueError, match="seeds, routes"):
+        bootstrap_mean(np.zeros(5))

@@ -7,7 +7,8 @@ Every function takes plain per-method data and writes one PNG:
 * :func:`jitter_bars` — Fig. 5, V- and W-jitter;
 * :func:`radar` — Fig. 6, every metric normalised to the worst method (smaller is better);
 * :func:`elevation_map` — Fig. 2, a terrain with its routes and the expert's path;
-* :func:`horizon_study` — success and preference-label error against the horizon L.
+* :func:`horizon_study` — success and preference-label error against the horizon L;
+* :func:`label_efficiency` — success against expert labels: BC's curve, the others' points.
 """
 
 from __future__ import annotations
@@ -313,4 +314,42 @@ def ablation_bars(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
     ax.set_title("Ablation around the chosen configuration")
     ax.grid(axis="x", alpha=0.3)
     fig.tight_layout()
+    return _save(fig, path)
+
+
+def label_efficiency(
+    curve: Mapping[int, tuple[float, float, float]],
+    points: Mapping[str, tuple[float, float, float, float]],
+    path: str | Path,
+) -> Path:
+    """Held-out success against the expert labels a method consumed.
+
+    Args:
+        curve: BC's ``{expert labels: (success, lo, hi)}``, drawn as a line with its band.
+        points: ``{method: (expert labels, success, lo, hi)}``, one marker each with its
+            interval (the interactive methods).
+    """
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    if curve:
+        xs = sorted(curve)
+        ys = np.array([curve[x] for x in xs])
+        ax.plot(xs, ys[:, 0], "-o", color=PALETTE["BC"], label="BC (expert steps)")
+        ax.fill_between(xs, ys[:, 1], ys[:, 2], color=PALETTE["BC"], alpha=0.2)
+    for i, (name, (x, y, lo, hi)) in enumerate(points.items()):
+        ax.errorbar(
+            [x],
+            [y],
+            yerr=[[y - lo], [hi - y]],
+            fmt="s",
+            capsize=4,
+            color=_color(name, i),
+            label=name,
+        )
+    ax.set_xscale("log")
+    ax.set_xlabel("expert-labelled states (log scale)")
+    ax.set_ylabel("held-out success rate")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    ax.set_title("Label efficiency (95 % bootstrap intervals over routes and seeds)")
     return _save(fig, path)

@@ -8,7 +8,9 @@ in two separate standard deviations.
 :func:`paired_bootstrap` resamples both sources of chance at once (a two-stage bootstrap):
 the routes, shared by the two methods (the pairing), and each method's training seeds,
 drawn independently (seed *i* of one method has nothing to do with seed *i* of another).
-A gap is a **win** only where its interval excludes 0 (:attr:`PairedDiff.verdict`).
+A gap is a **win** only where its interval excludes 0 (:attr:`PairedDiff.verdict`). The
+two-stage bootstrap is conservative: where seeds do not differ beyond their episodes' own
+noise, that noise is counted by both stages and the interval is up to √2 too wide.
 """
 
 from __future__ import annotations
@@ -115,18 +117,38 @@ def paired_bootstrap(
     if resamples < 1:
         raise ValueError(f"resamples must be >= 1, got {resamples}")
     rng = np.random.default_rng(seed)
-    n_routes = a.shape[1]
-
-    def weights(n: int) -> np.ndarray:
-        # Multinomial counts / n: the weight each item gets in one resample, (resamples, n).
-        return rng.multinomial(n, np.full(n, 1.0 / n), size=resamples) / n
-
-    w_route = weights(n_routes)
-    w_a, w_b = weights(a.shape[0]), weights(b.shape[0])
+    w_route = _weights(rng, a.shape[1], resamples)
+    w_a, w_b = _weights(rng, a.shape[0], resamples), _weights(rng, b.shape[0], resamples)
     diff = np.einsum("ks,sr,kr->k", w_a, a, w_route) - np.einsum("ks,sr,kr->k", w_b, b, w_route)
+    lo, hi = _percentiles(diff, level)
+    return float(a.mean() - b.mean()), lo, hi
+
+
+def bootstrap_mean(
+    a: np.ndarray, *, resamples: int = 10_000, level: float = 0.95, seed: int = 0
+) -> tuple[float, float, float]:
+    """Mean of one method's ``(seeds, routes)`` values and its two-stage bootstrap interval."""
+    a = np.asarray(a, dtype=np.float64)
+    if a.ndim != 2 or 0 in a.shape:
+        raise ValueError(f"a must be a non-empty (seeds, routes) array, got shape {a.shape}")
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    rng = np.random.default_rng(seed)
+    w_route = _weights(rng, a.shape[1], resamples)
+    means = np.einsum("ks,sr,kr->k", _weights(rng, a.shape[0], resamples), a, w_route)
+    lo, hi = _percentiles(means, level)
+    return float(a.mean()), lo, hi
+
+
+def _weights(rng: np.random.Generator, n: int, resamples: int) -> np.ndarray:
+    """Multinomial counts / n: the weight each of n items gets in each resample."""
+    return rng.multinomial(n, np.full(n, 1.0 / n), size=resamples) / n
+
+
+def _percentiles(values: np.ndarray, level: float) -> tuple[float, float]:
     tail = 0.5 * (1.0 - level)
-    lo, hi = np.quantile(diff, [tail, 1.0 - tail])
-    return float(a.mean() - b.mean()), float(lo), float(hi)
+    lo, hi = np.quantile(values, [tail, 1.0 - tail])
+    return float(lo), float(hi)
 
 
 def compare(

@@ -113,6 +113,8 @@ class Setting:
     """Ablation only: run just these rows (``sc-ppl/latch10``; default all)."""
     only_finished: bool = False
     """Train and evaluate nothing: tabulate the runs already trained and evaluated."""
+    bc_curve: tuple[int, ...] = (2500, 5000, 10000)
+    """Main study: BC also trained on these many expert steps (the label-efficiency curve)."""
 
     @property
     def route_scale(self) -> str:
@@ -266,6 +268,7 @@ def _per_seed(run_dir: Path, evaluation: dict, summary: dict) -> dict[str, Any]:
     row["expert_data_percentage"] = summary.get("expert_data_percentage", np.nan)
     row["total_data_usage"] = summary.get("total_data_usage", summary.get("total_steps", np.nan))
     row["interventions"] = summary.get("interventions", np.nan)
+    row["expert_labels"] = summary.get("expert_labelled_states", np.nan)
     label_err = [e for e in summary.get("label_error_by_horizon") or [] if e is not None]
     row["label_error"] = float(np.mean(label_err)) if label_err else np.nan
     row["pref_loss"] = (summary.get("final_losses") or {}).get("pref_loss", np.nan)
@@ -441,11 +444,12 @@ def run_specs(setting: Setting) -> list[RunSpec]:
             for b in BETAS
             for s in seeds
         ]
-    return [
+    main = [
         RunSpec(m, s, setting.steps, route_scale=setting.route_scale)
         for m in setting.methods
         for s in seeds
     ]
+    return main + curve_specs(setting)
 
 
 def reproduce(
@@ -535,6 +539,8 @@ def main_outputs(
 
     Returns the per-method aggregates and the paired differences (:mod:`scppl.paired`).
     """
+    curve_runs = {s: v for s, v in done.items() if s.tag.startswith(CURVE_TAG)}
+    done = {s: v for s, v in done.items() if s not in curve_runs}
     methods = [m for m in setting.methods if any(s.method == m for s in done)]
     rows = {m: [row for s, (_, row) in done.items() if s.method == m] for m in methods}
     agg = {m: metrics.aggregate(rows[m]) for m in methods}
@@ -555,6 +561,7 @@ def main_outputs(
     episodes = {m: [_episodes(d) for s, (d, _) in done.items() if s.method == m] for m in methods}
     diffs = paired.compare(episodes, [r.name for r in setting.routes])
     write_paired(out, diffs)
+    label_efficiency(out, setting, episodes, agg, curve_runs)
     named = {DISPLAY[m]: agg[m] for m in table_methods}
     figures.success_bars(named, out / "fig3_success.png")
     figures.cte_distribution(cte, out / "fig4_cte.png")
@@ -567,6 +574,59 @@ def main_outputs(
         record_methods(out, first_runs, setting.routes[0], backend)
     aggregate = {m: {k: list(v) for k, v in a.items()} for m, a in agg.items()}
     return aggregate, [dataclasses.asdict(d) for d in diffs]
+
+
+CURVE_TAG = "n"
+"""Run-directory tag of BC's label-efficiency runs (``bc-s0-n2500``)."""
+
+
+def curve_specs(setting: Setting) -> list[RunSpec]:
+    """BC on fewer expert steps (:attr:`Setting.bc_curve`), at the main runs' gradient steps:
+    the label-efficiency curve the interactive methods are plotted against."""
+    if "bc" not in setting.methods:
+        return []
+    every = 50  # TrainConfig's update_every: scaled so each point takes as many grad steps
+    return [
+        RunSpec(
+            "bc",
+            s,
+            n,
+            overrides=(("update_every", max(1, round(every * n / setting.steps))),),
+            tag=f"{CURVE_TAG}{n}",
+            route_scale=setting.route_scale,
+        )
+        for n in setting.bc_curve
+        if n < setting.steps
+        for s in range(setting.seeds)
+    ]
+
+
+def label_efficiency(
+    out: Path,
+    setting: Setting,
+    episodes: Mapping[str, list[list[dict]]],
+    agg: Mapping[str, Mapping[str, tuple[float, float]]],
+    curve_runs: Mapping[RunSpec, tuple[Path, dict]],
+) -> dict[str, Any]:
+    """``fig_label_efficiency.png``: success against expert labels, with 95 % intervals."""
+    names = [r.name for r in setting.routes]
+
+    def success(runs: list[list[dict]]) -> tuple[float, float, float]:
+        return paired.bootstrap_mean(paired.route_matrix(runs, "success", names))
+
+    curve: dict[int, tuple[float, float, float]] = {}
+    for n in sorted({s.steps for s in curve_runs}):
+        curve[n] = success([_episodes(d) for s, (d, _) in curve_runs.items() if s.steps == n])
+    if episodes.get("bc"):
+        curve[setting.steps] = success(episodes["bc"])
+    points = {
+        DISPLAY[m]: (agg[m]["expert_labels"][0], *success(runs))
+        for m, runs in episodes.items()
+        if m != "bc" and runs and not np.isnan(agg[m].get("expert_labels", (np.nan,))[0])
+    }
+    if curve or points:
+        figures.label_efficiency(curve, points, out / "fig_label_efficiency.png")
+    return {"bc_curve": curve, "points": points}
 
 
 HORIZON_COLUMNS = {

@@ -44,6 +44,7 @@ def write_tables(out: Path, agg: dict[str, dict], methods: Sequence[str]) -> Non
         "Method",
         "Human-in-the-loop",
         "Expert data (%)",
+        "Expert labels",
         "Total data usage",
         "Success rate",
         "Route completion",
@@ -54,11 +55,13 @@ def write_tables(out: Path, agg: dict[str, dict], methods: Sequence[str]) -> Non
         a = agg[m]
         hil = {True: "yes", False: "no"}.get(HUMAN_IN_LOOP.get(m), "—")
         usage = a.get("total_data_usage", nan)
+        labels = a.get("expert_labels", nan)
         t1_md.append(
             [
                 DISPLAY.get(m, m),
                 hil,
                 fmt(a.get("expert_data_percentage", nan), 1),
+                "—" if np.isnan(labels[0]) else f"{labels[0]:,.0f} ± {labels[1]:,.0f}",
                 "—" if np.isnan(usage[0]) else f"{usage[0]:,.0f}",
                 fmt(a.get("success", nan), 2),
                 fmt(a.get("route_completion", nan), 2),
@@ -69,6 +72,7 @@ def write_tables(out: Path, agg: dict[str, dict], methods: Sequence[str]) -> Non
                 m,
                 hil,
                 *a.get("expert_data_percentage", nan),
+                *labels,
                 usage[0],
                 *a.get("success", nan),
                 *a.get("route_completion", nan),
@@ -86,6 +90,8 @@ def write_tables(out: Path, agg: dict[str, dict], methods: Sequence[str]) -> Non
             "human_in_the_loop",
             "expert_data_pct_mean",
             "expert_data_pct_std",
+            "expert_labels_mean",
+            "expert_labels_std",
             "total_data_usage",
             "success_mean",
             "success_std",

@@ -58,8 +58,11 @@ class BehaviorCloning(Algorithm):
         return bc_updates(self.learner, self.demos, self.batch_size, self.grad_steps, self.rng)
 
     def stats(self) -> dict[str, Any]:
-        """Buffer size."""
-        return {"buffer_sizes": {"D_h": len(self.demos)}}
+        """Buffer size; every stored state carries an expert label."""
+        return {
+            "buffer_sizes": {"D_h": len(self.demos)},
+            "expert_labelled_states": len(self.demos),
+        }
 
     def state_dict(self) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
         """Learner + D_h."""

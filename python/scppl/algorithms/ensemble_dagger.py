@@ -79,8 +79,11 @@ class EnsembleDAgger(Algorithm):
         return {"loss": mean, "bc_loss": mean}
 
     def stats(self) -> dict[str, Any]:
-        """Buffer size."""
-        return {"buffer_sizes": {"D_agg": len(self.data)}}
+        """Buffer size; every stored state carries an expert label."""
+        return {
+            "buffer_sizes": {"D_agg": len(self.data)},
+            "expert_labelled_states": len(self.data),
+        }
 
     def state_dict(self) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
         """Learner + aggregated set (with bootstrap multiplicities)."""

@@ -68,8 +68,11 @@ class MixtureOfExperts(Algorithm):
         return bc_updates(self.learner, self.data, self.batch_size, self.grad_steps, self.rng)
 
     def stats(self) -> dict[str, Any]:
-        """Buffer size."""
-        return {"buffer_sizes": {"D_agg": len(self.data)}}
+        """Buffer size; every stored state carries an expert label."""
+        return {
+            "buffer_sizes": {"D_agg": len(self.data)},
+            "expert_labelled_states": len(self.data),
+        }
 
     def state_dict(self) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
         """Learner + aggregated set."""
