@@ -372,6 +372,8 @@ def test_reproduce_quick_real(tmp_path: Path):
     for method in reproduce.METHODS:
         assert (out / "recordings" / f"{method}.rrd").exists(), method
     assert list(out.glob("fig2_terrain_*.png"))
+    paired_md = (out / "paired.md").read_text()
+    assert "| SC-PPL − PPL | Success rate |" in paired_md and "Paired differences" in paired_md
 
 
 def test_label_efficiency_curve_runs_stay_out_of_table1(tmp_path: Path, fake_policies):

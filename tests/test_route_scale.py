@@ -115,3 +115,18 @@ def test_showcase_drives_the_committed_policies_on_their_own_route_scale(tmp_pat
     assert len(committed) == 50 and {r.scale for r in committed} == {"long"}
     (tmp_path / "results.json").write_text(json.dumps({"setting": {"route_scale": "study"}}))
     assert {r.scale for r in study_routes(tmp_path)} == {"study"}
+
+
+def test_the_expert_drives_the_default_scale_routes_of_20_held_out_terrains() -> None:
+    from scppl.evaluate import AgentSpec, evaluate_routes
+    from scppl.heldout import heldout_routes
+
+    routes = heldout_routes(routes_per_seed=1)  # route 0 on each of the 20 held-out terrains
+    assert len(routes) == 20 and {r.scale for r in routes} == {"study"}
+    lo, hi = ROUTE_SCALES["study"].path_m
+    for r in routes:
+        terrain = procedural_terrain(r.terrain_seed, 100.0, 0.25, 1.0)
+        length = sample_route(terrain.heights, 0.25, r.route_seed).meta["path_length"]
+        assert lo <= length <= hi, r.name
+    traces = evaluate_routes(AgentSpec(kind="expert"), routes, workers=2, progress=False)
+    assert sum(t.success for t in traces) >= 19, [t.route.name for t in traces if not t.success]
