@@ -43,6 +43,18 @@ class ArrayBuffer:
         self.size += 1
         return self.size - 1
 
+    def reserve(self, extra: int) -> None:
+        """Grow the capacity by ``extra`` rows, keeping the rows stored so far."""
+        if extra < 0:
+            raise ValueError(f"extra must be >= 0, got {extra}")
+        if extra == 0:
+            return
+        self.capacity += extra
+        for k, (shape, dt) in self.columns.items():
+            grown = np.zeros((self.capacity, *shape), dt)
+            grown[: self.size] = self.data[k][: self.size]
+            self.data[k] = grown
+
     def get(self, idx: np.ndarray) -> dict[str, np.ndarray]:
         """Rows ``idx`` of every column (copies)."""
         return {k: v[idx] for k, v in self.data.items()}
@@ -120,6 +132,18 @@ class DemoBuffer(ArrayBuffer):
                 raise ValueError("a bootstrap buffer needs an rng to draw multiplicities")
             row["bootstrap"] = np.minimum(rng.poisson(1.0, self.bootstrap_members), 255)
         return self.add(**row)
+
+    def add_demos(self, obs: Obs, actions: np.ndarray) -> None:
+        """Store N labelled states at once (``obs[key]`` (N, …), ``actions`` (N, 2)), growing
+        the capacity by N so the online budget stays free (no bootstrap buffers)."""
+        if self.bootstrap_members > 0:
+            raise ValueError("add_demos does not draw bootstrap multiplicities")
+        n = len(actions)
+        self.reserve(n)
+        for k in OBS_KEYS:
+            self.data[k][self.size : self.size + n] = obs[k]
+        self.data["action"][self.size : self.size + n] = np.asarray(actions, np.float32)
+        self.size += n
 
     def sample_member(self, member: int, batch_size: int, rng: np.random.Generator) -> dict:
         """A batch from member ``member``'s bootstrap resample (uniform while it is empty)."""

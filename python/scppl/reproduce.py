@@ -158,6 +158,9 @@ def build_config(spec: RunSpec, runs_dir: Path) -> tuple[Any, Path, str]:
 
 HASH_IGNORED = frozenset({"out", "progress", "tensorboard"})
 """TrainConfig fields that do not change what a run learns (left out of the hash)."""
+HASH_OMITTED_AT_DEFAULT: dict[str, Any] = {"demos": None}
+"""TrainConfig fields added after runs were hashed: left out while at this default, so the
+runs that predate them keep their hashes, and counted once set."""
 
 
 def config_hash(argv: Sequence[str], config: Any = None) -> str:
@@ -172,7 +175,9 @@ def config_hash(argv: Sequence[str], config: Any = None) -> str:
         fields = {
             k: v
             for k, v in dataclasses.asdict(config).items()
-            if k not in HASH_IGNORED and "@OUT@" not in str(v)
+            if k not in HASH_IGNORED
+            and "@OUT@" not in str(v)
+            and not (k in HASH_OMITTED_AT_DEFAULT and v == HASH_OMITTED_AT_DEFAULT[k])
         }
     # The env's defaults shape every run too (a training config leaves most at None).
     from scppl.config import EnvConfig

@@ -117,6 +117,11 @@ class TrainConfig:
     tensorboard: bool = _f(False, "also log to TensorBoard (if installed)")
     env_entry_point: str = _f("scppl:TerrainNavEnv", "MODULE:CALLABLE building the env")
     expert_entry_point: str = _f("scppl.expert:Expert", "MODULE:CALLABLE(env.unwrapped) → expert")
+    demos: str | None = _f(
+        None,
+        "Minari dataset (directory or id) whose demonstration steps go into D_h before "
+        "training (scppl teleop writes them; bc, hg-dagger, ppl, sc-ppl)",
+    )
 
     def __post_init__(self) -> None:
         if self.method not in registry.REGISTRY:
@@ -222,6 +227,23 @@ def resolve(entry_point: str) -> Callable[..., Any]:
     return obj
 
 
+def load_demos(algo: Algorithm, source: str) -> int:
+    """Put the demonstrations of the Minari dataset ``source`` into ``algo``'s D_h (its
+    capacity grows by as many rows); returns how many."""
+    from scppl.buffers import DemoBuffer
+    from scppl.datasets import load_demonstrations
+
+    buffer = getattr(algo, "demos", None)
+    if not isinstance(buffer, DemoBuffer):
+        raise ConfigError(
+            f"--demos: method {algo.name!r} has no D_h to load into; use bc, hg-dagger, ppl "
+            "or sc-ppl"
+        )
+    demos = load_demonstrations(source)
+    buffer.add_demos(demos.obs, demos.actions)
+    return len(demos)
+
+
 def make_algorithm(config: TrainConfig, rng: np.random.Generator) -> Algorithm:
     """The learner named by ``config.method``, built by its registry entry."""
     return registry.build(config, rng)
@@ -238,6 +260,7 @@ class Trainer:
         torch.manual_seed(config.seed)
         self.rng = np.random.default_rng(config.seed)
         self.algo = make_algorithm(config, self.rng)
+        self.demonstrations = load_demos(self.algo, config.demos) if config.demos else 0
         self.make_env, self.make_expert = (
             resolve(config.env_entry_point),
             resolve(config.expert_entry_point),
@@ -500,6 +523,7 @@ class Trainer:
             "grad_steps": self.algo.learner.grad_steps,
             "final_losses": self.last_losses,
             "parameter_count": parameter_count(self.algo.policy),
+            **({"demonstrations": self.demonstrations} if self.config.demos else {}),
             **self.algo.stats(),
             "episode_log": self.c["episodes"],
             "config": self.config.to_dict(),
