@@ -1,0 +1,495 @@
+"""The teleop loop: a person drives or supervises at the env's 10 Hz, every step recorded.
+
+One control step (:meth:`TeleopSession.control_step`):
+
+1. read the person's :class:`~scppl.teleop.input.Command` from this frame's events;
+2. the automated expert's action at the current state (stored, and SC-PPL's labels);
+3. the novice's action (the learner's policy in ``supervise`` mode, ``--policy`` in
+   ``drive`` mode) and its predicted closed-loop rollout, judged by the takeover rule
+   (:meth:`PredictiveTakeover.predict_failure`, the very code PPL/SC-PPL training runs):
+   the positions drawn are the ones the rule evaluated. Without a novice (``drive`` mode, no
+   ``--policy``) the rollout holds the person's current command for H steps;
+4. who drives: ``drive`` — the person, always; ``supervise`` — the novice, unless the
+   person holds takeover, then the person. On a takeover step the learner records
+   (s, a_human) in D_h (HG-DAgger, PPL, SC-PPL) and, for PPL/SC-PPL, its L pairs over the
+   states the rejected novice action leads to. SC-PPL's positives at those predicted states
+   come from the automated expert: a person cannot label states that never happen;
+5. draw the window, step the env, append the step to the Minari dataset.
+
+The learner trains between episodes, as many updates as ``scppl train`` would have run
+over those steps (one per ``update_every`` steps, ``grad_steps`` gradient steps each), so a
+gradient update never stalls the 10 Hz loop.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from scppl.errors import ConfigError
+from scppl.teleop.dataset import DriveRecorder
+from scppl.teleop.input import Command, InputSource
+from scppl.teleop.window import Frame, TeleopView
+
+SUPERVISE_METHODS = ("hg-dagger", "ppl", "sc-ppl")
+"""Learners a person can supervise (the predictive-takeover ones with a D_h)."""
+Mode = Literal["drive", "supervise"]
+
+
+@dataclass
+class TeleopConfig:
+    """One teleop session.
+
+    Attributes:
+        mode: ``drive`` (the person drives; every step a demonstration) or ``supervise``
+            (a learner drives; the person takes over).
+        method: ``supervise``: the learner, one of :data:`SUPERVISE_METHODS`.
+        terrain_seed, route_seed, difficulty, max_steps: the route (env overrides).
+        episodes: episodes to drive; steps: stop after this many control steps in all (and
+            the learner's buffer budget).
+        seed: weights, sampling and episode resets (episode j resets with seed·1 000 003 + j).
+        horizon: H, control steps of the predicted rollout (the takeover rule's lookahead).
+        L: PPL/SC-PPL preference horizon.
+        policy: a run directory: the novice in ``drive`` mode, the learner's initial
+            weights in ``supervise`` mode.
+        out: ``supervise``: directory for the trained policy and ``teleop.json``.
+        dataset_id: Minari id ``[namespace/]name-vN`` (the next free version is taken);
+            datasets_path: where Minari datasets live (default ``MINARI_DATASETS_PATH``).
+        realtime: hold 10 Hz (off for tests and benchmarks).
+        show_expert: also draw the expert's own predicted rollout (blue).
+        map_span_m: metres across the map panel.
+    """
+
+    mode: Mode = "drive"
+    method: str | None = None
+    terrain_seed: int = 0
+    route_seed: int = 0
+    difficulty: float | None = None
+    max_steps: int | None = None
+    episodes: int = 1
+    steps: int = 20000
+    seed: int = 0
+    horizon: int = 10
+    L: int = 2
+    policy: str | None = None
+    out: str | None = None
+    dataset_id: str | None = None
+    datasets_path: str | None = None
+    realtime: bool = True
+    show_expert: bool = False
+    map_span_m: float = 30.0
+    train_overrides: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("drive", "supervise"):
+            raise ConfigError(f"mode must be 'drive' or 'supervise', got {self.mode!r}")
+        if self.mode == "supervise" and self.method not in SUPERVISE_METHODS:
+            raise ConfigError(f"--supervise needs --method in {SUPERVISE_METHODS}, got {self.method!r}")
+        if self.mode == "drive" and self.method is not None:
+            raise ConfigError("--method is for --supervise; --drive has no learner")
+        for name, lo, hi in (("episodes", 1, 10**6), ("steps", 1, 10**8), ("horizon", 1, 200),
+                             ("L", 1, 100)):
+            v = getattr(self, name)
+            if not lo <= v <= hi:
+                raise ConfigError(f"{name} must be in [{lo}, {hi}], got {v}")
+
+
+EnvFactory = Callable[..., Any]
+ExpertFactory = Callable[[Any], Any]
+
+
+def _default_env(**overrides: Any) -> Any:
+    from scppl.env import TerrainNavEnv
+
+    return TerrainNavEnv(**overrides)
+
+
+def _default_expert(sim: Any) -> Any:
+    from scppl.expert import Expert
+
+    return Expert(sim)
+
+
+class TeleopSession:
+    """A window, an env, the expert, the person's input and (supervise) a learner.
+
+    Args:
+        config: the session.
+        source: the person's input (keyboard, gamepad, script).
+        make_env, make_expert: builders (defaults: :class:`~scppl.TerrainNavEnv`,
+            :class:`~scppl.expert.Expert`).
+    """
+
+    def __init__(
+        self,
+        config: TeleopConfig,
+        source: InputSource,
+        make_env: EnvFactory = _default_env,
+        make_expert: ExpertFactory = _default_expert,
+    ) -> None:
+        import torch
+
+        from scppl.algorithms.intervention import PredictiveTakeover, TakeoverConfig
+
+        self.config, self.source, self.make_expert = config, source, make_expert
+        overrides: dict[str, Any] = {
+            "terrain_seed": config.terrain_seed,
+            "route_seed": config.route_seed,
+        }
+        if config.difficulty is not None:
+            overrides["difficulty"] = config.difficulty
+        if config.max_steps is not None:
+            overrides["max_steps"] = config.max_steps
+        self.env = make_env(**overrides)
+        torch.set_num_threads(1)  # batch-1 inference runs best on one thread (docs/benchmarks.md)
+        torch.manual_seed(config.seed)
+        self.algo: Any = None
+        self.novice: Callable[[dict], np.ndarray] | None = None
+        self.train_config: Any = None
+        base = TakeoverConfig()
+        if config.mode == "supervise":
+            self._build_learner()
+            base = self.algo.takeover.config
+        elif config.policy:
+            from scppl.checkpoint import load_policy
+
+            actor = load_policy(config.policy)
+            self.novice = lambda obs: np.asarray(actor.act(obs), np.float32)
+        # The display rule: the run's thresholds, predicting H steps at every step.
+        self.rule = PredictiveTakeover(
+            TakeoverConfig(
+                rule="lookahead",
+                lookahead=config.horizon,
+                latch_steps=1,
+                max_tilt_deg=base.max_tilt_deg,
+                corridor_m=base.corridor_m,
+                min_progress_mps=base.min_progress_mps,
+                reuse_forecast=False,
+            )
+        )
+        sim = self.env.unwrapped
+        self.view: TeleopView | None = None
+        self._view_args = (sim.heightfield, float(sim.cell_size))
+        label = config.method or "drive"
+        self.recorder = DriveRecorder(
+            config.dataset_id or f"scppl/teleop-{label}-v0",
+            self.env.observation_space,
+            self.env.action_space,
+            datasets_path=config.datasets_path,
+            algorithm_name=f"scppl-teleop-{label}",
+            description=(
+                f"scppl teleop --{config.mode}"
+                + (f" --method {config.method}" if config.method else "")
+                + f" on terrain {config.terrain_seed}, route {config.route_seed}"
+            ),
+        )
+        self.obs: dict[str, np.ndarray] | None = None
+        self.expert: Any = None
+        self.episode = 0
+        self.t = 0
+        """Control steps executed in all."""
+        self.ep_steps = 0
+        self.paused = False
+        self.quit = False
+        self.takeover_steps = 0
+        self.interventions = 0
+        self.prev_takeover = False
+        self.pending_updates = 0
+        self.losses: dict[str, float] = {}
+        self.last: dict[str, Any] = {}
+        """What the last control step did (command, actions, rollout, reason, info)."""
+        self.latency_ms: dict[str, list[float]] = {"predict": [], "draw": [], "step": []}
+        self.episode_log: list[dict[str, Any]] = []
+
+    # -- set-up ------------------------------------------------------------------------
+    def _build_learner(self) -> None:
+        from scppl.train import TrainConfig, make_algorithm
+
+        cfg = self.config
+        values = {
+            "method": cfg.method,
+            "steps": cfg.steps,
+            "seed": cfg.seed,
+            "L": cfg.L,
+            "progress": False,
+            **cfg.train_overrides,
+        }
+        self.train_config = TrainConfig(**values)
+        self.algo = make_algorithm(self.train_config, np.random.default_rng(cfg.seed))
+        if cfg.policy:
+            from scppl.checkpoint import load_policy
+            from scppl.errors import CheckpointError
+
+            actor = load_policy(cfg.policy)
+            try:
+                self.algo.learner.module.load_state_dict(actor.module.state_dict(), strict=True)
+            except RuntimeError as err:
+                raise CheckpointError(
+                    f"--policy {cfg.policy}: its network does not fit {cfg.method}'s: {err}"
+                ) from None
+        from scppl.preprocess import denormalize_action
+
+        learner = self.algo.learner
+        self.novice = lambda obs: denormalize_action(learner.mean_action(obs))
+
+    def _start_episode(self) -> None:
+        seed = self.config.seed * 1_000_003 + self.episode
+        self.obs, _ = self.env.reset(seed=seed)
+        self.expert = self.make_expert(self.env.unwrapped)
+        self.ep_steps, self.prev_takeover = 0, False
+        if self.algo is not None:
+            self.algo.reset_episode()
+        self.recorder.begin_episode(self.obs, seed)
+
+    def _end_episode(self, info: dict[str, Any]) -> None:
+        self.recorder.end_episode()
+        self.episode_log.append(
+            {
+                "episode": self.episode,
+                "event": str(info.get("event", "reset")),
+                "steps": self.ep_steps,
+                "route_completion": float(info.get("route_completion", 0.0)),
+            }
+        )
+        self.episode += 1
+        self.obs = None
+        self._train_between_episodes()
+
+    def _train_between_episodes(self) -> None:
+        """The updates ``scppl train`` would have run over the episode's steps."""
+        if self.algo is None:
+            return
+        every = self.train_config.update_every
+        n, self.pending_updates = divmod(self.pending_updates, every)
+        for _ in range(n):
+            losses = self.algo.update()
+            if losses:
+                self.losses = losses
+
+    # -- one control step --------------------------------------------------------------
+    def _events(self) -> list[Any]:
+        import pygame
+
+        if self.view is None:
+            self.view = TeleopView(*self._view_args, map_span_m=self.config.map_span_m)
+        return pygame.event.get()
+
+    def control_step(self) -> bool:
+        """Poll input, predict, decide, draw, step and record; ``False`` once the session
+        is over."""
+        if self.quit or self.t >= self.config.steps or self.episode >= self.config.episodes:
+            return False
+        if self.obs is None:
+            self._start_episode()
+        cmd = self.source.read(self._events(), self.t)
+        if cmd.quit:
+            self.quit = True
+            return False
+        if cmd.pause:
+            self.paused = not self.paused
+        if cmd.reset:
+            self._end_episode({"event": "reset"})
+            return self.episode < self.config.episodes
+        if self.paused:
+            self._draw(cmd, np.zeros(2, np.float32), None, self.last.get("rollout"), False)
+            return True
+        self._act(cmd)
+        return True
+
+    def _act(self, cmd: Command) -> None:
+        sim, obs = self.env.unwrapped, self.obs
+        assert obs is not None
+        state = sim.state()
+        a_expert = np.asarray(self.expert.act(state), np.float32)
+        a_human = np.asarray(cmd.action, np.float32)
+        t0 = time.perf_counter()
+        a_novice = None if self.novice is None else np.asarray(self.novice(obs), np.float32)
+        if a_novice is not None:
+            first, follow = a_novice, self.novice
+        else:
+            first, follow = a_human, (lambda _obs: a_human)
+        reason = self.rule.predict_failure(sim, self.expert, first, follow)
+        rollout = np.asarray(self.rule.last_positions, np.float64).reshape(-1, 3)
+        takeover = True if self.config.mode == "drive" else bool(cmd.takeover)
+        executed = a_human if takeover or a_novice is None else a_novice
+        if self.algo is not None:
+            self._record_learner(obs, state, a_human if takeover else a_expert, takeover, a_novice)
+        t1 = time.perf_counter()
+        self.latency_ms["predict"].append((t1 - t0) * 1e3)
+        self._count(takeover)
+        self.last = {
+            "command": cmd,
+            "state": state,
+            "expert_action": a_expert,
+            "novice_action": a_novice,
+            "executed": executed,
+            "takeover": takeover,
+            "rollout": rollout,
+            "reason": reason,
+        }
+        self._draw(cmd, executed, a_novice, rollout, bool(reason))
+        t2 = time.perf_counter()
+        self.latency_ms["draw"].append((t2 - t1) * 1e3)
+        self.obs, _, terminated, truncated, info = self.env.step(executed)
+        self.latency_ms["step"].append((time.perf_counter() - t2) * 1e3)
+        self.last["info"] = info
+        self.recorder.record_step(
+            self.obs,
+            executed,
+            takeover=takeover,
+            human_action=a_human,
+            novice_action=a_novice,
+            expert_action=a_expert,
+            rollout_fails=bool(reason),
+            terminated=terminated,
+            truncated=truncated,
+            info=info,
+        )
+        self.t += 1
+        self.ep_steps += 1
+        if terminated or truncated or self.t >= self.config.steps:
+            self._end_episode(info)
+
+    def _record_learner(
+        self, obs: dict, state: Any, label: np.ndarray, takeover: bool, a_novice: Any
+    ) -> None:
+        """The learner stores what it learns from this step; a person's action stands in for
+        the expert's where they hold takeover."""
+        from scppl.algorithms.base import Decision, StepContext
+
+        ctx = StepContext(obs, state, label, self.env.unwrapped, self.expert)
+        decision = Decision(
+            action=label if takeover else a_novice,
+            expert_in_control=takeover,
+            novice_action=a_novice,
+            reason="human" if takeover else "",
+        )
+        self.algo.record(ctx, decision)
+        self.pending_updates += 1
+
+    def _count(self, takeover: bool) -> None:
+        self.takeover_steps += takeover
+        self.interventions += takeover and not self.prev_takeover
+        self.prev_takeover = takeover
+
+    # -- drawing -----------------------------------------------------------------------
+    def hud_lines(self, reason: str) -> list[str]:
+        """The HUD's text: mode, episode, event, completion, takeover rate, the rollout."""
+        info = self.last.get("info", {})
+        rate = self.takeover_steps / max(self.t, 1)
+        mode = self.config.mode + (f" {self.config.method}" if self.config.method else "")
+        lines = [
+            f"mode: {mode}" + ("  [PAUSED]" if self.paused else ""),
+            f"episode {self.episode + 1}/{self.config.episodes}  step {self.ep_steps}",
+            f"event: {info.get('event', 'running')}",
+            f"route completion: {float(info.get('route_completion', 0.0)):.0%}",
+            f"takeover: {rate:.0%} of steps, {self.interventions} interventions",
+            f"rollout H={self.config.horizon}: " + (f"FAILS ({reason})" if reason else "ok"),
+        ]
+        if self.algo is not None:
+            d_h = len(self.algo.demos)
+            lines.append(f"D_h: {d_h}" + (f"  loss {self.losses['loss']:.3f}" if self.losses else ""))
+        lines.append("W/S/A/D drive  SPACE take over")
+        lines.append("E pause  R reset  Esc quit")
+        return lines
+
+    def _draw(
+        self,
+        cmd: Command,
+        executed: np.ndarray,
+        a_novice: Any,
+        rollout: np.ndarray | None,
+        fails: bool,
+    ) -> None:
+        assert self.view is not None and self.expert is not None and self.obs is not None
+        sim = self.env.unwrapped
+        state = sim.state()
+        expert_rollout = self._expert_rollout() if self.config.show_expert else np.zeros((0, 3))
+        self.view.draw(
+            Frame(
+                camera=self.obs["camera"],
+                position=np.asarray(state.position),
+                yaw=state.yaw,
+                goalpoints=np.asarray(sim.route.goalpoints),
+                waypoint_index=int(state.waypoint_index),
+                reach_radius=float(sim.route.reach_radius),
+                expert_path=np.asarray(self.expert.path),
+                rollout=np.zeros((0, 3)) if rollout is None else rollout,
+                rollout_fails=fails,
+                expert_rollout=expert_rollout,
+                hud=self.hud_lines(str(self.last.get("reason", ""))),
+                takeover=bool(cmd.takeover) or self.config.mode == "drive",
+                banner="you drive" if self.config.mode == "drive" else "",
+            )
+        )
+
+    def _expert_rollout(self) -> np.ndarray:
+        """The expert's own closed-loop prediction over H steps (world unchanged)."""
+        sim = self.env.unwrapped
+        snap, positions = sim.snapshot(), [np.asarray(sim.state().position, np.float64)]
+        try:
+            for _ in range(self.config.horizon):
+                _, _, terminated, truncated, _ = sim.step(self.expert.act(sim.state()))
+                positions.append(np.asarray(sim.state().position, np.float64))
+                if terminated or truncated:
+                    break
+        finally:
+            sim.restore(snap)
+        return np.asarray(positions)
+
+    # -- the whole session -------------------------------------------------------------
+    def run(self) -> dict[str, Any]:
+        """Drive until the episodes or steps are done or the person quits; write the
+        dataset (and, supervising, the policy); returns the summary."""
+        import pygame
+
+        clock = pygame.time.Clock()
+        try:
+            while self.control_step():
+                if self.config.realtime:
+                    clock.tick(10)
+        finally:
+            if self.obs is not None:
+                self.recorder.end_episode()
+                self._train_between_episodes()
+            self.source.close()
+            if self.view is not None:
+                self.view.close()
+            self.env.close()
+        return self._finish()
+
+    def _finish(self) -> dict[str, Any]:
+        path = self.recorder.close()
+        summary: dict[str, Any] = {
+            "mode": self.config.mode,
+            "method": self.config.method,
+            "steps": self.t,
+            "episodes": self.episode_log,
+            "takeover_steps": self.takeover_steps,
+            "interventions": self.interventions,
+            "dataset_id": self.recorder.dataset_id if path else None,
+            "dataset_path": str(path) if path else None,
+            "latency_ms_median": {
+                k: float(np.median(v)) if v else None for k, v in self.latency_ms.items()
+            },
+        }
+        if self.algo is not None:
+            summary.update(self.algo.stats())
+            if self.config.out:
+                from scppl import checkpoint
+
+                out = Path(self.config.out)
+                out.mkdir(parents=True, exist_ok=True)
+                checkpoint.save_policy(
+                    out, self.algo.policy, {"method": self.config.method, "seed": self.config.seed}
+                )
+                (out / "config.json").write_text(json.dumps(self.train_config.to_dict(), indent=1))
+                summary["teleop_config"] = asdict(self.config)
+                (out / "teleop.json").write_text(json.dumps(summary, indent=1, default=str))
+        return summary
