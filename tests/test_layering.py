@@ -147,3 +147,22 @@ def test_planning_sits_below_env_and_expert():
     for module in planning:
         for target in ("scppl.expert", "scppl.env", "scppl.routes", "scppl.algorithms"):
             assert not any(_within(n, target) for n in direct_imports(module)), (module, target)
+
+
+def test_nothing_below_the_cli_imports_teleop():
+    teleop = [m for m in MODULES if _within(m, "scppl.teleop")]
+    assert {"scppl.teleop.input", "scppl.teleop.window", "scppl.teleop.session"} <= set(teleop)
+    for module in MODULES:
+        if module == "scppl.cli" or _within(module, "scppl.teleop"):
+            continue
+        _assert_never_imports(module, "scppl.teleop")
+
+
+def test_the_demonstration_reader_needs_no_window_code():
+    # ``scppl train --demos`` reads datasets through scppl.datasets: no pygame, no teleop.
+    _assert_never_imports("scppl.datasets", "scppl.teleop")
+    _assert_never_imports("scppl.train", "scppl.teleop")
+    tree = ast.parse(MODULES["scppl.datasets"].read_text())
+    imported = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    imported |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+    assert "minari" in imported and not any(m.startswith("pygame") for m in imported)

@@ -47,9 +47,7 @@ def open_dataset(source: str | Path) -> Any:
     try:
         import minari
     except ImportError as err:
-        raise ConfigError(
-            f"--demos needs Minari (pip install 'scppl[teleop]'): {err}"
-        ) from None
+        raise ConfigError(f"--demos needs Minari (pip install 'scppl[teleop]'): {err}") from None
     path = Path(source)
     for candidate in (path / "data", path):
         if (candidate / "metadata.json").is_file():

@@ -90,11 +90,17 @@ class TeleopConfig:
         if self.mode not in ("drive", "supervise"):
             raise ConfigError(f"mode must be 'drive' or 'supervise', got {self.mode!r}")
         if self.mode == "supervise" and self.method not in SUPERVISE_METHODS:
-            raise ConfigError(f"--supervise needs --method in {SUPERVISE_METHODS}, got {self.method!r}")
+            raise ConfigError(
+                f"--supervise needs --method in {SUPERVISE_METHODS}, got {self.method!r}"
+            )
         if self.mode == "drive" and self.method is not None:
             raise ConfigError("--method is for --supervise; --drive has no learner")
-        for name, lo, hi in (("episodes", 1, 10**6), ("steps", 1, 10**8), ("horizon", 1, 200),
-                             ("L", 1, 100)):
+        for name, lo, hi in (
+            ("episodes", 1, 10**6),
+            ("steps", 1, 10**8),
+            ("horizon", 1, 200),
+            ("L", 1, 100),
+        ):
             v = getattr(self, name)
             if not lo <= v <= hi:
                 raise ConfigError(f"{name} must be in [{lo}, {hi}], got {v}")
@@ -394,7 +400,9 @@ class TeleopSession:
         ]
         if self.algo is not None:
             d_h = len(self.algo.demos)
-            lines.append(f"D_h: {d_h}" + (f"  loss {self.losses['loss']:.3f}" if self.losses else ""))
+            lines.append(
+                f"D_h: {d_h}" + (f"  loss {self.losses['loss']:.3f}" if self.losses else "")
+            )
         lines.append("W/S/A/D drive  SPACE take over")
         lines.append("E pause  R reset  Esc quit")
         return lines

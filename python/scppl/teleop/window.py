@@ -184,8 +184,14 @@ class TeleopView:
         cx = self.centre[0] / self.cell_size + (self.cols - 1) / 2 + 0.5
         cy = (self.rows - 1) - (self.centre[1] / self.cell_size + (self.rows - 1) / 2) + 0.5
         span = half / self.cell_size
-        c0, c1 = max(int(math.floor(cx - span)) - 1, 0), min(int(math.ceil(cx + span)) + 1, self.cols)
-        r0, r1 = max(int(math.floor(cy - span)) - 1, 0), min(int(math.ceil(cy + span)) + 1, self.rows)
+        c0, c1 = (
+            max(int(math.floor(cx - span)) - 1, 0),
+            min(int(math.ceil(cx + span)) + 1, self.cols),
+        )
+        r0, r1 = (
+            max(int(math.floor(cy - span)) - 1, 0),
+            min(int(math.ceil(cy + span)) + 1, self.rows),
+        )
         if c1 <= c0 or r1 <= r0:
             return
         part = self.terrain.subsurface(self.pg.Rect(c0, r0, c1 - c0, r1 - r0))
