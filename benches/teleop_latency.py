@@ -14,6 +14,11 @@ and prints their medians and 90th percentiles, the total's, and the machine's lo
 
     python benches/teleop_latency.py                 # supervise sc-ppl, H = 10, 300 steps
     python benches/teleop_latency.py --mode drive    # no policy: the command held H steps
+    python benches/teleop_latency.py --policy results/full/runs/sc-ppl-s0-64000a7063
+
+An untrained novice fails at once and is taken over at every step, so every step predicts
+all H steps (the worst case); a trained one mostly drives, and the rule then slides its
+forecast by one predicted step per control step.
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--horizon", type=int, default=10)
     ap.add_argument("--terrain-seed", type=int, default=0)
+    ap.add_argument("--policy", default=None, help="run directory: the novice's weights")
     ap.add_argument("--warmup", type=int, default=10, help="steps left out of the statistics")
     args = ap.parse_args()
     load_before = os.getloadavg()
@@ -57,6 +63,7 @@ def main() -> None:
             episodes=1000,
             steps=args.steps,
             horizon=args.horizon,
+            policy=args.policy,
             realtime=False,
             datasets_path=tmp,
             dataset_id="scppl/bench-v0",
@@ -70,6 +77,7 @@ def main() -> None:
     print(
         f"teleop control step, {args.mode}"
         + (f" {args.method}" if args.mode == "supervise" else "")
+        + (f" ({args.policy})" if args.policy else "")
         + f", H = {args.horizon}, {len(lat['total'])} steps "
         f"({summary['takeover_steps']} taken over), {os.cpu_count()} CPUs"
     )

@@ -356,3 +356,32 @@ def test_demos_unset_leaves_run_hashes_as_they_were():
     before = reproduce.config_hash(argv, Legacy(method="ppl"))
     assert reproduce.config_hash(argv, TrainConfig(method="ppl")) == before
     assert reproduce.config_hash(argv, TrainConfig(method="ppl", demos="d")) != before
+
+
+def test_a_slid_forecast_draws_the_positions_a_full_prediction_gives(tmp_path):
+    from scppl.algorithms.intervention import PredictiveTakeover
+
+    s = session(
+        tmp_path,
+        ScriptedInput([Command()]),
+        mode="supervise",
+        method="hg-dagger",
+        train_overrides={"min_progress_mps": 0.0},  # an untrained novice barely moves
+        max_steps=40,  # a forecast reaching the step limit is not kept
+    )
+    s._events()
+    s._start_episode()
+    full_rule = PredictiveTakeover(dataclasses.replace(s.rule.config, reuse_forecast=False))
+    compared = 0
+    for _ in range(8):
+        sim, obs = s.env.unwrapped, s.obs
+        reason = full_rule.predict_failure(sim, s.expert, s.novice(obs), s.novice)
+        expected = np.array(full_rule.last_positions)
+        slid_before = s.rule.rollouts["slid"]
+        s.control_step()
+        assert s.last["reason"] == reason
+        if not reason:
+            np.testing.assert_array_equal(s.last["rollout"], expected)
+            compared += s.rule.rollouts["slid"] > slid_before
+    assert compared >= 6  # the novice drove on, and the rule slid its forecast
+    s.run()

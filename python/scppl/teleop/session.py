@@ -6,8 +6,9 @@ One control step (:meth:`TeleopSession.control_step`):
 2. the automated expert's action at the current state (stored, and SC-PPL's labels);
 3. the novice's action (the learner's policy in ``supervise`` mode, ``--policy`` in
    ``drive`` mode) and its predicted closed-loop rollout, judged by the takeover rule
-   (:meth:`PredictiveTakeover.predict_failure`, the very code PPL/SC-PPL training runs):
-   the positions drawn are the ones the rule evaluated. Without a novice (``drive`` mode, no
+   (:class:`PredictiveTakeover`, the very code PPL/SC-PPL training runs, predicting every
+   step, sliding its last forecast by one step while the novice keeps driving): the
+   positions drawn are the ones the rule evaluated. Without a novice (``drive`` mode, no
    ``--policy``) the rollout holds the person's current command for H steps;
 4. who drives: ``drive`` — the person, always; ``supervise`` — the novice, unless the
    person holds takeover, then the person. On a takeover step the learner records
@@ -176,7 +177,7 @@ class TeleopSession:
                 max_tilt_deg=base.max_tilt_deg,
                 corridor_m=base.corridor_m,
                 min_progress_mps=base.min_progress_mps,
-                reuse_forecast=False,
+                reuse_forecast=True,
             )
         )
         sim = self.env.unwrapped
@@ -249,6 +250,7 @@ class TeleopSession:
         self.obs, _ = self.env.reset(seed=seed)
         self.expert = self.make_expert(self.env.unwrapped)
         self.ep_steps, self.prev_takeover = 0, False
+        self.rule.reset()
         if self.algo is not None:
             self.algo.reset_episode()
         self.recorder.begin_episode(self.obs, seed)
@@ -316,11 +318,13 @@ class TeleopSession:
         a_human = np.asarray(cmd.action, np.float32)
         t0 = time.perf_counter()
         a_novice = None if self.novice is None else np.asarray(self.novice(obs), np.float32)
-        if a_novice is not None:
-            first, follow = a_novice, self.novice
+        if a_novice is not None and self.novice is not None:
+            # While the novice drives, the world follows the last forecast exactly, and the
+            # rule slides it by one predicted step instead of re-predicting all H.
+            version = self.algo.learner.grad_steps if self.algo is not None else 0
+            reason = self.rule.decide(sim, self.expert, a_novice, self.novice, version=version)
         else:
-            first, follow = a_human, (lambda _obs: a_human)
-        reason = self.rule.predict_failure(sim, self.expert, first, follow)
+            reason = self.rule.predict_failure(sim, self.expert, a_human, lambda _o: a_human)
         rollout = np.asarray(self.rule.last_positions, np.float64).reshape(-1, 3)
         takeover = True if self.config.mode == "drive" else bool(cmd.takeover)
         executed = a_human if takeover or a_novice is None else a_novice

@@ -165,7 +165,7 @@ class TeleopView:
         self._draw_map()
         screen.set_clip(pg.Rect(CAMERA_PX, 0, MAP_PX, MAP_PX))
         self._draw_goals(frame)
-        self._polyline(frame.expert_path, PATH_COLOUR, 2)
+        self._polyline(self._near(frame.expert_path), PATH_COLOUR, 2)
         self._draw_robot(frame.position, frame.yaw)
         if len(frame.expert_rollout):
             self._polyline(frame.expert_rollout, EXPERT_COLOUR, 2, dots=True)
@@ -206,13 +206,23 @@ class TeleopView:
     def _polyline(
         self, points: np.ndarray, colour: tuple[int, int, int], width: int, dots: bool = False
     ) -> None:
-        pts = self.world_to_screen(np.asarray(points))
-        pairs = [(float(x), float(y)) for x, y in pts]
+        pairs = self.world_to_screen(np.asarray(points)).tolist()
         if len(pairs) >= 2:
             self.pg.draw.lines(self.screen, colour, False, pairs, width)
         if dots:
             for x, y in pairs[1:]:
                 self.pg.draw.circle(self.screen, colour, (round(x), round(y)), DOT_RADIUS)
+
+    def _near(self, path: np.ndarray) -> np.ndarray:
+        """The stretch of ``path`` around the view (a long path costs no drawing time)."""
+        p = np.asarray(path)
+        if len(p) < 3:
+            return p
+        inside = np.abs(p[:, :2] - self.centre).max(axis=1) <= self.map_span_m
+        idx = np.flatnonzero(inside)
+        if len(idx) == 0:
+            return p[:0]
+        return p[max(idx[0] - 1, 0) : idx[-1] + 2]
 
     def _draw_goals(self, frame: Frame) -> None:
         radius = max(int(frame.reach_radius * self.ppm), 3)
