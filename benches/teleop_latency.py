@@ -32,8 +32,9 @@ os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 
 import numpy as np  # noqa: E402
 
+from scppl.teleop.config import TeleopConfig  # noqa: E402
 from scppl.teleop.input import Command, ScriptedInput  # noqa: E402
-from scppl.teleop.session import TeleopConfig, TeleopSession  # noqa: E402
+from scppl.teleop.session import TeleopSession  # noqa: E402
 
 
 def main() -> None:

@@ -27,6 +27,7 @@ from scppl.datasets import load_demonstrations  # noqa: E402
 from scppl.errors import ConfigError  # noqa: E402
 from scppl.preprocess import OBS_KEYS  # noqa: E402
 from scppl.teleop import window  # noqa: E402
+from scppl.teleop.config import TeleopConfig  # noqa: E402
 from scppl.teleop.input import (  # noqa: E402
     Command,
     JoystickInput,
@@ -34,7 +35,7 @@ from scppl.teleop.input import (  # noqa: E402
     NoJoystickError,
     ScriptedInput,
 )
-from scppl.teleop.session import TeleopConfig, TeleopSession  # noqa: E402
+from scppl.teleop.session import TeleopSession  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -385,3 +386,28 @@ def test_a_slid_forecast_draws_the_positions_a_full_prediction_gives(tmp_path):
             compared += s.rule.rollouts["slid"] > slid_before
     assert compared >= 6  # the novice drove on, and the rule slid its forecast
     s.run()
+
+
+@pytest.mark.skipif(not real_env_available(), reason="needs the built simulator")
+def test_scppl_teleop_drive_headless_writes_a_dataset(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(REPO / "python")}
+    proc = subprocess.run(
+        [sys.executable, "-m", "scppl.cli", "teleop", "--drive", "--headless",
+         "--max-steps", "4", "--datasets-path", str(tmp_path), "--dataset-id", "me/drive-v3"],
+        capture_output=True, text=True, env=env, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "4 steps" in proc.stdout and "me/drive-v3" in proc.stdout
+    demos = load_demonstrations(tmp_path / "me" / "drive-v3")
+    assert len(demos) == 4 and not demos.actions.any()  # no key pressed: standing still
+
+
+def test_train_takes_demos_on_the_command_line():
+    import argparse
+
+    from scppl.train import add_train_arguments, config_from_args
+
+    parser = argparse.ArgumentParser()
+    add_train_arguments(parser)
+    assert config_from_args(parser.parse_args(["--demos", "me/drive-v3"])).demos == "me/drive-v3"
+    assert config_from_args(parser.parse_args([])).demos is None

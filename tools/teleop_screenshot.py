@@ -19,8 +19,9 @@ os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 
 import numpy as np  # noqa: E402
 
+from scppl.teleop.config import TeleopConfig  # noqa: E402
 from scppl.teleop.input import Command, ScriptedInput  # noqa: E402
-from scppl.teleop.session import TeleopConfig, TeleopSession  # noqa: E402
+from scppl.teleop.session import TeleopSession  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -119,8 +119,9 @@ def _teleop(ns: argparse.Namespace) -> int:
     if ns.headless:
         os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     try:
+        from scppl.teleop.config import TeleopConfig
         from scppl.teleop.input import make_input
-        from scppl.teleop.session import TeleopConfig, TeleopSession
+        from scppl.teleop.session import TeleopSession
     except ImportError as err:
         raise ConfigError(
             f"scppl teleop needs pygame and minari (pip install 'scppl[teleop]'): {err}"

@@ -89,11 +89,11 @@ class KeyboardInput(InputSource):
         self.linear_speed, self.angular_speed = float(linear_speed), float(angular_speed)
         self.held: set[int] = set()
         """Key codes currently held down (from KEYDOWN/KEYUP)."""
-        self._keys = pygame
+        self._pg = pygame
 
     def read(self, events: Sequence[Any], step: int) -> Command:
         """Update the held keys from ``events`` and map them to a command."""
-        pg = self._keys
+        pg = self._pg
         pause = reset = quit_ = False
         for e in events:
             if e.type == pg.KEYDOWN:
