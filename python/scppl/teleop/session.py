@@ -255,7 +255,10 @@ class TeleopSession:
             version = self.algo.learner.grad_steps if self.algo is not None else 0
             reason = self.rule.decide(sim, self.expert, a_novice, self.novice, version=version)
         else:
-            reason = self.rule.predict_failure(sim, self.expert, a_human, lambda _o: a_human)
+            # The person's command held H steps; the forecast slides while it is unchanged
+            # (its bytes are the "version": the same command, the same world).
+            held = int.from_bytes(a_human.tobytes(), "little")
+            reason = self.rule.decide(sim, self.expert, a_human, lambda _o: a_human, version=held)
         rollout = np.asarray(self.rule.last_positions, np.float64).reshape(-1, 3)
         takeover = True if self.config.mode == "drive" else bool(cmd.takeover)
         executed = a_human if takeover or a_novice is None else a_novice
