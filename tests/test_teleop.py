@@ -411,3 +411,29 @@ def test_train_takes_demos_on_the_command_line():
     add_train_arguments(parser)
     assert config_from_args(parser.parse_args(["--demos", "me/drive-v3"])).demos == "me/drive-v3"
     assert config_from_args(parser.parse_args([])).demos is None
+
+
+class HalfwayEnv(LoggingEnv):
+    """Reports 37 % route completion and a waypoint event on every executed step."""
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = super().step(action)
+        return obs, reward, terminated, truncated, {**info, "event": "waypoint",
+                                                    "route_completion": 0.37}  # fmt: skip
+
+
+def test_the_drawn_hud_reports_the_last_step_and_the_takeover_share(tmp_path):
+    script = ScriptedInput(lambda t: Command(np.array([1.0, 0.0], np.float32), takeover=t < 1))
+    s = session(tmp_path, script, env=HalfwayEnv(), mode="supervise", method="hg-dagger")
+    s._events()
+    huds: list[list[str]] = []
+    draw = s.view.draw
+    s.view.draw = lambda f: (huds.append(list(f.hud)), draw(f))[1]
+    for _ in range(4):
+        s.control_step()
+    assert "event: waypoint" not in huds[0]  # drawn before the first step
+    for lines in huds[1:]:
+        assert "event: waypoint" in lines and "route completion: 37%" in lines
+    assert "takeover: 25% of steps, 1 interventions" in huds[3]
+    assert "episode 1/1  step 3" in huds[3]
+    s.run()

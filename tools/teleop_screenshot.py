@@ -1,8 +1,10 @@
 """A picture of the teleop window for the docs (``docs/img/teleop.png``), drawn headless.
 
-A scripted person supervises a trained policy (default: the committed study's SC-PPL,
-seed 0) on a training terrain, following the automated expert and holding takeover while
-the predicted rollout fails; after ``--steps`` control steps the window is saved.
+A scripted person drives like the automated expert (``--mode drive``, the default) or
+supervises (``--mode supervise``: holds takeover while the predicted rollout fails), with a
+trained policy as the novice (default: the committed study's SC-PPL, seed 0) whose rollout
+is drawn, on a training terrain. The window is saved at the first failing prediction after
+``--after`` steps (a red rollout), or after ``--steps``.
 
     python tools/teleop_screenshot.py --out docs/img/teleop.png
 """
@@ -29,9 +31,11 @@ REPO = Path(__file__).resolve().parents[1]
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--policy", default=str(REPO / "results/full/runs/sc-ppl-s0-64000a7063"))
-    ap.add_argument("--steps", type=int, default=60)
+    ap.add_argument("--steps", type=int, default=150)
     ap.add_argument("--terrain-seed", type=int, default=3)
     ap.add_argument("--route-seed", type=int, default=1)
+    ap.add_argument("--mode", choices=("drive", "supervise"), default="drive")
+    ap.add_argument("--after", type=int, default=20)
     ap.add_argument("--out", type=Path, default=REPO / "docs/img/teleop.png")
     args = ap.parse_args()
     holder: dict = {}
@@ -43,8 +47,8 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as tmp:
         config = TeleopConfig(
-            mode="supervise",
-            method="sc-ppl",
+            mode=args.mode,
+            method="sc-ppl" if args.mode == "supervise" else None,
             policy=args.policy,
             terrain_seed=args.terrain_seed,
             route_seed=args.route_seed,
@@ -56,8 +60,11 @@ def main() -> None:
         )
         session = TeleopSession(config, ScriptedInput(person))
         holder["session"] = session
+        # Stop at the first failing prediction after a few steps (a red rollout and the
+        # TAKEOVER banner), or after --steps.
         while session.t < args.steps - 1 and session.control_step():
-            pass
+            if session.t >= args.after and session.last.get("reason"):
+                break
         args.out.parent.mkdir(parents=True, exist_ok=True)
         assert session.view is not None
         session.view.save(str(args.out))

@@ -191,7 +191,7 @@ def _add_teleop(p: argparse.ArgumentParser) -> None:
         "--datasets-path", default=None, help="Minari datasets root (MINARI_DATASETS_PATH)"
     )
     p.add_argument("--show-expert", action="store_true", help="draw the expert's rollout too")
-    p.add_argument("--map-span", type=float, default=30.0, help="metres across the map (30)")
+    p.add_argument("--map-span", type=float, default=16.0, help="metres across the map (16)")
     p.add_argument("--headless", action="store_true", help="SDL's dummy video driver (no window)")
     p.set_defaults(func=_teleop)
 

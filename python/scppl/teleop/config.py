@@ -53,7 +53,7 @@ class TeleopConfig:
     datasets_path: str | None = None
     realtime: bool = True
     show_expert: bool = False
-    map_span_m: float = 30.0
+    map_span_m: float = 16.0
     train_overrides: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:

@@ -135,11 +135,15 @@ class TeleopSession:
         self.ep_steps = 0
         self.paused = False
         self.quit = False
+        self.decided = 0
+        """Control steps whose driver was decided (the HUD's denominator)."""
         self.takeover_steps = 0
         self.interventions = 0
         self.prev_takeover = False
         self.pending_updates = 0
         self.losses: dict[str, float] = {}
+        self.info: dict[str, Any] = {}
+        """The env's info after the last executed step (the HUD's event and completion)."""
         self.last: dict[str, Any] = {}
         """What the last control step did (command, actions, rollout, reason, info)."""
         self.latency_ms: dict[str, list[float]] = {"predict": [], "draw": [], "step": []}
@@ -178,7 +182,7 @@ class TeleopSession:
 
     def _start_episode(self) -> None:
         seed = self.config.seed * 1_000_003 + self.episode
-        self.obs, _ = self.env.reset(seed=seed)
+        self.obs, self.info = self.env.reset(seed=seed)
         self.expert = self.make_expert(self.env.unwrapped)
         self.ep_steps, self.prev_takeover = 0, False
         self.rule.reset()
@@ -282,7 +286,7 @@ class TeleopSession:
         self.latency_ms["draw"].append((t2 - t1) * 1e3)
         self.obs, _, terminated, truncated, info = self.env.step(executed)
         self.latency_ms["step"].append((time.perf_counter() - t2) * 1e3)
-        self.last["info"] = info
+        self.last["info"] = self.info = info
         self.recorder.record_step(
             self.obs,
             executed,
@@ -318,6 +322,7 @@ class TeleopSession:
         self.pending_updates += 1
 
     def _count(self, takeover: bool) -> None:
+        self.decided += 1
         self.takeover_steps += takeover
         self.interventions += takeover and not self.prev_takeover
         self.prev_takeover = takeover
@@ -325,8 +330,8 @@ class TeleopSession:
     # -- drawing -----------------------------------------------------------------------
     def hud_lines(self, reason: str) -> list[str]:
         """The HUD's text: mode, episode, event, completion, takeover rate, the rollout."""
-        info = self.last.get("info", {})
-        rate = self.takeover_steps / max(self.t, 1)
+        info = self.info
+        rate = self.takeover_steps / max(self.decided, 1)
         mode = self.config.mode + (f" {self.config.method}" if self.config.method else "")
         lines = [
             f"mode: {mode}" + ("  [PAUSED]" if self.paused else ""),

@@ -43,7 +43,7 @@ BACKGROUND = (24, 24, 28)
 TEXT_COLOUR = (230, 230, 230)
 CAMERA_PX = 256
 MAP_PX = 512
-DOT_RADIUS = 3
+DOT_RADIUS = 4
 
 
 @dataclass
@@ -110,7 +110,7 @@ class TeleopView:
         heightfield: np.ndarray,
         cell_size: float,
         *,
-        map_span_m: float = 30.0,
+        map_span_m: float = 16.0,
         title: str = "scppl teleop",
     ) -> None:
         import pygame
@@ -171,7 +171,7 @@ class TeleopView:
             self._polyline(frame.expert_rollout, EXPERT_COLOUR, 2, dots=True)
         if len(frame.rollout):
             colour = FAIL_COLOUR if frame.rollout_fails else OK_COLOUR
-            self._polyline(frame.rollout, colour, 2, dots=True)
+            self._polyline(frame.rollout, colour, 3, dots=True)
         screen.set_clip(None)
         self._draw_camera(frame.camera)
         self._draw_hud(frame)
