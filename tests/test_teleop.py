@@ -437,3 +437,15 @@ def test_the_drawn_hud_reports_the_last_step_and_the_takeover_share(tmp_path):
     assert "takeover: 25% of steps, 1 interventions" in huds[3]
     assert "episode 1/1  step 3" in huds[3]
     s.run()
+
+
+def test_importing_scppl_and_its_trainer_needs_neither_pygame_nor_minari():
+    code = (
+        "import sys, scppl, scppl.train, scppl.cli, scppl.datasets; "
+        "scppl.cli.build_parser(); "
+        "print(sorted(m for m in ('pygame', 'minari') if m in sys.modules))"
+    )
+    env = {**os.environ, "PYTHONPATH": str(REPO / "python")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
