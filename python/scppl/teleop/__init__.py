@@ -13,3 +13,7 @@ the checkpoints, and nothing below imports it. pygame and Minari (``pip install
 'scppl[teleop]'``) are imported only here and by :mod:`scppl.datasets`, so ``import scppl``
 never needs them.
 """
+
+import os
+
+os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")  # no banner in the CLI's output
