@@ -53,6 +53,9 @@ def test_ablation_is_chosen_on_validation_routes_only(tmp_path: Path) -> None:
         no_expert=True,
         rows=None,
         only_finished=False,
+        sweep_backend="processes",
+        address=None,
+        cpus_per_run=1,
     )
     setting = reproduce.setting_from_args(ns)
     assert setting.routes and all(

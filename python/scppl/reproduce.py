@@ -16,13 +16,17 @@ Layout under ``--out`` (default ``results/``)::
 
 A run directory's name ends in a hash of its training configuration, so a rerun
 finds finished runs and does only what is missing (an interrupted run resumes;
-evaluation is redone only when the route set changed).
+evaluation is redone only when the route set changed). Each run is one unit of work of
+:mod:`scppl.sweep`, run in this process (``--backend processes``, the default) or as Ray
+tasks (``--backend ray``, locally or on a cluster with ``--address``): both use the same
+run directories, so a study stopped on one resumes on either.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import hashlib
 import json
 import platform
@@ -38,13 +42,25 @@ import numpy as np
 from scppl import ablation, figures, metrics, tables
 from scppl.algorithms.registry import REGISTRY, method_names
 from scppl.errors import ConfigError
-from scppl.evaluate import EVAL_CTE, EVAL_JSON, AgentSpec, Backend, evaluate_run
+from scppl.evaluate import EVAL_CTE, AgentSpec, Backend
 from scppl.heldout import (
     EvalRoute,
     check_selection_routes,
     check_training_config,
     heldout_routes,
     validation_routes,
+)
+from scppl.sweep import (
+    BACKENDS,
+    Cluster,
+    Evaluation,
+    TrainFn,
+    Unit,
+    UnitResult,
+    default_train,
+    ensure_evaluated,
+    is_finished,
+    run_units,
 )
 from scppl.tables import DISPLAY, write_tables
 
@@ -109,15 +125,19 @@ class Setting:
     """Ablation only: run just these rows (``sc-ppl/latch10``; default all)."""
     only_finished: bool = False
     """Train and evaluate nothing: tabulate the runs already trained and evaluated."""
+    sweep_backend: str = "processes"
+    """Where the runs execute: ``processes`` (here) or ``ray`` (see :mod:`scppl.sweep`)."""
+    address: str | None = None
+    """Ray only: a running cluster (``None``: start a local Ray in-process)."""
+    cpus_per_run: int = 1
+    """A run's torch threads and, on Ray, the CPUs its task reserves."""
+    ray_cpus: int | None = None
+    """A local Ray's CPUs (``None``: the machine's)."""
 
-
-TrainFn = Callable[[Any, bool], dict]
-
-
-def _default_train(config: Any, resume: bool) -> dict:
-    from scppl import train
-
-    return train.train(config, resume=resume)
+    @property
+    def evaluation(self) -> Evaluation:
+        """How the runs (and the expert row) are evaluated."""
+        return Evaluation(routes=self.routes, workers=self.workers, max_steps=self.max_steps)
 
 
 def _argv(spec: RunSpec) -> list[str]:
@@ -182,50 +202,6 @@ def config_hash(argv: Sequence[str], config: Any = None) -> str:
         {"argv": list(argv), "config": fields, "env": env_defaults}, sort_keys=True, default=str
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:10]
-
-
-def _finished(run_dir: Path, setting: Setting) -> bool:
-    """Whether ``run_dir`` holds a finished training evaluated on ``setting.routes``."""
-    path = run_dir / EVAL_JSON
-    if not (run_dir / "summary.json").exists() or not path.exists():
-        return False
-    return json.loads(path.read_text()).get("routes") == [r.name for r in setting.routes]
-
-
-def ensure_trained(config: Any, run_dir: Path, train_fn: TrainFn) -> dict:
-    """Train unless ``run_dir/summary.json`` exists; resume a run that was interrupted."""
-    summary = run_dir / "summary.json"
-    if not summary.exists():
-        partial = run_dir.exists() and any(run_dir.iterdir())
-        try:
-            train_fn(config, partial)
-        except FileNotFoundError:
-            if not partial:
-                raise
-            train_fn(config, False)  # nothing resumable was left: start over
-    if not summary.exists():
-        raise RuntimeError(f"training finished without writing {summary}")
-    return json.loads(summary.read_text())
-
-
-def ensure_evaluated(
-    run_dir: Path, setting: Setting, backend: Backend | None, spec: AgentSpec | None = None
-) -> dict:
-    """Evaluate unless ``eval.json`` already covers exactly ``setting.routes``."""
-    path = run_dir / EVAL_JSON
-    names = [r.name for r in setting.routes]
-    if path.exists():
-        cached = json.loads(path.read_text())
-        if cached.get("routes") == names:
-            return cached
-    return evaluate_run(
-        run_dir,
-        routes=setting.routes,
-        workers=setting.workers,
-        backend=backend,
-        max_steps=setting.max_steps,
-        spec=spec,
-    )
 
 
 def _per_seed(run_dir: Path, evaluation: dict, summary: dict) -> dict[str, Any]:
@@ -393,17 +369,33 @@ def run_specs(setting: Setting) -> list[RunSpec]:
     return [RunSpec(m, s, setting.steps) for m in setting.methods for s in seeds]
 
 
+def _build_threaded(
+    build: Callable[[RunSpec, Path], tuple[Any, Path, str]],
+    threads: int,
+    spec: RunSpec,
+    runs_dir: Path,
+) -> tuple[Any, Path, str]:
+    """``build`` of the spec with ``threads`` torch threads for its gradient updates: a
+    field of the run's config, so of its hash (a thread count can change the floats)."""
+    return build(
+        dataclasses.replace(spec, overrides=(*spec.overrides, ("num_threads", threads))),
+        runs_dir,
+    )
+
+
 def reproduce(
     setting: Setting,
     *,
-    train_fn: TrainFn = _default_train,
+    train_fn: TrainFn = default_train,
     backend: Backend | None = None,
     build: Callable[[RunSpec, Path], tuple[Any, Path, str]] = build_config,
 ) -> dict:
     """Train, evaluate and tabulate everything ``setting`` asks for; returns ``results.json``."""
-    from tqdm.auto import tqdm
-
+    if setting.address is not None and setting.sweep_backend != "ray":
+        raise ConfigError(f"--address {setting.address} needs --backend ray")
     out = Path(setting.out)
+    if setting.sweep_backend == "ray":
+        out = out.resolve()  # a Ray worker's working directory is not ours
     (out / "runs").mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     if setting.study == "ablation":
@@ -411,33 +403,54 @@ def reproduce(
         planned = ablation_specs(setting)
     else:
         planned = [(spec, None) for spec in run_specs(setting)]
+    if setting.cpus_per_run != 1:
+        build = functools.partial(_build_threaded, build, setting.cpus_per_run)
+    cluster = Cluster(setting.address, setting.cpus_per_run, setting.ray_cpus)
+    ran: dict[int, tuple[RunSpec, Path, UnitResult | None]] = {}  # plan index → its run
+    # The label-matched BC rows read their SC-PPL centre's finished run: they wait for a
+    # second wave when the first had to train it.
+    for wave in ("first", "second"):
+        units: dict[int, tuple[RunSpec, Unit]] = {}
+        for i, (spec, row) in enumerate(planned):
+            if i in ran:
+                continue
+            if row is not None and row.label_matched:
+                matched = _label_matched(spec, setting, build)
+                if matched is None:
+                    if wave == "second":
+                        print(f"{spec.label}: skipped until sc-ppl-s{spec.seed} has finished")
+                    continue
+                spec = matched
+            config, run_dir, _ = build(spec, out / "runs")
+            if setting.only_finished and not is_finished(run_dir, setting.routes):
+                if wave == "first":
+                    print(f"{spec.label}: not trained and evaluated yet, left out")
+                ran[i] = (spec, run_dir, None)
+                continue
+            units[i] = (spec, Unit(spec.label, config, run_dir))
+        if not units:
+            break
+        results = run_units(
+            [unit for _, unit in units.values()],
+            setting.evaluation,
+            sweep_backend=setting.sweep_backend,
+            cluster=cluster,
+            train_fn=train_fn,
+            backend=backend,
+        )
+        for (i, (spec, unit)), outcome in zip(units.items(), results, strict=True):
+            ran[i] = (spec, unit.run_dir, outcome)
     done: dict[RunSpec, tuple[Path, dict]] = {}
     rows_done: dict[Any, list[dict]] = {}
-    overall = tqdm(planned, desc="reproduce", unit="run")
-    for spec, row in overall:
-        if row is not None and row.label_matched:
-            matched = _label_matched(spec, setting, build)
-            if matched is None:
-                overall.write(f"{spec.label}: skipped until sc-ppl-s{spec.seed} has finished")
-                continue
-            spec = matched
-        overall.set_postfix_str(spec.label)
-        config, run_dir, _ = build(spec, out / "runs")
-        if setting.only_finished and not _finished(run_dir, setting):
-            overall.write(f"{spec.label}: not trained and evaluated yet, left out")
+    for i in sorted(ran):  # plan order, whichever order the runs finished in
+        spec, run_dir, outcome = ran[i]
+        if outcome is None:
             continue
-        t0 = time.perf_counter()
-        summary = ensure_trained(config, run_dir, train_fn)
-        evaluation = ensure_evaluated(run_dir, setting, backend)
-        done[spec] = (run_dir, _per_seed(run_dir, evaluation, summary))
+        done[spec] = (run_dir, _per_seed(run_dir, outcome.evaluation, outcome.summary))
+        row = planned[i][1]
         if row is not None:
-            done[spec][1].update(ablation.per_seed_extras(summary))
+            done[spec][1].update(ablation.per_seed_extras(outcome.summary))
             rows_done.setdefault(row, []).append(done[spec][1])
-        overall.write(
-            f"[{len(done)}/{len(planned)}] {spec.label}: "
-            f"success {evaluation['summary'].get('success', np.nan):.2f} "
-            f"({time.perf_counter() - t0:.1f}s)"
-        )
     result: dict[str, Any] = {
         "setting": {
             "seeds": setting.seeds,
@@ -487,7 +500,7 @@ def main_outputs(
     table_methods = list(methods)
     if setting.expert_row:
         expert_dir = out / "runs" / f"expert-{config_hash([r.name for r in setting.routes])}"
-        ev = ensure_evaluated(expert_dir, setting, backend, AgentSpec(kind="expert"))
+        ev = ensure_evaluated(expert_dir, setting.evaluation, backend, AgentSpec(kind="expert"))
         agg["expert"] = metrics.aggregate([ev["summary"]])
         cte[DISPLAY["expert"]] = _cte(expert_dir)
         table_methods.append("expert")
@@ -611,6 +624,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="train and evaluate nothing: tables and figures of the runs already done",
     )
+    parser.add_argument(
+        "--backend",
+        dest="sweep_backend",
+        choices=BACKENDS,
+        default="processes",
+        help="where the runs execute: one after another here (processes), or as Ray tasks "
+        "(ray: a local Ray, or the cluster at --address; pip install 'scppl[ray]')",
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="with --backend ray: a running Ray cluster, HOST:PORT, ray://HOST:PORT or auto "
+        "(default: start a local Ray)",
+    )
+    parser.add_argument(
+        "--cpus-per-run",
+        type=int,
+        default=1,
+        help="torch threads of a run's updates; on Ray also the CPUs its task reserves (1)",
+    )
 
 
 def setting_from_args(ns: argparse.Namespace) -> Setting:
@@ -633,4 +666,7 @@ def setting_from_args(ns: argparse.Namespace) -> Setting:
         expert_row=not ns.no_expert,
         rows=ns.rows,
         only_finished=ns.only_finished,
+        sweep_backend=ns.sweep_backend,
+        address=ns.address,
+        cpus_per_run=ns.cpus_per_run,
     )
