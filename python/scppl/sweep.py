@@ -38,6 +38,8 @@ import dataclasses
 import json
 import logging
 import socket
+import subprocess
+import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -51,7 +53,9 @@ from scppl.heldout import EvalRoute
 BACKENDS = ("processes", "ray")
 """``scppl reproduce --backend`` choices."""
 CONNECT_TIMEOUT_S = 5.0
-"""How long ``--address`` may take to answer before the sweep gives up on it."""
+"""How long ``--address`` may take to accept a TCP connection."""
+JOIN_TIMEOUT_S = 30.0
+"""How long joining the Ray cluster at ``--address`` may take (a healthy one: seconds)."""
 LOCAL_OBJECT_STORE_BYTES = 256 * 2**20
 """A local Ray's object store: units pass only configs and summaries, so a small one
 (Ray's default takes 30 % of the machine's memory)."""
@@ -144,6 +148,7 @@ def ensure_evaluated(
         max_steps=evaluation.max_steps,
         progress=evaluation.progress,
         spec=spec,
+        log=print if evaluation.progress else None,  # a Ray task's line: the bar's
     )
 
 
@@ -256,8 +261,48 @@ def check_reachable(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
         ) from err
 
 
+_JOIN_PROBE = (
+    "import sys, ray\n"
+    "ray.init(address=sys.argv[1], logging_level='ERROR', log_to_driver=False)\n"
+    "ray.shutdown()\n"
+)
+
+
+def check_joinable(address: str, timeout_s: float = JOIN_TIMEOUT_S) -> None:
+    """Fail within ``timeout_s`` when ``address`` answers but is no Ray cluster to join.
+
+    ``ray.init`` keeps retrying a port that is open but not a Ray head's, with no way to
+    bound it from outside; so the first join is tried in a child process that is killed
+    after ``timeout_s``, and this process joins only once that one has.
+
+    Raises:
+        ConfigError: naming the address, and the child's last error line.
+    """
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-c", _JOIN_PROBE, address],
+            capture_output=True,
+            text=True,
+            timeout=timeout_s,
+        )
+    except subprocess.TimeoutExpired as err:
+        raise ConfigError(
+            f"--address {address}: no Ray cluster answered there within {timeout_s:g}s "
+            "(a Ray head's address is HOST:PORT of its GCS, port 6379 unless changed)"
+        ) from err
+    if proc.returncode != 0:
+        lines = [ln.strip() for ln in proc.stderr.splitlines() if ln.strip()]
+        errors = [ln for ln in lines if "Error" in ln.partition(":")[0]] or lines  # not logs
+        why = errors[-1] if errors else f"exit status {proc.returncode}"
+        raise ConfigError(f"--address {address}: cannot join the Ray cluster ({why})")
+
+
 def connect(ray: Any, cluster: Cluster) -> bool:
-    """Start a local Ray or join ``cluster.address``; returns whether this call started it."""
+    """Start a local Ray or join ``cluster.address``; returns whether this call started it.
+
+    Raises:
+        ConfigError: ``cluster.address`` is malformed, unreachable or no Ray cluster.
+    """
     if ray.is_initialized():
         return False
     quiet = {"logging_level": logging.WARNING, "log_to_driver": True}
@@ -270,12 +315,8 @@ def connect(ray: Any, cluster: Cluster) -> bool:
         )
         return True
     check_reachable(cluster.address)
-    try:
-        ray.init(address=cluster.address, **quiet)
-    except (ConnectionError, RuntimeError, TimeoutError, ValueError) as err:
-        raise ConfigError(
-            f"--address {cluster.address}: cannot join the Ray cluster ({err})"
-        ) from err
+    check_joinable(cluster.address)
+    ray.init(address=cluster.address, **quiet)
     return True
 
 
