@@ -131,13 +131,13 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_a_wrong_address_fails_within_seconds_naming_it():
+def test_a_wrong_address_fails_within_seconds_naming_it(tmp_path: Path):
     pytest.importorskip("ray")
     address = f"127.0.0.1:{_free_port()}"  # nothing listens there
     start = time.monotonic()
     proc = subprocess.run(
         [sys.executable, "-m", "scppl.cli", "reproduce", "--backend", "ray", "--address", address]
-        + ["--out", "/nonexistent/never-written", *TINY_ARGV],
+        + ["--out", str(tmp_path / "study"), *TINY_ARGV],
         env=_env(),
         capture_output=True,
         text=True,
@@ -148,6 +148,7 @@ def test_a_wrong_address_fails_within_seconds_naming_it():
     message = proc.stderr.strip().splitlines()[-1]
     assert message.startswith(f"scppl: error: --address {address}: no Ray cluster"), message
     assert elapsed < 60, elapsed  # interpreter and imports included; no minute-long retry
+    assert not list(tmp_path.glob("study/runs/*")), "nothing is planned or trained"
 
 
 def test_an_open_port_that_is_no_ray_cluster_fails_within_the_join_timeout():

@@ -57,6 +57,7 @@ from scppl.sweep import (
     TrainFn,
     Unit,
     UnitResult,
+    check_reachable,
     default_train,
     ensure_evaluated,
     is_finished,
@@ -393,6 +394,8 @@ def reproduce(
     """Train, evaluate and tabulate everything ``setting`` asks for; returns ``results.json``."""
     if setting.address is not None and setting.sweep_backend != "ray":
         raise ConfigError(f"--address {setting.address} needs --backend ray")
+    if setting.address is not None:
+        check_reachable(setting.address)  # before torch loads: a typo fails in seconds
     out = Path(setting.out)
     if setting.sweep_backend == "ray":
         out = out.resolve()  # a Ray worker's working directory is not ours
