@@ -75,9 +75,16 @@ def test_ray_backend_writes_what_the_processes_backend_writes(tmp_path: Path, lo
         ray_bytes = (tmp_path / "ray" / name).read_bytes()
         assert ray_bytes and ray_bytes == (tmp_path / "processes" / name).read_bytes(), name
     for run in by_ray["runs"].values():  # and each run's own evaluation, episode by episode
-        ray_eval = json.loads((tmp_path / "ray" / run["dir"] / "eval.json").read_text())
-        proc_eval = json.loads((tmp_path / "processes" / run["dir"] / "eval.json").read_text())
-        assert ray_eval["episodes"] == proc_eval["episodes"]
+        assert _episodes(tmp_path / "ray" / run["dir"]) == _episodes(
+            tmp_path / "processes" / run["dir"]
+        )
+
+
+def _episodes(run_dir: Path) -> list[dict]:
+    episodes = json.loads((run_dir / "eval.json").read_text())["episodes"]
+    for episode in episodes:
+        assert episode.pop("wall_time_s") >= 0  # the one field that may differ
+    return episodes
 
 
 def _summaries(out: Path) -> dict[Path, int]:
