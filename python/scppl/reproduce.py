@@ -32,14 +32,14 @@ import json
 import platform
 import subprocess
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from scppl import ablation, figures, metrics, tables
+from scppl import ablation, figures, metrics
 from scppl.algorithms.registry import REGISTRY, method_names
 from scppl.errors import ConfigError
 from scppl.evaluate import EVAL_CTE, AgentSpec, Backend
@@ -49,6 +49,14 @@ from scppl.heldout import (
     check_training_config,
     heldout_routes,
     validation_routes,
+)
+from scppl.studies import (
+    BETAS,
+    DEFAULT_BETA,
+    DEFAULT_HORIZON,
+    HORIZONS,
+    beta_outputs,
+    horizon_outputs,
 )
 from scppl.sweep import (
     BACKENDS,
@@ -71,12 +79,6 @@ non-optional ones: what ``scppl reproduce`` runs by default)."""
 ALL_METHODS = method_names()
 """Every registered method, the optional baselines included (``--methods`` choices)."""
 STUDIES = ("horizon", "beta", "ablation")
-HORIZONS = (1, 2, 4, 8)
-DEFAULT_HORIZON = 2
-"""The learners' default preference horizon L; the L = 2 sweep point reuses the main runs."""
-BETAS = (0.1, 1.0, 10.0)
-DEFAULT_BETA = 0.1
-"""The learners' default preference temperature β; the β = 0.1 point reuses the main runs."""
 QUICK_STEPS = 300
 QUICK_ROUTES = 2
 
@@ -519,71 +521,6 @@ def main_outputs(
             first_runs["expert"] = expert_dir
         record_methods(out, first_runs, setting.routes[0], backend)
     return {m: {k: list(v) for k, v in a.items()} for m, a in agg.items()}
-
-
-HORIZON_COLUMNS = {
-    "success": "Success rate",
-    "label_error": "Label error",
-    "mean_cte": "Mean CTE (m)",
-}
-"""What the horizon table shows per method and L (mean ± std over seeds)."""
-
-BETA_COLUMNS = {
-    "success": "Success rate",
-    "route_completion": "Route completion",
-    "mean_cte": "Mean CTE (m)",
-    "pref_loss": "Final preference loss",
-    "expert_data_percentage": "Expert data (%)",
-}
-"""What the β table shows per method and β (mean ± std over seeds)."""
-
-
-def horizon_outputs(out: Path, done: dict[RunSpec, tuple[Path, dict]]) -> list[dict]:
-    """``horizon.md/.csv`` and ``fig_horizon.png``: success and label error against L."""
-    rows = _sweep_rows(done, "L", HORIZONS, lambda s: s.horizon or DEFAULT_HORIZON, HORIZON_COLUMNS)
-    title = "Horizon study — PPL vs SC-PPL against the preference horizon L"
-    tables.sweep_tables(out / "horizon", title, "L", "L", rows, HORIZON_COLUMNS)
-    figures.horizon_study(rows, out / "fig_horizon.png")
-    return rows
-
-
-def beta_outputs(out: Path, done: dict[RunSpec, tuple[Path, dict]]) -> list[dict]:
-    """``beta.md/.csv`` and ``fig_beta.png``: success, CTE and preference loss against β."""
-    rows = _sweep_rows(
-        done, "beta", BETAS, lambda s: DEFAULT_BETA if s.beta is None else s.beta, BETA_COLUMNS
-    )
-    title = "β study — PPL vs SC-PPL against the preference temperature β"
-    tables.sweep_tables(out / "beta", title, "beta", "β", rows, BETA_COLUMNS)
-    figures.beta_study(rows, out / "fig_beta.png")
-    return rows
-
-
-def _sweep_rows(
-    done: dict[RunSpec, tuple[Path, dict]],
-    key: str,
-    values: Sequence[float],
-    value_of: Callable[[RunSpec], float],
-    columns: Mapping[str, str],
-) -> list[dict]:
-    """One row per method (PPL, SC-PPL) and swept value: seeds and (mean, std) per column."""
-    rows = []
-    for method in ("ppl", "sc-ppl"):
-        for v in values:
-            per_seed = [
-                row for s, (_, row) in done.items() if s.method == method and value_of(s) == v
-            ]
-            if not per_seed:
-                continue
-            a = metrics.aggregate(per_seed)
-            rows.append(
-                {
-                    "method": DISPLAY[method],
-                    key: v,
-                    "seeds": len(per_seed),
-                    **{k: a.get(k, (np.nan, np.nan)) for k in columns},
-                }
-            )
-    return rows
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
