@@ -202,6 +202,8 @@ def test_address_needs_the_ray_backend(tmp_path: Path):
     with pytest.raises(ConfigError, match="--address 127.0.0.1:6379 needs --backend ray"):
         reproduce.reproduce(setting)
     with pytest.raises(ConfigError, match="--cpus-per-run must be >= 1, got 0"):
+        reproduce.reproduce(reproduce.Setting(out=tmp_path, cpus_per_run=0))
+    with pytest.raises(ConfigError, match="--cpus-per-run must be >= 1, got 0"):
         sweep.run_units([], sweep.Evaluation(routes=[]), cluster=sweep.Cluster(cpus_per_run=0))
 
 

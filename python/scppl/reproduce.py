@@ -396,6 +396,8 @@ def reproduce(
     """Train, evaluate and tabulate everything ``setting`` asks for; returns ``results.json``."""
     if setting.address is not None and setting.sweep_backend != "ray":
         raise ConfigError(f"--address {setting.address} needs --backend ray")
+    if setting.cpus_per_run < 1:
+        raise ConfigError(f"--cpus-per-run must be >= 1, got {setting.cpus_per_run}")
     if setting.address is not None:
         check_reachable(setting.address)  # before torch loads: a typo fails in seconds
     out = Path(setting.out)
