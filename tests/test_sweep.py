@@ -33,18 +33,33 @@ TINY_ARGV = ["--steps", "60", "--routes", "1", "--max-steps", "60", "--no-record
 TABLES = ("table1.md", "table1.csv", "table2.md", "table2.csv")
 
 
+LOOPBACK_ONLY = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}
+"""Ray puts even a local cluster on the machine's outward address; with this (read when Ray
+is imported) it takes the loopback, so the tests talk to 127.0.0.1 only."""
+
+
 @pytest.fixture(scope="module")
 def local_ray():
     """A local Ray with 2 CPUs; its GCS address, for joining it from another process."""
+    saved = {k: os.environ.get(k) for k in LOOPBACK_ONLY}
+    os.environ.update(LOOPBACK_ONLY)
     ray = pytest.importorskip("ray")
     pytest.importorskip("scppl.train")
+    ray._private.ray_constants.ENABLE_RAY_CLUSTER = False  # were Ray imported before
     ray.init(
         num_cpus=2, include_dashboard=False, object_store_memory=sweep.LOCAL_OBJECT_STORE_BYTES
     )
     try:
-        yield ray.get_runtime_context().gcs_address
+        address = ray.get_runtime_context().gcs_address
+        assert address.startswith("127.0.0.1:"), address
+        yield address
     finally:
         ray.shutdown()
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
 
 
 def _setting(out: Path, **kw) -> reproduce.Setting:
@@ -60,7 +75,7 @@ def _results_without_wall_time(out: Path) -> dict:
 
 def _env() -> dict[str, str]:
     paths = [str(REPO / "python"), os.environ.get("PYTHONPATH", "")]
-    return {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in paths if p)}
+    return {**os.environ, **LOOPBACK_ONLY, "PYTHONPATH": os.pathsep.join(p for p in paths if p)}
 
 
 def test_ray_backend_writes_what_the_processes_backend_writes(tmp_path: Path, local_ray):
@@ -158,8 +173,10 @@ def test_a_wrong_address_fails_within_seconds_naming_it(tmp_path: Path):
     assert not list(tmp_path.glob("study/runs/*")), "nothing is planned or trained"
 
 
-def test_an_open_port_that_is_no_ray_cluster_fails_within_the_join_timeout():
+def test_an_open_port_that_is_no_ray_cluster_fails_within_the_join_timeout(monkeypatch):
     pytest.importorskip("ray")
+    for key, value in LOOPBACK_ONLY.items():  # for the child that tries to join
+        monkeypatch.setenv(key, value)
     server = socket.socket()
     server.bind(("127.0.0.1", 0))
     server.listen()
