@@ -417,6 +417,8 @@ def reproduce(
     # The label-matched BC rows read their SC-PPL centre's finished run: they wait for a
     # second wave when the first had to train it.
     for wave in ("first", "second"):
+        if len(ran) == len(planned):
+            break
         units: dict[int, tuple[RunSpec, Unit]] = {}
         for i, (spec, row) in enumerate(planned):
             if i in ran:
@@ -436,7 +438,7 @@ def reproduce(
                 continue
             units[i] = (spec, Unit(spec.label, config, run_dir))
         if not units:
-            break
+            continue
         results = run_units(
             [unit for _, unit in units.values()],
             setting.evaluation,
