@@ -240,6 +240,12 @@ def test_more_cpus_per_run_train_with_as_many_threads_under_their_own_hash(tmp_p
     assert digest != one_digest and run_dir.name.startswith("bc-s0-")
 
 
+def test_the_ray_backend_without_ray_says_how_to_install_it(monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # what an install without the extra has
+    with pytest.raises(ConfigError, match=r"--backend ray needs Ray: pip install 'scppl\[ray\]'"):
+        sweep.run_units([], sweep.Evaluation(routes=[]), sweep_backend="ray")
+
+
 def test_only_the_sweep_module_imports_ray():
     importers = []
     for path in (REPO / "python" / "scppl").rglob("*.py"):

@@ -551,7 +551,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="evaluate on the first N routes (held-out: 50; ablation: validation, 20)",
     )
-    parser.add_argument("--workers", type=int, default=2, help="parallel evaluation processes")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        help="parallel evaluation processes (a Ray task uses its --cpus-per-run)",
+    )
     parser.add_argument("--max-steps", type=int, default=None, help="episode step limit")
     parser.add_argument("--no-record", action="store_true", help="skip the rerun recordings")
     parser.add_argument("--no-expert", action="store_true", help="skip the expert reference row")
