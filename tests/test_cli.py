@@ -221,7 +221,15 @@ def test_beta_specs_pass_beta_to_the_trainer(tmp_path: Path):
 def test_run_specs_and_hash_are_stable():
     s = reproduce.Setting(seeds=3)
     specs = reproduce.run_specs(s)
-    assert len(specs) == 15 and len(set(specs)) == 15
+    # 5 methods × 3 seeds, and BC at 2.5K/5K/10K expert steps × 3 seeds for the label curve
+    assert len(specs) == 24 and len(set(specs)) == 24
+    curve = [sp for sp in specs if sp.tag]
+    assert sorted({sp.steps for sp in curve}) == [2500, 5000, 10000]
+    assert {sp.method for sp in curve} == {"bc"} and len(curve) == 9
+    # each curve point takes about the main runs' 3,200 gradient steps
+    for sp in curve:
+        every = dict(sp.overrides)["update_every"]
+        assert abs(sp.steps / every * 8 - 3200) / 3200 < 0.1
     assert reproduce.config_hash(["a", "1"]) == reproduce.config_hash(["a", "1"])
     assert reproduce.config_hash(["a", "1"]) != reproduce.config_hash(["a", "2"])
 

@@ -17,6 +17,7 @@ from scppl.errors import ConfigError
 from scppl.heldout import long_heldout_routes, validation_routes
 from scppl.planning import plan_route
 from scppl.routes import ROUTE_SCALES, path_length, sample_route
+from scppl.sweep import covers
 
 ROOT = Path(__file__).resolve().parents[1]
 ABLATION = ROOT / "results" / "ablation"
@@ -90,11 +91,9 @@ def test_evaluations_without_a_scale_count_as_long_routes() -> None:
     study = reproduce.Setting()
     assert len(long.routes) == 50 and len(study.routes) == 100
     old = {"routes": [r.name for r in long.routes]}  # an eval.json from before route scales
-    assert reproduce._covers(old, long)
-    assert not reproduce._covers({"routes": [r.name for r in long.routes]}, study)
-    assert reproduce._covers(
-        {"routes": [r.name for r in study.routes], "route_scale": "study"}, study
-    )
+    assert covers(old, long.routes)
+    assert not covers({"routes": [r.name for r in long.routes]}, study.routes)
+    assert covers({"routes": [r.name for r in study.routes], "route_scale": "study"}, study.routes)
 
 
 def test_bad_route_scales_are_named() -> None:

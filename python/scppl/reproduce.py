@@ -16,13 +16,17 @@ Layout under ``--out`` (default ``results/``)::
 
 A run directory's name ends in a hash of its training configuration, so a rerun
 finds finished runs and does only what is missing (an interrupted run resumes;
-evaluation is redone only when the route set changed).
+evaluation is redone only when the route set changed). Each run is one unit of work of
+:mod:`scppl.sweep`, run in this process (``--backend processes``, the default) or as Ray
+tasks (``--backend ray``, locally or on a cluster with ``--address``): both use the same
+run directories, so a study stopped on one resumes on either.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import hashlib
 import json
 import platform
@@ -35,11 +39,11 @@ from typing import Any
 
 import numpy as np
 
-from scppl import ablation, figures, metrics, paired, tables
+from scppl import ablation, figures, metrics, paired
 from scppl import config as env_config
 from scppl.algorithms.registry import REGISTRY, method_names
 from scppl.errors import ConfigError
-from scppl.evaluate import EVAL_CTE, EVAL_JSON, AgentSpec, Backend, evaluate_run
+from scppl.evaluate import EVAL_CTE, EVAL_JSON, AgentSpec, Backend
 from scppl.heldout import (
     EvalRoute,
     check_selection_routes,
@@ -47,6 +51,28 @@ from scppl.heldout import (
     heldout_routes,
     long_heldout_routes,
     validation_routes,
+)
+from scppl.routes import LEGACY_ROUTE_SCALE
+from scppl.studies import (
+    BETAS,
+    DEFAULT_BETA,
+    DEFAULT_HORIZON,
+    HORIZONS,
+    beta_outputs,
+    horizon_outputs,
+)
+from scppl.sweep import (
+    BACKENDS,
+    Cluster,
+    Evaluation,
+    TrainFn,
+    Unit,
+    UnitResult,
+    check_reachable,
+    default_train,
+    ensure_evaluated,
+    is_finished,
+    run_units,
 )
 from scppl.tables import DISPLAY, write_paired, write_tables
 
@@ -56,12 +82,6 @@ non-optional ones: what ``scppl reproduce`` runs by default)."""
 ALL_METHODS = method_names()
 """Every registered method, the optional baselines included (``--methods`` choices)."""
 STUDIES = ("horizon", "beta", "ablation", "long-routes")
-HORIZONS = (1, 2, 4, 8)
-DEFAULT_HORIZON = 2
-"""The learners' default preference horizon L; the L = 2 sweep point reuses the main runs."""
-BETAS = (0.1, 1.0, 10.0)
-DEFAULT_BETA = 0.1
-"""The learners' default preference temperature β; the β = 0.1 point reuses the main runs."""
 QUICK_STEPS = 300
 QUICK_ROUTES = 2
 
@@ -115,6 +135,14 @@ class Setting:
     """Train and evaluate nothing: tabulate the runs already trained and evaluated."""
     bc_curve: tuple[int, ...] = (2500, 5000, 10000)
     """Main study: BC also trained on these many expert steps (the label-efficiency curve)."""
+    sweep_backend: str = "processes"
+    """Where the runs execute: ``processes`` (here) or ``ray`` (see :mod:`scppl.sweep`)."""
+    address: str | None = None
+    """Ray only: a running cluster (``None``: start a local Ray in-process)."""
+    cpus_per_run: int = 1
+    """A run's torch threads and, on Ray, the CPUs its task reserves."""
+    ray_cpus: int | None = None
+    """A local Ray's CPUs (``None``: the machine's)."""
 
     @property
     def route_scale(self) -> str:
@@ -124,14 +152,10 @@ class Setting:
             raise ConfigError(f"a study's routes must share one scale, got {sorted(scales)}")
         return scales.pop()
 
-
-TrainFn = Callable[[Any, bool], dict]
-
-
-def _default_train(config: Any, resume: bool) -> dict:
-    from scppl import train
-
-    return train.train(config, resume=resume)
+    @property
+    def evaluation(self) -> Evaluation:
+        """How the runs (and the expert row) are evaluated."""
+        return Evaluation(routes=self.routes, workers=self.workers, max_steps=self.max_steps)
 
 
 def _argv(spec: RunSpec, *, scale: bool = True) -> list[str]:
@@ -180,9 +204,6 @@ HASH_IGNORED = frozenset({"out", "progress", "tensorboard"})
 HASH_OMITTED_AT_DEFAULT: dict[str, Any] = {"demos": None}
 """TrainConfig fields added after runs were hashed: left out while at this default, so the
 runs that predate them keep their hashes, and counted once set."""
-LEGACY_ROUTE_SCALE = "long"
-"""The route scale every run before ``route_scale`` existed used: at that scale the field is
-left out of the hash (config and env defaults alike), so those runs keep their directories."""
 
 
 def config_hash(argv: Sequence[str], config: Any = None, route_scale: str | None = None) -> str:
@@ -215,57 +236,6 @@ def config_hash(argv: Sequence[str], config: Any = None, route_scale: str | None
         {"argv": list(argv), "config": fields, "env": env_defaults}, sort_keys=True, default=str
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:10]
-
-
-def _finished(run_dir: Path, setting: Setting) -> bool:
-    """Whether ``run_dir`` holds a finished training evaluated on ``setting.routes``."""
-    path = run_dir / EVAL_JSON
-    if not (run_dir / "summary.json").exists() or not path.exists():
-        return False
-    return _covers(json.loads(path.read_text()), setting)
-
-
-def _covers(evaluation: dict, setting: Setting) -> bool:
-    """Whether an ``eval.json`` is of exactly ``setting.routes`` (names and scale)."""
-    # Evaluations from before route scales existed are of long routes.
-    scale = evaluation.get("route_scale", LEGACY_ROUTE_SCALE)
-    names = [r.name for r in setting.routes]
-    return evaluation.get("routes") == names and scale == setting.route_scale
-
-
-def ensure_trained(config: Any, run_dir: Path, train_fn: TrainFn) -> dict:
-    """Train unless ``run_dir/summary.json`` exists; resume a run that was interrupted."""
-    summary = run_dir / "summary.json"
-    if not summary.exists():
-        partial = run_dir.exists() and any(run_dir.iterdir())
-        try:
-            train_fn(config, partial)
-        except FileNotFoundError:
-            if not partial:
-                raise
-            train_fn(config, False)  # nothing resumable was left: start over
-    if not summary.exists():
-        raise RuntimeError(f"training finished without writing {summary}")
-    return json.loads(summary.read_text())
-
-
-def ensure_evaluated(
-    run_dir: Path, setting: Setting, backend: Backend | None, spec: AgentSpec | None = None
-) -> dict:
-    """Evaluate unless ``eval.json`` already covers exactly ``setting.routes``."""
-    path = run_dir / EVAL_JSON
-    if path.exists():
-        cached = json.loads(path.read_text())
-        if _covers(cached, setting):
-            return cached
-    return evaluate_run(
-        run_dir,
-        routes=setting.routes,
-        workers=setting.workers,
-        backend=backend,
-        max_steps=setting.max_steps,
-        spec=spec,
-    )
 
 
 def _per_seed(run_dir: Path, evaluation: dict, summary: dict) -> dict[str, Any]:
@@ -457,17 +427,37 @@ def run_specs(setting: Setting) -> list[RunSpec]:
     return main + curve_specs(setting)
 
 
+def _build_threaded(
+    build: Callable[[RunSpec, Path], tuple[Any, Path, str]],
+    threads: int,
+    spec: RunSpec,
+    runs_dir: Path,
+) -> tuple[Any, Path, str]:
+    """``build`` of the spec with ``threads`` torch threads for its gradient updates: a
+    field of the run's config, so of its hash (a thread count can change the floats)."""
+    return build(
+        dataclasses.replace(spec, overrides=(*spec.overrides, ("num_threads", threads))),
+        runs_dir,
+    )
+
+
 def reproduce(
     setting: Setting,
     *,
-    train_fn: TrainFn = _default_train,
+    train_fn: TrainFn = default_train,
     backend: Backend | None = None,
     build: Callable[[RunSpec, Path], tuple[Any, Path, str]] = build_config,
 ) -> dict:
     """Train, evaluate and tabulate everything ``setting`` asks for; returns ``results.json``."""
-    from tqdm.auto import tqdm
-
+    if setting.address is not None and setting.sweep_backend != "ray":
+        raise ConfigError(f"--address {setting.address} needs --backend ray")
+    if setting.cpus_per_run < 1:
+        raise ConfigError(f"--cpus-per-run must be >= 1, got {setting.cpus_per_run}")
+    if setting.address is not None:
+        check_reachable(setting.address)  # before torch loads: a typo fails in seconds
     out = Path(setting.out)
+    if setting.sweep_backend == "ray":
+        out = out.resolve()  # a Ray worker's working directory is not ours
     (out / "runs").mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     if setting.study == "ablation":
@@ -475,33 +465,56 @@ def reproduce(
         planned = ablation_specs(setting)
     else:
         planned = [(spec, None) for spec in run_specs(setting)]
+    if setting.cpus_per_run != 1:
+        build = functools.partial(_build_threaded, build, setting.cpus_per_run)
+    cluster = Cluster(setting.address, setting.cpus_per_run, setting.ray_cpus)
+    ran: dict[int, tuple[RunSpec, Path, UnitResult | None]] = {}  # plan index → its run
+    # The label-matched BC rows read their SC-PPL centre's finished run: they wait for a
+    # second wave when the first had to train it.
+    for wave in ("first", "second"):
+        if len(ran) == len(planned):
+            break
+        units: dict[int, tuple[RunSpec, Unit]] = {}
+        for i, (spec, row) in enumerate(planned):
+            if i in ran:
+                continue
+            if row is not None and row.label_matched:
+                matched = _label_matched(spec, setting, build)
+                if matched is None:
+                    if wave == "second":
+                        print(f"{spec.label}: skipped until sc-ppl-s{spec.seed} has finished")
+                    continue
+                spec = matched
+            config, run_dir, _ = build(spec, out / "runs")
+            if setting.only_finished and not is_finished(run_dir, setting.routes):
+                if wave == "first":
+                    print(f"{spec.label}: not trained and evaluated yet, left out")
+                ran[i] = (spec, run_dir, None)
+                continue
+            units[i] = (spec, Unit(spec.label, config, run_dir))
+        if not units:
+            continue
+        results = run_units(
+            [unit for _, unit in units.values()],
+            setting.evaluation,
+            sweep_backend=setting.sweep_backend,
+            cluster=cluster,
+            train_fn=train_fn,
+            backend=backend,
+        )
+        for (i, (spec, unit)), outcome in zip(units.items(), results, strict=True):
+            ran[i] = (spec, unit.run_dir, outcome)
     done: dict[RunSpec, tuple[Path, dict]] = {}
     rows_done: dict[Any, list[dict]] = {}
-    overall = tqdm(planned, desc="reproduce", unit="run")
-    for spec, row in overall:
-        if row is not None and row.label_matched:
-            matched = _label_matched(spec, setting, build)
-            if matched is None:
-                overall.write(f"{spec.label}: skipped until sc-ppl-s{spec.seed} has finished")
-                continue
-            spec = matched
-        overall.set_postfix_str(spec.label)
-        config, run_dir, _ = build(spec, out / "runs")
-        if setting.only_finished and not _finished(run_dir, setting):
-            overall.write(f"{spec.label}: not trained and evaluated yet, left out")
+    for i in sorted(ran):  # plan order, whichever order the runs finished in
+        spec, run_dir, outcome = ran[i]
+        if outcome is None:
             continue
-        t0 = time.perf_counter()
-        summary = ensure_trained(config, run_dir, train_fn)
-        evaluation = ensure_evaluated(run_dir, setting, backend)
-        done[spec] = (run_dir, _per_seed(run_dir, evaluation, summary))
+        done[spec] = (run_dir, _per_seed(run_dir, outcome.evaluation, outcome.summary))
+        row = planned[i][1]
         if row is not None:
-            done[spec][1].update(ablation.per_seed_extras(summary))
+            done[spec][1].update(ablation.per_seed_extras(outcome.summary))
             rows_done.setdefault(row, []).append(done[spec][1])
-        overall.write(
-            f"[{len(done)}/{len(planned)}] {spec.label}: "
-            f"success {evaluation['summary'].get('success', np.nan):.2f} "
-            f"({time.perf_counter() - t0:.1f}s)"
-        )
     result: dict[str, Any] = {
         "setting": {
             "seeds": setting.seeds,
@@ -558,7 +571,7 @@ def main_outputs(
     if setting.expert_row:
         names = [r.name for r in setting.routes]
         expert_dir = out / "runs" / f"expert-{config_hash(names, route_scale=setting.route_scale)}"
-        ev = ensure_evaluated(expert_dir, setting, backend, AgentSpec(kind="expert"))
+        ev = ensure_evaluated(expert_dir, setting.evaluation, backend, AgentSpec(kind="expert"))
         agg["expert"] = metrics.aggregate([ev["summary"]])
         cte[DISPLAY["expert"]] = _cte(expert_dir)
         table_methods.append("expert")
@@ -634,71 +647,6 @@ def label_efficiency(
     return {"bc_curve": curve, "points": points}
 
 
-HORIZON_COLUMNS = {
-    "success": "Success rate",
-    "label_error": "Label error",
-    "mean_cte": "Mean CTE (m)",
-}
-"""What the horizon table shows per method and L (mean ± std over seeds)."""
-
-BETA_COLUMNS = {
-    "success": "Success rate",
-    "route_completion": "Route completion",
-    "mean_cte": "Mean CTE (m)",
-    "pref_loss": "Final preference loss",
-    "expert_data_percentage": "Expert data (%)",
-}
-"""What the β table shows per method and β (mean ± std over seeds)."""
-
-
-def horizon_outputs(out: Path, done: dict[RunSpec, tuple[Path, dict]]) -> list[dict]:
-    """``horizon.md/.csv`` and ``fig_horizon.png``: success and label error against L."""
-    rows = _sweep_rows(done, "L", HORIZONS, lambda s: s.horizon or DEFAULT_HORIZON, HORIZON_COLUMNS)
-    title = "Horizon study — PPL vs SC-PPL against the preference horizon L"
-    tables.sweep_tables(out / "horizon", title, "L", "L", rows, HORIZON_COLUMNS)
-    figures.horizon_study(rows, out / "fig_horizon.png")
-    return rows
-
-
-def beta_outputs(out: Path, done: dict[RunSpec, tuple[Path, dict]]) -> list[dict]:
-    """``beta.md/.csv`` and ``fig_beta.png``: success, CTE and preference loss against β."""
-    rows = _sweep_rows(
-        done, "beta", BETAS, lambda s: DEFAULT_BETA if s.beta is None else s.beta, BETA_COLUMNS
-    )
-    title = "β study — PPL vs SC-PPL against the preference temperature β"
-    tables.sweep_tables(out / "beta", title, "beta", "β", rows, BETA_COLUMNS)
-    figures.beta_study(rows, out / "fig_beta.png")
-    return rows
-
-
-def _sweep_rows(
-    done: dict[RunSpec, tuple[Path, dict]],
-    key: str,
-    values: Sequence[float],
-    value_of: Callable[[RunSpec], float],
-    columns: Mapping[str, str],
-) -> list[dict]:
-    """One row per method (PPL, SC-PPL) and swept value: seeds and (mean, std) per column."""
-    rows = []
-    for method in ("ppl", "sc-ppl"):
-        for v in values:
-            per_seed = [
-                row for s, (_, row) in done.items() if s.method == method and value_of(s) == v
-            ]
-            if not per_seed:
-                continue
-            a = metrics.aggregate(per_seed)
-            rows.append(
-                {
-                    "method": DISPLAY[method],
-                    key: v,
-                    "seeds": len(per_seed),
-                    **{k: a.get(k, (np.nan, np.nan)) for k in columns},
-                }
-            )
-    return rows
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``scppl reproduce``."""
     parser.add_argument(
@@ -723,7 +671,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="evaluate on the first N routes (held-out: 50; ablation: validation, 20)",
     )
-    parser.add_argument("--workers", type=int, default=2, help="parallel evaluation processes")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        help="parallel evaluation processes (a Ray task uses its --cpus-per-run)",
+    )
     parser.add_argument("--max-steps", type=int, default=None, help="episode step limit")
     parser.add_argument("--no-record", action="store_true", help="skip the rerun recordings")
     parser.add_argument("--no-expert", action="store_true", help="skip the expert reference row")
@@ -739,6 +692,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--only-finished",
         action="store_true",
         help="train and evaluate nothing: tables and figures of the runs already done",
+    )
+    parser.add_argument(
+        "--backend",
+        dest="sweep_backend",
+        choices=BACKENDS,
+        default="processes",
+        help="where the runs execute: one after another here (processes), or as Ray tasks "
+        "(ray: a local Ray, or the cluster at --address; pip install 'scppl[ray]')",
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="with --backend ray: a running Ray cluster, HOST:PORT, ray://HOST:PORT or auto "
+        "(default: start a local Ray)",
+    )
+    parser.add_argument(
+        "--cpus-per-run",
+        type=int,
+        default=1,
+        help="torch threads of a run's updates; on Ray also the CPUs its task reserves (1)",
     )
 
 
@@ -768,4 +741,7 @@ def setting_from_args(ns: argparse.Namespace) -> Setting:
         expert_row=not ns.no_expert,
         rows=ns.rows,
         only_finished=ns.only_finished,
+        sweep_backend=ns.sweep_backend,
+        address=ns.address,
+        cpus_per_run=ns.cpus_per_run,
     )

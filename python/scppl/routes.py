@@ -53,6 +53,9 @@ ROUTE_SCALES: dict[str, RouteScale] = {
 }
 """The named route scales (``EnvConfig.route_scale``)."""
 DEFAULT_ROUTE_SCALE = "study"
+LEGACY_ROUTE_SCALE = "long"
+"""The scale of every route made before scales existed: run hashes and evaluation files from
+then name no scale, and mean this one."""
 
 
 def sample_route(
