@@ -2,6 +2,9 @@
 
 Errors raise the classes of :mod:`scppl.errors` (``ConfigError``, ``TerrainError``,
 ``ActionError``, ``SimulationError``); a Rust panic becomes ``SimulationError``.
+One :class:`SimConfig` configures both :class:`Sim` and :class:`VecSim`. An action is
+any array-like of two floating-point numbers ``(v, omega)``; another shape or dtype, or
+NaN/inf, raises ``ActionError`` and nothing steps (finite values are clamped to ±2).
 Frames: world ENU (z up), body x forward / y left / z up; SI units.
 """
 
@@ -45,6 +48,48 @@ class Terrain:
     def contains(self, x: float, y: float) -> bool:
         """Whether world (x, y) lies on the grid."""
 
+class SimConfig:
+    """The settings of a simulation besides its terrain and route, validated once here
+    (``ConfigError`` names the first bad field). An argument left out or ``None`` keeps
+    the core's default (shown)."""
+
+    def __init__(
+        self,
+        *,
+        friction: float | None = None,
+        imu_noise: float | None = None,
+        lidar_noise: float | None = None,
+        sensor_seed: int | None = None,
+        reach_radius: float | None = None,
+        max_steps: int | None = None,
+        camera_height: int | None = None,
+        camera_width: int | None = None,
+    ) -> None: ...
+    @property
+    def friction(self) -> float:
+        """Wheel–ground friction coefficient (0.5)."""
+    @property
+    def imu_noise(self) -> float:
+        """IMU noise σ in rad/s and m/s² (0.005)."""
+    @property
+    def lidar_noise(self) -> float:
+        """LiDAR range noise σ in metres (0.0)."""
+    @property
+    def sensor_seed(self) -> int:
+        """Seed of the sensor-noise streams (0)."""
+    @property
+    def reach_radius(self) -> float:
+        """A goalpoint counts as reached within this distance in metres (1.0)."""
+    @property
+    def max_steps(self) -> int:
+        """Step limit of an episode (2000)."""
+    @property
+    def camera_height(self) -> int:
+        """Camera rows (64)."""
+    @property
+    def camera_width(self) -> int:
+        """Camera columns (64)."""
+
 class SimSnapshot:
     """The whole mutable state of a :class:`Sim` (the terrain is shared, not copied)."""
 
@@ -55,7 +100,8 @@ class SimSnapshot:
 class Sim:
     """One Jackal on one terrain driving a route of goalpoints.
 
-    ``start_pose`` is ``(x, y, yaw)`` in metres/radians; ``goalpoints`` are world ``(x, y)``.
+    ``start_pose`` is ``(x, y, yaw)`` in metres/radians; ``goalpoints`` are world ``(x, y)``;
+    ``config`` defaults to ``SimConfig()``.
     """
 
     def __init__(
@@ -63,15 +109,7 @@ class Sim:
         terrain: Terrain,
         start_pose: tuple[float, float, float],
         goalpoints: list[tuple[float, float]],
-        *,
-        friction: float = 0.5,
-        imu_noise: float = 0.005,
-        lidar_noise: float = 0.0,
-        sensor_seed: int = 0,
-        reach_radius: float = 1.0,
-        max_steps: int = 2000,
-        camera_height: int = 64,
-        camera_width: int = 64,
+        config: SimConfig | None = None,
     ) -> None: ...
     def step(self, action: npt.ArrayLike) -> str:
         """One 0.1 s control step holding ``(v, omega)``; returns the event name."""
@@ -105,22 +143,12 @@ class Sim:
         """World poses of the four wheels as (x, y, z, qx, qy, qz, qw)."""
 
 class VecSim:
-    """n simulations stepped together, in parallel across cores."""
+    """n simulations stepped together, in parallel across cores, all configured as
+    ``config`` (default ``SimConfig()``) but for their sensor seed and step limit."""
 
-    def __init__(
-        self,
-        n: int,
-        *,
-        friction: float = 0.5,
-        imu_noise: float = 0.005,
-        lidar_noise: float = 0.0,
-        reach_radius: float = 1.0,
-        max_steps: int = 2000,
-        camera_height: int = 64,
-        camera_width: int = 64,
-        spin_us: int = 200,
-    ) -> None:
-        """``spin_us`` in [0, 100000]: how long pool workers stay awake after a step."""
+    def __init__(self, n: int, config: SimConfig | None = None, *, spin_us: int = 200) -> None:
+        """``n`` in [1, 4096]; ``spin_us`` in [0, 100000]: how long pool workers stay
+        awake after a step."""
     def set(
         self,
         i: int,
@@ -130,9 +158,10 @@ class VecSim:
         sensor_seed: int,
         max_steps: int | None = None,
     ) -> None:
-        """(Re)builds simulation ``i``; it times out after ``max_steps`` steps."""
+        """(Re)builds simulation ``i``; it times out after ``max_steps`` steps (default: the
+        config's)."""
     def step(
-        self, actions: npt.NDArray[np.float32]
+        self, actions: npt.ArrayLike
     ) -> tuple[
         dict[str, np.ndarray],
         npt.NDArray[np.float32],
@@ -140,10 +169,10 @@ class VecSim:
         npt.NDArray[np.bool_],
         dict[str, np.ndarray],
     ]:
-        """Steps every simulation with ``actions`` (n, 2) float32; one whose episode ended at
-        the last step starts it again instead (its action ignored). Returns observations,
-        rewards (all 0), terminated, truncated (bool arrays) and infos (as :meth:`infos`,
-        plus ``event``, an object array of event names)."""
+        """Steps every simulation with ``actions`` (n, 2) (float32 converts fastest); one
+        whose episode ended at the last step starts it again instead (its action ignored).
+        Returns observations, rewards (all 0), terminated, truncated (bool arrays) and infos
+        (as :meth:`infos`, plus ``event``, an object array of event names)."""
     def observe(self) -> dict[str, np.ndarray]:
         """Batched observations without stepping."""
     def infos(self) -> dict[str, np.ndarray]:

@@ -2,6 +2,8 @@
 
 Every field is validated in :meth:`EnvConfig.validate`; a bad value raises
 :class:`scppl.ConfigError` naming the field and its allowed range.
+:meth:`EnvConfig.sim_config` turns it into the one config object the Rust core takes
+(``scppl._native.SimConfig``), for a single simulation and for a batch alike.
 """
 
 from __future__ import annotations
@@ -9,10 +11,12 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from types import ModuleType
 from typing import Any
 
 import numpy as np
 
+from scppl import _native
 from scppl.errors import ConfigError
 
 
@@ -76,6 +80,32 @@ class EnvConfig:
             setattr(base, key, value)
         base.validate()
         return base
+
+    def sim_config(
+        self,
+        *,
+        sensor_seed: int,
+        reach_radius: float,
+        max_steps: int,
+        native: ModuleType = _native,
+    ) -> _native.SimConfig:
+        """The core's config of a simulation of this environment.
+
+        The route decides ``reach_radius`` and ``max_steps``, and ``reset(seed=...)`` the
+        ``sensor_seed``, so the caller passes them. ``native`` is the ``scppl._native``
+        module, or another build of it (``tools/vec_ab.py`` loads two side by side).
+        """
+        height, width = self.camera_size
+        return native.SimConfig(
+            friction=self.friction,
+            imu_noise=self.imu_noise,
+            lidar_noise=self.lidar_noise,
+            sensor_seed=sensor_seed,
+            reach_radius=reach_radius,
+            max_steps=max_steps,
+            camera_height=height,
+            camera_width=width,
+        )
 
     def validate(self) -> None:
         """Raises :class:`ConfigError` naming the first field outside its allowed range."""

@@ -7,7 +7,6 @@ episodes end on success (every goalpoint reached), rollover, getting stuck or ti
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -17,7 +16,7 @@ from gymnasium import spaces
 
 from scppl import _native
 from scppl.config import EnvConfig
-from scppl.errors import ActionError, ConfigError
+from scppl.errors import ConfigError
 from scppl.routes import route_length, sample_route
 from scppl.types import ACTION_HIGH, ACTION_LOW, RobotState, Route
 
@@ -88,8 +87,9 @@ class TerrainNavEnv(gym.Env):
 
     Observation: ``Dict(camera uint8 (3, H, W), lidar float32 (675,) in [0, 1],
     imu float32 (6,), goal float32 (2,) = (distance m, heading rad))``.
-    Action: ``(v m/s, omega rad/s)`` in ``[-2, 2]²`` (finite values outside are clamped by
-    the core; NaN/inf raise :class:`scppl.ActionError`).
+    Action: ``(v m/s, omega rad/s)`` in ``[-2, 2]²``, any array-like of two floating-point
+    numbers (finite values outside are clamped by the core; NaN/inf, another shape or a
+    non-floating dtype raise :class:`scppl.ActionError`, and nothing steps).
 
     ``reset(seed=k)`` reseeds the sensor-noise streams; ``reset(options={"route_seed": k})``
     or ``options={"route": Route(...)}`` switches the route on the same terrain.
@@ -191,19 +191,16 @@ class TerrainNavEnv(gym.Env):
             self.route = self._make_route(int(options.pop("route_seed")))
         if options:
             raise ConfigError(f"unknown reset options {sorted(options)}; known: route, route_seed")
-        cfg = self.config
+        native_config = self.config.sim_config(
+            sensor_seed=self._sensor_seed,
+            reach_radius=self.route.reach_radius,
+            max_steps=self.max_steps,
+        )
         self._sim = _native.Sim(
             self.terrain,
             tuple(float(v) for v in self.route.start_pose),
             [tuple(float(v) for v in g) for g in self.route.goalpoints],
-            friction=cfg.friction,
-            imu_noise=cfg.imu_noise,
-            lidar_noise=cfg.lidar_noise,
-            sensor_seed=self._sensor_seed,
-            reach_radius=self.route.reach_radius,
-            max_steps=self.max_steps,
-            camera_height=cfg.camera_size[0],
-            camera_width=cfg.camera_size[1],
+            native_config,
         )
         self._episode += 1
         self._last_action = np.zeros(2, np.float32)
@@ -213,9 +210,9 @@ class TerrainNavEnv(gym.Env):
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         sim = self._require_sim()
-        a = check_action(action)
-        obs, info = sim.step_observe(a)
-        self._last_action = a
+        # The core converts the action and checks its values (ActionError, nothing stepped).
+        obs, info = sim.step_observe(action)
+        self._last_action = np.array(action, np.float32)
         self._last_obs = obs
         event = info["event"]
         return obs, 0.0, event in TERMINAL_EVENTS, event == "timeout", info
@@ -259,7 +256,7 @@ class TerrainNavEnv(gym.Env):
             or not 1 <= horizon <= 1000
         ):
             raise ConfigError(f"horizon must be an integer in [1, 1000], got {horizon!r}")
-        steps = sim.predict(check_action(action), int(horizon))
+        steps = sim.predict(action, int(horizon))
         return [(obs, state_from_dict(st, wp)) for obs, st, _event, wp in steps]
 
     def _require_sim(self) -> _native.Sim:
@@ -267,26 +264,3 @@ class TerrainNavEnv(gym.Env):
             raise gym.error.ResetNeeded("call reset() before using the environment")
         return self._sim
 
-
-def check_action(action: Any) -> np.ndarray:
-    """An action as float32 (2,), or :class:`ActionError` naming what is wrong.
-
-    Any floating dtype is accepted; integer, boolean, string or object actions are
-    rejected (an integer action is almost always a bug, such as a discrete-action agent).
-    """
-    # The common case, a float32 array of two finite values, in under 1 µs instead of 5.
-    if type(action) is np.ndarray and action.dtype == np.float32 and action.shape == (2,):
-        v, w = action.tolist()
-        if math.isfinite(v) and math.isfinite(w):
-            return action
-    raw = np.asarray(action)
-    if not np.issubdtype(raw.dtype, np.floating):
-        raise ActionError(
-            f"action must be floating point (float32 preferred), got dtype {raw.dtype}: {action!r}"
-        )
-    a = raw.astype(np.float32, copy=False)
-    if a.shape != (2,):
-        raise ActionError(f"action must have shape (2,) = (v, omega), got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ActionError(f"action must be finite, got {a.tolist()}")
-    return a

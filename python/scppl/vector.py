@@ -16,7 +16,7 @@ from gymnasium.vector.utils import batch_space
 from scppl import _native
 from scppl.config import EnvConfig
 from scppl.env import TerrainNavEnv
-from scppl.errors import ActionError, ConfigError
+from scppl.errors import ConfigError
 from scppl.types import Route
 
 
@@ -24,20 +24,16 @@ def native_vec_sim(native: Any, envs: list[TerrainNavEnv], spin_us: int = 200) -
     """An empty ``native.VecSim`` for ``envs`` (sensor settings of the first one's config).
 
     ``native`` is the ``scppl._native`` module, or another build of it (tools/vec_ab.py).
+    Each simulation gets its own sensor seed and step limit in ``VecSim.set``.
     """
     cfg = envs[0].config
-    h, w = cfg.camera_size
-    return native.VecSim(
-        len(envs),
-        friction=cfg.friction,
-        imu_noise=cfg.imu_noise,
-        lidar_noise=cfg.lidar_noise,
+    config = cfg.sim_config(
+        sensor_seed=cfg.sensor_seed,
         reach_radius=cfg.reach_radius,
-        camera_height=h,
-        camera_width=w,
         max_steps=max(env.max_steps for env in envs),
-        spin_us=spin_us,
+        native=native,
     )
+    return native.VecSim(len(envs), config, spin_us=spin_us)
 
 
 def route_args(route: Route) -> tuple[tuple[float, ...], list[tuple[float, ...]]]:
@@ -136,15 +132,8 @@ class VecTerrainNavEnv(VectorEnv):
     ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         # Everything (autoreset, flags, infos) happens in one native call: Python code
         # right after a step runs on caches the step has just flushed, so each line costs.
-        try:
-            return self._vec.step(actions)
-        except TypeError:  # not a float32 (n, 2) array: convert it
-            acts = np.asarray(actions, dtype=np.float32)
-            if acts.shape != (self.num_envs, 2):
-                raise ActionError(
-                    f"actions must have shape ({self.num_envs}, 2), got {acts.shape}"
-                ) from None
-            return self._vec.step(acts)
+        # The core converts the actions and checks them (ActionError, nothing stepped).
+        return self._vec.step(actions)
 
     def _infos(self, events: list[str]) -> dict[str, Any]:
         infos = self._vec.infos()

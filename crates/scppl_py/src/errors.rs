@@ -1,4 +1,5 @@
-//! The one place where Rust errors and panics become Python exceptions.
+//! The one place where Rust errors and panics become Python exceptions: the simulator's
+//! (`SimError`), the batch's (`BatchError`) and the planner's (`PlanError`).
 //!
 //! The exception classes live in `scppl.errors` (so they can also derive from
 //! `ValueError`/`RuntimeError`); they are looked up once and cached.
@@ -9,6 +10,7 @@ use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::PyType;
 use terrain_sim::SimError;
+use vec_sim::{panic_message, BatchError};
 
 /// The Python exception classes of `scppl.errors` that the core raises.
 #[derive(Clone, Copy)]
@@ -58,13 +60,47 @@ pub fn raise(kind: Kind, message: impl Into<String>) -> PyErr {
 
 /// Maps a simulator error onto the exception hierarchy.
 pub fn to_py(err: SimError) -> PyErr {
-    let kind = match &err {
+    raise(sim_kind(&err), err.to_string())
+}
+
+fn sim_kind(err: &SimError) -> Kind {
+    match err {
         SimError::Heightfield(_) | SimError::OffTerrain { .. } => Kind::Terrain,
         SimError::Config { .. } => Kind::Config,
         SimError::NonFiniteAction { .. } => Kind::Action,
         SimError::Diverged(_) => Kind::Simulation,
+    }
+}
+
+/// Maps a batch error: a simulator error inside keeps its kind (an action's is an
+/// `ActionError`), a bad index or setting is a `ConfigError`, a wrong number of
+/// actions an `ActionError`, and a panicked job a `SimulationError`.
+pub fn batch_to_py(err: BatchError) -> PyErr {
+    let kind = match &err {
+        BatchError::Config { .. } | BatchError::Index { .. } | BatchError::Unset(_) => Kind::Config,
+        BatchError::ActionCount { .. } => Kind::Action,
+        BatchError::Panicked(_) => Kind::Simulation,
+        other => other.sim_error().map_or(Kind::Simulation, sim_kind),
     };
     raise(kind, err.to_string())
+}
+
+/// An error of the Rust core that the binding maps onto `scppl.errors`.
+pub trait CoreError {
+    /// The Python exception.
+    fn into_py(self) -> PyErr;
+}
+
+impl CoreError for SimError {
+    fn into_py(self) -> PyErr {
+        to_py(self)
+    }
+}
+
+impl CoreError for BatchError {
+    fn into_py(self) -> PyErr {
+        batch_to_py(self)
+    }
 }
 
 /// Maps a planner error: a bad grid or cell is a `ConfigError`; a blocked start or goal or
@@ -92,22 +128,18 @@ pub fn plan_to_py(err: PlanError) -> PyErr {
     e
 }
 
-/// Runs `f`, turning a simulator error into its exception and a panic into
+/// Runs `f`, turning a core error into its exception and a panic into
 /// `SimulationError`: no Rust panic ever unwinds into Python.
-pub fn guard<T>(f: impl FnOnce() -> Result<T, SimError>) -> PyResult<T> {
+pub fn guard<T, E: CoreError>(f: impl FnOnce() -> Result<T, E>) -> PyResult<T> {
     match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
         Ok(Ok(v)) => Ok(v),
-        Ok(Err(e)) => Err(to_py(e)),
-        Err(panic) => {
-            let what = panic
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| panic.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown panic".into());
-            Err(raise(
-                Kind::Simulation,
-                format!("internal error in the simulator core: {what}"),
-            ))
-        }
+        Ok(Err(e)) => Err(e.into_py()),
+        Err(panic) => Err(raise(
+            Kind::Simulation,
+            format!(
+                "internal error in the simulator core: {}",
+                panic_message(panic.as_ref())
+            ),
+        )),
     }
 }

@@ -1,13 +1,14 @@
-//! `scppl._native`: the thin pyo3 layer over `terrain_sim`. No simulation logic lives here:
-//! each file wraps one concept, and every Rust error or panic becomes a Python exception
-//! in `errors.rs`.
+//! `scppl._native`: the thin pyo3 layer over `terrain_sim`, `vec_sim` and `planning`. No
+//! simulation logic lives here: each file converts one concept (one config object,
+//! `config.rs`, crosses into both `Sim` and `VecSim`), and every Rust error or panic
+//! becomes a Python exception in `errors.rs`.
 
 use pyo3::prelude::*;
 
+mod config;
 mod convert;
 mod errors;
 mod planner;
-mod pool;
 mod sim;
 mod terrain;
 mod vec_sim;
@@ -16,6 +17,7 @@ mod vec_sim;
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<terrain::PyTerrain>()?;
+    m.add_class::<config::PySimConfig>()?;
     m.add_class::<sim::PySim>()?;
     m.add_class::<sim::PySimSnapshot>()?;
     m.add_class::<vec_sim::PyVecSim>()?;

@@ -1,10 +1,10 @@
 //! `Sim`: one simulation (world + sensors + route) driven from Python.
 
-use numpy::PyReadonlyArray1;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use terrain_sim::{Event, Sim, SimConfig, SimError, SimSnapshot};
+use terrain_sim::{Event, Sim, SimError, SimSnapshot};
 
+use crate::config::PySimConfig;
 use crate::convert;
 use crate::errors::{guard, raise, Kind};
 use crate::terrain::PyTerrain;
@@ -31,60 +31,6 @@ pub struct PySim {
     pub(crate) inner: Sim,
 }
 
-/// Parses an action argument: anything array-like of two finite float32 values.
-pub fn parse_action(action: &Bound<'_, PyAny>) -> PyResult<[f32; 2]> {
-    let arr: PyReadonlyArray1<'_, f32> = action
-        .extract()
-        .or_else(|_| {
-            let np = action.py().import("numpy")?;
-            np.call_method1("asarray", (action, "float32"))?
-                .call_method1("reshape", (-1,))?
-                .extract()
-        })
-        .map_err(|_| {
-            raise(
-                Kind::Action,
-                "action must be an array-like of 2 numbers (v, omega)",
-            )
-        })?;
-    // A view, so strided arrays (a column of a batch, `a[::2]`) read as they are.
-    let a = arr.as_array();
-    if a.len() != 2 {
-        return Err(raise(
-            Kind::Action,
-            format!(
-                "action must have shape (2,) = (v, omega), got {} values",
-                a.len()
-            ),
-        ));
-    }
-    Ok([a[0], a[1]])
-}
-
-/// Builds the simulator config from keyword arguments (validated in Rust).
-#[allow(clippy::too_many_arguments)]
-pub fn sim_config(
-    friction: f32,
-    imu_noise: f32,
-    lidar_noise: f32,
-    sensor_seed: u64,
-    reach_radius: f32,
-    max_steps: u64,
-    camera_height: usize,
-    camera_width: usize,
-) -> SimConfig {
-    let mut cfg = SimConfig::default();
-    cfg.world.friction = friction;
-    cfg.imu_noise = imu_noise;
-    cfg.lidar.noise_std = lidar_noise;
-    cfg.sensor_seed = sensor_seed;
-    cfg.reach_radius = reach_radius;
-    cfg.max_steps = max_steps;
-    cfg.camera.height = camera_height;
-    cfg.camera.width = camera_width;
-    cfg
-}
-
 impl PySim {
     fn observe_dict<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let obs = py.detach(|| guard(|| self.inner.observe()))?;
@@ -104,34 +50,15 @@ impl PySim {
 #[pymethods]
 impl PySim {
     #[new]
-    #[pyo3(signature = (terrain, start_pose, goalpoints, *, friction=0.5, imu_noise=0.005,
-        lidar_noise=0.0, sensor_seed=0, reach_radius=1.0, max_steps=2000, camera_height=64,
-        camera_width=64))]
-    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (terrain, start_pose, goalpoints, config=None))]
     fn new(
         py: Python<'_>,
         terrain: &PyTerrain,
         start_pose: (f32, f32, f32),
         goalpoints: Vec<(f32, f32)>,
-        friction: f32,
-        imu_noise: f32,
-        lidar_noise: f32,
-        sensor_seed: u64,
-        reach_radius: f32,
-        max_steps: u64,
-        camera_height: usize,
-        camera_width: usize,
+        config: Option<&PySimConfig>,
     ) -> PyResult<Self> {
-        let cfg = sim_config(
-            friction,
-            imu_noise,
-            lidar_noise,
-            sensor_seed,
-            reach_radius,
-            max_steps,
-            camera_height,
-            camera_width,
-        );
+        let cfg = config.map(|c| c.inner.clone()).unwrap_or_default();
         let goals = goalpoints.into_iter().map(|(x, y)| [x, y]).collect();
         let start = [start_pose.0, start_pose.1, start_pose.2];
         let terrain = terrain.inner.clone();
@@ -141,7 +68,7 @@ impl PySim {
 
     /// Advances one 0.1 s control step; returns the event name.
     fn step(&mut self, py: Python<'_>, action: &Bound<'_, PyAny>) -> PyResult<&'static str> {
-        let a = parse_action(action)?;
+        let a = convert::action(action)?;
         Ok(py.detach(|| guard(|| self.inner.step(a)))?.as_str())
     }
 
@@ -151,7 +78,7 @@ impl PySim {
         py: Python<'py>,
         action: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
-        let a = parse_action(action)?;
+        let a = convert::action(action)?;
         let (event, obs) = py.detach(|| {
             guard(|| {
                 let e = self.inner.step(a)?;
@@ -188,7 +115,7 @@ impl PySim {
         action: &Bound<'py, PyAny>,
         horizon: usize,
     ) -> PyResult<Bound<'py, PyList>> {
-        let a = parse_action(action)?;
+        let a = convert::action(action)?;
         if !(1..=1000).contains(&horizon) {
             return Err(raise(
                 Kind::Config,

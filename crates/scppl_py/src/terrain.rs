@@ -5,7 +5,7 @@ use std::sync::Arc;
 use numpy::{IntoPyArray, PyArray2, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
 use terrain_sim::terrain::{generate, roughness_map, slope_map, TerrainConfig};
-use terrain_sim::Heightfield;
+use terrain_sim::{Heightfield, SimError};
 
 use crate::errors::guard;
 
@@ -56,7 +56,7 @@ impl PyTerrain {
         let view = heights.as_array();
         let (rows, cols) = view.dim();
         let data: Vec<f32> = view.iter().copied().collect();
-        let hf = guard(|| Ok(Heightfield::new(rows, cols, cell_size, data)?))?;
+        let hf = guard(|| Ok::<_, SimError>(Heightfield::new(rows, cols, cell_size, data)?))?;
         Ok(Self {
             inner: Arc::new(hf),
         })

@@ -17,7 +17,10 @@ pub enum SimError {
         message: String,
     },
     /// An action contained NaN or infinity (finite values are clamped, never these).
-    #[error("action must be finite, got (v={v}, omega={omega})")]
+    #[error(
+        "action (v, omega) is not finite: got ({v}, {omega}); both must be finite numbers \
+         (values outside [-2, 2] m/s and rad/s are clamped)"
+    )]
     NonFiniteAction {
         /// Commanded linear speed.
         v: f32,

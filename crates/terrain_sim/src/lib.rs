@@ -4,6 +4,7 @@
 //!
 //! Frames follow docs/architecture.md: world ENU with z up, body x forward / y left / z up.
 
+pub mod action;
 pub mod collider;
 pub mod error;
 pub mod events;
@@ -14,6 +15,7 @@ pub mod state;
 pub mod terrain;
 pub mod world;
 
+pub use action::{Action, IntoAction};
 pub use error::{Result, SimError};
 pub use sensors::{Heightfield, HeightfieldError, SurfaceClass};
 pub use sim::{Event, Observation, Sim, SimConfig, SimSnapshot};

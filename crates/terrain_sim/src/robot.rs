@@ -1,12 +1,10 @@
 //! The Clearpath Jackal: geometry and mass from its public URDF, the `(v, ω)` → wheel
-//! speed map (docs/architecture.md), action validation/clamping and the controller's
-//! acceleration limiter.
+//! speed map (docs/architecture.md), the speed limits (checked in `action.rs`) and the
+//! controller's acceleration limiter.
 //!
 //! Body frame = the URDF's `base_link`: x forward, y left, z up, origin at the centre of
 //! the bottom face of the chassis box, [`BASE_HEIGHT`] (0.0635 m) above flat ground when
 //! the robot rests on its wheels.
-
-use crate::error::{Result, SimError};
 
 /// Distance between front and rear axles (m).
 pub const WHEELBASE: f32 = 0.262;
@@ -68,20 +66,6 @@ pub fn wheel_speeds(v: f32, omega: f32) -> [f32; 4] {
     [l, r, l, r]
 }
 
-/// Validates an action `(v, ω)`: NaN or ±∞ in either component is an error
-/// ([`SimError::NonFiniteAction`]); finite values are clamped to `|v| ≤ 2 m/s`,
-/// `|ω| ≤ 2 rad/s` ([`MAX_LINEAR_SPEED`], [`MAX_ANGULAR_SPEED`]).
-pub fn clamp_action(action: [f32; 2]) -> Result<[f32; 2]> {
-    let [v, omega] = action;
-    if !(v.is_finite() && omega.is_finite()) {
-        return Err(SimError::NonFiniteAction { v, omega });
-    }
-    Ok([
-        v.clamp(-MAX_LINEAR_SPEED, MAX_LINEAR_SPEED),
-        omega.clamp(-MAX_ANGULAR_SPEED, MAX_ANGULAR_SPEED),
-    ])
-}
-
 /// The Jackal controller's command rate limiter: the command that actually drives the
 /// wheels moves toward the requested `(v, ω)` by at most 20 m/s² and 25 rad/s².
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -114,20 +98,6 @@ mod tests {
         assert!((w[1] - 12.120_357).abs() < 1e-4, "{w:?}");
         assert_eq!(w[0], w[2]);
         assert_eq!(w[1], w[3]);
-    }
-
-    #[test]
-    fn clamping_and_rejection() {
-        assert_eq!(clamp_action([3.0, -7.0]).unwrap(), [2.0, -2.0]);
-        assert_eq!(clamp_action([0.5, 0.25]).unwrap(), [0.5, 0.25]);
-        assert!(matches!(
-            clamp_action([f32::NAN, 0.0]),
-            Err(SimError::NonFiniteAction { .. })
-        ));
-        assert!(matches!(
-            clamp_action([0.0, f32::INFINITY]),
-            Err(SimError::NonFiniteAction { .. })
-        ));
     }
 
     #[test]

@@ -12,6 +12,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use sensors::{Camera, CameraConfig, Heightfield, Imu, Lidar, LidarConfig, Scene, Sphere};
 
+use crate::action::IntoAction;
 use crate::error::{check_range, Result, SimError};
 use crate::snapshot::Snapshot;
 use crate::state::{PhysicsEvent, RobotState};
@@ -207,9 +208,11 @@ impl Sim {
     }
 
     /// Advances one 0.1 s control step holding `action = (v, ω)` and updates route progress.
-    /// A non-finite action is an error and leaves the simulation untouched.
-    pub fn step(&mut self, action: [f32; 2]) -> Result<Event> {
-        let physics = self.world.step(action)?;
+    /// A non-finite action is an error and leaves the simulation untouched; raw values are
+    /// checked by [`Action::new`](crate::Action::new), a checked [`Action`](crate::Action) is
+    /// taken as it is.
+    pub fn step(&mut self, action: impl IntoAction) -> Result<Event> {
+        let physics = self.world.step(action.into_action()?)?;
         let event = match physics {
             PhysicsEvent::Rollover => Event::Rollover,
             PhysicsEvent::Stuck => Event::Stuck,
@@ -348,9 +351,10 @@ impl Sim {
     /// the simulation is bit-identical afterwards. Returns `(observation, state, event)` per step.
     pub fn predict(
         &mut self,
-        action: [f32; 2],
+        action: impl IntoAction,
         horizon: usize,
     ) -> Result<Vec<(Observation, RobotState, Event)>> {
+        let action = action.into_action()?;
         let snap = self.snapshot();
         let result = (|| {
             let mut out = Vec::with_capacity(horizon);

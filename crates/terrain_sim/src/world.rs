@@ -16,6 +16,7 @@ use rapier3d::math::{Pose, Rotation, Vector};
 use rapier3d::prelude::*;
 use sensors::{Heightfield, ImuAccumulator};
 
+use crate::action::IntoAction;
 use crate::collider::{self, ROBOT_GROUP, TERRAIN_GROUP};
 use crate::error::{check_range, Result, SimError};
 use crate::events::{self, StuckDetector};
@@ -345,15 +346,17 @@ impl World {
         })
     }
 
-    /// Advances one 0.1 s control step holding `action = (v, ω)` (m/s, rad/s).
+    /// Advances one 0.1 s control step holding `action = (v, ω)` (m/s, rad/s): raw values
+    /// are checked by [`Action::new`](crate::Action::new), a checked [`Action`](crate::Action) is
+    /// taken as it is.
     ///
     /// NaN or ±∞ in the action → [`SimError::NonFiniteAction`] and the world is unchanged.
     /// Finite values are clamped to `|v| ≤ 2 m/s`, `|ω| ≤ 2 rad/s`; the clamped command is
     /// then rate limited (20 m/s², 25 rad/s²) at every physics substep and mapped to wheel
     /// speeds by eq. 2. Returns the step's event (rollover takes precedence over stuck).
     /// A non-finite physics state afterwards is reported as [`SimError::Diverged`].
-    pub fn step(&mut self, action: [f32; 2]) -> Result<PhysicsEvent> {
-        let target = robot::clamp_action(action)?;
+    pub fn step(&mut self, action: impl IntoAction) -> Result<PhysicsEvent> {
+        let target = action.into_action()?.get();
         let n = self.config.substeps;
         let dt = self.physics.params.dt;
         let mut imu = ImuAccumulator::new();

@@ -1,19 +1,31 @@
-//! The worker pool batched steps run on, and keeping it awake between steps.
+//! The worker pool batched steps run on, and [`run_all`], which spreads one batch over it.
 //!
 //! The pool has one thread fewer than the machine has cores, because the calling
-//! thread works too: more would leave threads fighting over cores.
-//!
-//! On a virtual machine, waking a sleeping CPU takes tens of µs, up to a seventh of a
-//! step. So nobody sleeps in a batch: the caller waits for its helpers by spinning,
-//! and each helper, once out of jobs, spins until the next batch or until a window
-//! has passed since this one returned. Spinning burns those cores for at most the
-//! window, so it is bounded and can be turned off (window 0).
+//! thread works too: more would leave threads fighting over cores. Between batches the
+//! workers stay awake for a window ([`KeepWarm`], `warm.rs`).
 
-use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Arc, OnceLock, PoisonError, RwLock};
-use std::time::{Duration, Instant};
+use std::any::Any;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{OnceLock, PoisonError, RwLock};
 
 use rayon::{ThreadPool, ThreadPoolBuilder};
+
+use crate::warm::KeepWarm;
+
+/// A job of a batch panicked; the batch ran to its end and then failed with this message.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("a batch job panicked: {0}")]
+pub struct Panicked(pub String);
+
+/// The message a panic was raised with (`"unknown panic"` when it is not a string).
+pub fn panic_message(payload: &(dyn Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".into())
+}
 
 /// The shared pool: `cores − 1` threads (at least one), built on first use.
 pub fn pool() -> &'static ThreadPool {
@@ -42,13 +54,17 @@ pub fn pool() -> &'static ThreadPool {
 /// A thread runs the parts it takes of one job in one call, `part(job, ks)`, which
 /// must run every part `ks` yields: `ks` takes the next one each time it is advanced,
 /// so set-up shared by a job's parts is paid once per thread, not once per part.
+///
+/// A panic in `first` or `part`, on any thread, does not end the batch early: every
+/// other job and part still runs exactly once, and then the batch returns the panic
+/// as [`Panicked`] instead of unwinding into the caller.
 pub fn run_all<J: Send + Sync>(
     jobs: &mut [J],
     parts: usize,
     first: impl Fn(&mut J) + Sync,
     part: impl Fn(&J, &mut dyn Iterator<Item = usize>) + Sync,
     warm: &KeepWarm,
-) {
+) -> Result<(), Panicked> {
     let batch = warm.begin();
     let jobs: Vec<Staged<J>> = jobs.iter_mut().map(Staged::new).collect();
     let pool = pool();
@@ -75,20 +91,25 @@ pub fn run_all<J: Send + Sync>(
     // jobs of their own would otherwise race it for job 0.
     let caller_first = jobs.first().filter(|j| j.claim()).map(|_| 0);
     let busy = AtomicUsize::new(helpers);
-    pool.in_place_scope(|scope| {
-        for _ in 0..helpers {
-            scope.spawn(|_| {
-                work(1 + rayon::current_thread_index().unwrap_or(0), None);
-                // Queued from a pool thread, the spinner lands on this thread's own
-                // queue and runs as soon as this task returns: no wake-up needed.
-                batch.queue_spinner();
-                busy.fetch_sub(1, Ordering::Release);
-            });
-        }
-        work(0, caller_first);
-        // The scope would wait for the helpers asleep: wait awake, up to the window.
-        batch.spin_until(|| busy.load(Ordering::Acquire) == 0);
-    });
+    // The scope re-raises a helper's panic once every helper is done; the jobs then
+    // are in whatever state the panic left them, which the caller learns from the error.
+    catch_unwind(AssertUnwindSafe(|| {
+        pool.in_place_scope(|scope| {
+            for _ in 0..helpers {
+                scope.spawn(|_| {
+                    work(1 + rayon::current_thread_index().unwrap_or(0), None);
+                    // Queued from a pool thread, the spinner lands on this thread's own
+                    // queue and runs as soon as this task returns: no wake-up needed.
+                    batch.queue_spinner();
+                    busy.fetch_sub(1, Ordering::Release);
+                });
+            }
+            work(0, caller_first);
+            // The scope would wait for the helpers asleep: wait awake, up to the window.
+            batch.spin_until(|| busy.load(Ordering::Acquire) == 0);
+        })
+    }))
+    .map_err(|payload| Panicked(panic_message(payload.as_ref())))
 }
 
 /// A job of [`run_all`] and how far it has got.
@@ -150,177 +171,19 @@ impl<'a, J> Staged<'a, J> {
     }
 }
 
-/// The longest window a caller may ask for, in microseconds.
-pub const MAX_SPIN_US: u64 = 100_000;
-
-/// Keeps the pool's workers awake between the batches of one caller.
-pub struct KeepWarm {
-    clock: Arc<Clock>,
-    window: Duration,
-}
-
-/// What the spinners watch: which batch is the latest and whether it has returned.
-struct Clock {
-    /// Bumped when a batch begins; spinners queued by earlier batches then return.
-    batch: AtomicU64,
-    /// When the latest batch returned, in ns since `zero`; `u64::MAX` while it runs.
-    returned_ns: AtomicU64,
-    zero: Instant,
-}
-
-impl Clock {
-    fn now_ns(&self) -> u64 {
-        self.zero.elapsed().as_nanos() as u64
-    }
-
-    /// Whether a spinner queued by batch `batch` should stop.
-    fn spin_over(&self, batch: u64, window: Duration) -> bool {
-        let returned = self.returned_ns.load(Ordering::Acquire);
-        self.batch.load(Ordering::Acquire) != batch
-            || (returned != u64::MAX
-                && self.now_ns() > returned.saturating_add(window.as_nanos() as u64))
-    }
-}
-
-impl KeepWarm {
-    /// Spinners that wait up to `window_us` microseconds for the next batch.
-    pub fn new(window_us: u64) -> Self {
-        Self::with_window(Duration::from_micros(window_us.min(MAX_SPIN_US)))
-    }
-
-    fn with_window(window: Duration) -> Self {
-        Self {
-            clock: Arc::new(Clock {
-                batch: AtomicU64::new(0),
-                returned_ns: AtomicU64::new(u64::MAX),
-                zero: Instant::now(),
-            }),
-            window,
-        }
-    }
-
-    /// Starts a batch: the previous batch's spinners return, and their threads take
-    /// this batch's jobs. Dropping the guard marks the batch as returned.
-    fn begin(&self) -> Batch<'_> {
-        self.clock.returned_ns.store(u64::MAX, Ordering::Release);
-        let id = self.clock.batch.fetch_add(1, Ordering::AcqRel) + 1;
-        Batch { warm: self, id }
-    }
-}
-
-impl Drop for KeepWarm {
-    fn drop(&mut self) {
-        self.clock.batch.fetch_add(1, Ordering::Release);
-    }
-}
-
-/// A running batch (see [`KeepWarm::begin`]).
-struct Batch<'a> {
-    warm: &'a KeepWarm,
-    id: u64,
-}
-
-impl Batch<'_> {
-    /// Spins until `done()` or for at most the window.
-    fn spin_until(&self, done: impl Fn() -> bool) {
-        let until = Instant::now() + self.warm.window;
-        while !done() && Instant::now() < until {
-            std::hint::spin_loop();
-        }
-    }
-
-    /// Queues a task that spins until the next batch begins or the window has passed
-    /// since this one returned.
-    fn queue_spinner(&self) {
-        if self.warm.window.is_zero() {
-            return;
-        }
-        let (clock, window, id) = (Arc::clone(&self.warm.clock), self.warm.window, self.id);
-        pool().spawn(move || {
-            while !clock.spin_over(id, window) {
-                std::hint::spin_loop();
-            }
-        });
-    }
-}
-
-impl Drop for Batch<'_> {
-    fn drop(&mut self) {
-        let clock = &self.warm.clock;
-        clock.returned_ns.store(clock.now_ns(), Ordering::Release);
-    }
+/// The pool is shared, and the tests time its threads: they take turns, so no test's
+/// batch waits behind another's spinner.
+#[cfg(test)]
+pub(crate) fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static TURN: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    TURN.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::sync::{mpsc, Mutex, MutexGuard};
-
-    /// The pool is shared, and these tests time its threads: they take turns, so no
-    /// test's batch waits behind another's spinner.
-    fn one_at_a_time() -> MutexGuard<'static, ()> {
-        static TURN: Mutex<()> = Mutex::new(());
-        TURN.lock().unwrap_or_else(PoisonError::into_inner)
-    }
-
-    /// Waits (up to 30 s) until no spinner holds `clock` any more.
-    fn spinners_gone(clock: &Arc<Clock>) -> bool {
-        let until = Instant::now() + Duration::from_secs(30);
-        while Arc::strong_count(clock) > 1 {
-            if Instant::now() > until {
-                return false;
-            }
-            std::thread::sleep(Duration::from_millis(1));
-        }
-        true
-    }
-
-    #[test]
-    fn the_next_batch_releases_the_spinners_long_before_their_window() {
-        let _turn = one_at_a_time();
-        // An hour's window: only the next batch (or dropping) can release a spinner.
-        let warm = Arc::new(KeepWarm::with_window(Duration::from_secs(3600)));
-        // Two jobs: one helper, which queues its spinner before its task returns.
-        run_all(&mut [(); 2], 0, |_| {}, |_, ks| ks.for_each(drop), &warm);
-        // The spinner holds a clone of the clock until it returns.
-        assert_eq!(Arc::strong_count(&warm.clock), 2);
-        // The next batch's helper runs on the spinner's thread, so the batch returns
-        // only once the spinner has.
-        let (sent, got) = mpsc::channel();
-        let w = Arc::clone(&warm);
-        std::thread::spawn(move || {
-            run_all(&mut [(); 2], 0, |_| {}, |_, ks| ks.for_each(drop), &w);
-            drop(w);
-            sent.send(()).unwrap();
-        });
-        assert!(got.recv_timeout(Duration::from_secs(30)).is_ok());
-        let warm = Arc::into_inner(warm).expect("the batch's thread has let go");
-        let clock = Arc::clone(&warm.clock);
-        drop(warm);
-        assert!(spinners_gone(&clock), "dropping released the spinner");
-    }
-
-    #[test]
-    fn the_window_counts_from_when_the_batch_returns() {
-        let _turn = one_at_a_time();
-        // The caller's job outlasts the window; the helper's is instant. A window
-        // counted from when the helper ran out of jobs would be over at the return.
-        let warm = KeepWarm::with_window(Duration::from_millis(500));
-        let slow_on_caller = |_: &mut ()| {
-            if rayon::current_thread_index().is_none() {
-                std::thread::sleep(Duration::from_millis(800));
-            }
-        };
-        run_all(
-            &mut [(); 2],
-            0,
-            slow_on_caller,
-            |_, ks| ks.for_each(drop),
-            &warm,
-        );
-        assert_eq!(Arc::strong_count(&warm.clock), 2, "the spinner is still up");
-        assert!(spinners_gone(&warm.clock), "then it expires");
-    }
+    use std::sync::Mutex;
+    use std::time::Duration;
 
     #[test]
     fn run_all_runs_every_job_and_then_every_part_exactly_once() {
@@ -338,7 +201,7 @@ mod tests {
                     j.1[k].fetch_add(if j.0 == 1 { 1 } else { 100 }, Ordering::Relaxed);
                 }
             };
-            run_all(&mut jobs, parts, |j| j.0 += 1, part, &warm);
+            run_all(&mut jobs, parts, |j| j.0 += 1, part, &warm).unwrap();
             for (i, (first, done)) in jobs.iter().enumerate() {
                 assert_eq!(*first, 1, "job {i} of {n}");
                 let done: Vec<usize> = done.iter().map(|d| d.load(Ordering::Relaxed)).collect();
@@ -369,7 +232,7 @@ mod tests {
                 }
             }
         };
-        run_all(&mut jobs, 8, first, part, &warm);
+        run_all(&mut jobs, 8, first, part, &warm).unwrap();
         let by_helper = who
             .iter()
             .filter(|w| *w.lock().unwrap() == Some(true))
@@ -393,7 +256,7 @@ mod tests {
                 j.1 = rayon::current_thread_index().is_none();
                 std::thread::sleep(Duration::from_millis(20));
             };
-            run_all(&mut jobs, 0, first, |_, ks| ks.for_each(drop), &warm);
+            run_all(&mut jobs, 0, first, |_, ks| ks.for_each(drop), &warm).unwrap();
             let mine: Vec<usize> = jobs.iter().filter(|j| j.1).map(|j| j.0).collect();
             shares.push(mine);
         }
@@ -405,15 +268,82 @@ mod tests {
         assert!(shares.iter().all(|s| *s == shares[0]), "{shares:?}");
     }
 
+    /// Per job: its index, how often `first` ran, and one counter per part.
+    type Counted = (usize, u32, Vec<AtomicUsize>);
+
+    fn counted(n: usize, parts: usize) -> Vec<Counted> {
+        (0..n)
+            .map(|i| (i, 0, (0..parts).map(|_| AtomicUsize::new(0)).collect()))
+            .collect()
+    }
+
     #[test]
-    fn a_zero_window_spawns_nothing_and_windows_are_capped() {
+    fn a_panicking_job_fails_the_batch_after_every_other_job_ran_once() {
         let _turn = one_at_a_time();
-        let warm = KeepWarm::new(0);
-        run_all(&mut [(); 8], 0, |_| {}, |_, ks| ks.for_each(drop), &warm);
-        assert_eq!(Arc::strong_count(&warm.clock), 1);
-        assert_eq!(
-            KeepWarm::new(u64::MAX).window,
-            Duration::from_micros(MAX_SPIN_US)
+        let warm = KeepWarm::new(200);
+        for (n, bad) in [(1, 0), (2, 0), (2, 1), (5, 3), (16, 15)] {
+            let mut jobs = counted(n, 3);
+            let first = |j: &mut Counted| {
+                j.1 += 1;
+                if j.0 == bad {
+                    panic!("job {bad} failed");
+                }
+            };
+            let part = |j: &Counted, ks: &mut dyn Iterator<Item = usize>| {
+                for k in ks {
+                    j.2[k].fetch_add(1, Ordering::Relaxed);
+                }
+            };
+            let result = run_all(&mut jobs, 3, first, part, &warm);
+            assert_eq!(
+                result,
+                Err(Panicked(format!("job {bad} failed"))),
+                "n = {n}"
+            );
+            for (i, first_runs, done) in &jobs {
+                assert_eq!(*first_runs, 1, "job {i} of {n}");
+                let done: Vec<usize> = done.iter().map(|d| d.load(Ordering::Relaxed)).collect();
+                assert_eq!(done, vec![1; 3], "job {i} of {n}: its parts");
+            }
+        }
+    }
+
+    #[test]
+    fn a_panicking_part_fails_the_batch_and_the_pool_works_on() {
+        let _turn = one_at_a_time();
+        let warm = KeepWarm::new(200);
+        let mut jobs = counted(4, 5);
+        let part = |j: &Counted, ks: &mut dyn Iterator<Item = usize>| {
+            for k in ks {
+                j.2[k].fetch_add(1, Ordering::Relaxed);
+                if (j.0, k) == (2, 1) {
+                    panic!("{}", String::from("part 1 of job 2"));
+                }
+            }
+        };
+        let result = run_all(&mut jobs, 5, |j| j.1 += 1, part, &warm);
+        assert_eq!(result, Err(Panicked("part 1 of job 2".into())));
+        // A thread takes a part only as it advances `ks`: the parts of job 2 after the
+        // one that panicked are left to the other threads, so each part still ran once.
+        for (i, first_runs, done) in &jobs {
+            assert_eq!(*first_runs, 1, "job {i}");
+            assert!(
+                done.iter().all(|d| d.load(Ordering::Relaxed) == 1),
+                "job {i}"
+            );
+        }
+        let mut again = counted(4, 5);
+        run_all(
+            &mut again,
+            5,
+            |j| j.1 += 1,
+            |_, ks| ks.for_each(drop),
+            &warm,
+        )
+        .unwrap();
+        assert!(
+            again.iter().all(|j| j.1 == 1),
+            "the next batch runs normally"
         );
     }
 }
