@@ -263,4 +263,3 @@ class TerrainNavEnv(gym.Env):
         if self._sim is None:
             raise gym.error.ResetNeeded("call reset() before using the environment")
         return self._sim
-
