@@ -4,7 +4,8 @@
 
 Each ``.so`` is a build of ``scppl._native`` (``target/release/lib_native.so`` of a
 ``cargo build --release -p scppl_py`` in a worktree of the other commit, or a copy of
-``python/scppl/_native.abi3.so``). Both are loaded side by side; their ``VecSim(k)``,
+``python/scppl/_native.abi3.so``; both of commits that take a ``SimConfig`` object, from
+the vec_sim crate on). Both are loaded side by side; their ``VecSim(k)``,
 built on the same routes, take turns in blocks of 25 steps with rounds of the same k
 routes stepped in turn through the installed build, so all three see the same drift of
 the machine's speed and the same process (memory layout, thread placement). Separate
