@@ -473,7 +473,8 @@ def curve_specs(setting: Setting) -> list[RunSpec]:
             "bc",
             s,
             n,
-            overrides=(("update_every", max(1, round(every * n / setting.steps))),),
+            # the label-matched BC's rule: as many gradient steps as a main run
+            overrides=ablation.matched_overrides(n, setting.steps, every)[1:],
             tag=f"{CURVE_TAG}{n}",
             route_scale=setting.route_scale,
         )
