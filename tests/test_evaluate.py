@@ -233,6 +233,15 @@ def test_surface_height_bilinear_and_centred():
     assert evaluate.surface_height(h, 1.0, np.array([[1.5, 1.0]]))[0] == pytest.approx(11.0)
 
 
+def test_surface_height_of_float32_map_is_its_float64_interpolation():
+    # A float32 heightfield is interpolated in float64, exactly as if it were cast first.
+    h32 = np.random.default_rng(3).normal(0.0, 2.0, (40, 50)).astype(np.float32)
+    xy = np.random.default_rng(4).uniform(-8.0, 8.0, (64, 2))
+    got = evaluate.surface_height(h32, 0.3, xy)
+    assert got.dtype == np.float64
+    np.testing.assert_array_equal(got, evaluate.surface_height(h32.astype(np.float64), 0.3, xy))
+
+
 # ------------------------------------------------------------------ parallel + outputs
 @pytest.mark.parametrize("workers", [1, 2])
 def test_evaluate_run_writes_json_csv_and_cte(tmp_path: Path, workers: int):

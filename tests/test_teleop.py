@@ -449,3 +449,14 @@ def test_importing_scppl_and_its_trainer_needs_neither_pygame_nor_minari():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
+
+
+def test_the_default_rollout_horizon_is_the_lookahead_rule_s_in_training():
+    # The window shows the H the learner's lookahead rule is trained with; the CLI agrees.
+    from scppl.algorithms.intervention import TakeoverConfig
+    from scppl.cli import build_parser
+    from scppl.train import TrainConfig
+
+    assert TeleopConfig().horizon == TakeoverConfig().lookahead == TrainConfig().lookahead
+    ns = build_parser().parse_args(["teleop", "--drive"])
+    assert ns.horizon == TeleopConfig().horizon

@@ -170,7 +170,7 @@ def _add_teleop(p: argparse.ArgumentParser) -> None:
     p.add_argument("--episodes", type=int, default=1, help="episodes to drive (1)")
     p.add_argument("--steps", type=int, default=20000, help="control steps at most (20000)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--horizon", type=int, default=10, help="H, predicted rollout steps (10)")
+    p.add_argument("--horizon", type=int, default=5, help="H, predicted rollout steps (5)")
     p.add_argument("--L", type=int, default=2, help="PPL/SC-PPL preference horizon (2)")
     p.add_argument(
         "--policy",

@@ -24,7 +24,10 @@ class TeleopConfig:
         episodes: episodes to drive; steps: stop after this many control steps in all (and
             the learner's buffer budget).
         seed: weights, sampling and episode resets (episode j resets with seed·1 000 003 + j).
-        horizon: H, control steps of the predicted rollout (the takeover rule's lookahead).
+        horizon: H, control steps of the predicted rollout (the takeover rule's lookahead);
+            5 by default, the lookahead rule's H in training (``scppl train --lookahead``),
+            and the longest at which a takeover step, which re-predicts all H steps, keeps
+            within 30 ms on a 2-core CPU (docs/teleop.md, "Latency"); 10 costs about 42 ms.
         L: PPL/SC-PPL preference horizon.
         policy: a run directory: the novice in ``drive`` mode, the learner's initial
             weights in ``supervise`` mode.
@@ -45,7 +48,7 @@ class TeleopConfig:
     episodes: int = 1
     steps: int = 20000
     seed: int = 0
-    horizon: int = 10
+    horizon: int = 5
     L: int = 2
     policy: str | None = None
     out: str | None = None
