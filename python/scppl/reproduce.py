@@ -506,7 +506,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--routes",
         type=int,
         default=None,
-        help="evaluate on the first N routes (held-out: 50; ablation: validation, 20)",
+        help="evaluate on the first N routes (held-out: 100; long-routes: 50; ablation: 20)",
     )
     parser.add_argument(
         "--workers",
