@@ -106,6 +106,9 @@ def test_compare_reports_each_pair_present_and_calls_a_win_only_outside_zero() -
     assert by["sc-ppl", "ppl", "success"].verdict == "sc-ppl wins"
     assert by["ppl", "bc", "success"].verdict == "no decision"
     assert by["ppl", "bc", "success"].routes == 30 and by["ppl", "bc", "success"].seeds_a == 3
+    # an optional baseline joins its pairs: PPL − HG-DAgger isolates the preference term
+    pairs = {(d.a, d.b) for d in compare({"ppl": half, "hg-dagger": good}, routes)}
+    assert pairs == {("ppl", "hg-dagger")}
 
 
 def test_bootstrap_mean_of_one_method() -> None:

@@ -26,8 +26,14 @@ DEFAULT_PAIRS: tuple[tuple[str, str], ...] = (
     ("sc-ppl", "bc"),
     ("sc-ppl", "ensemble-dagger"),
     ("sc-ppl", "moe"),
+    ("ppl", "hg-dagger"),
+    ("sc-ppl", "hg-dagger"),
+    ("sc-ppl", "thrifty-dagger"),
+    ("sc-ppl", "pvp"),
 )
-"""The comparisons the study's claims rest on, as (A, B) for A − B."""
+"""The comparisons the study's claims rest on, as (A, B) for A − B; then the optional
+baselines' (PPL − HG-DAgger isolates the preference term: the same takeover rule and D_h).
+Pairs whose methods were not both evaluated are skipped."""
 
 
 @dataclass(frozen=True)
