@@ -53,6 +53,15 @@ def test_baselines_are_registered_as_optional() -> None:
         assert config.method == name and run_dir.name.startswith(f"{name}-s0-")
 
 
+def test_every_method_has_a_colour_of_its_own_in_the_figures() -> None:
+    from scppl.figures import PALETTE
+
+    displays = [registry.get(n).display for n in registry.method_names()]
+    assert all(d in PALETTE for d in displays), [d for d in displays if d not in PALETTE]
+    colours = [PALETTE[d] for d in displays]
+    assert len(set(colours)) == len(colours)
+
+
 # -- HG-DAgger ----------------------------------------------------------------------------------
 
 

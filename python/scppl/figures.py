@@ -29,9 +29,13 @@ PALETTE = {
     "MoE": "#59a14f",
     "PPL": "#f28e2b",
     "SC-PPL": "#e15759",
+    "HG-DAgger": "#76b7b2",
+    "ThriftyDAgger": "#b07aa1",
+    "PVP": "#9c755f",
     "Expert": "#222222",
 }
-"""One colour per method, shared by every figure."""
+"""One colour per method, shared by every figure (the optional baselines' too, so no two
+methods of one figure share a colour)."""
 
 MeanStd = Mapping[str, tuple[float, float]]
 """``{metric: (mean, std)}`` for one method (see :func:`scppl.metrics.aggregate`)."""
