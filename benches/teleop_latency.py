@@ -12,7 +12,7 @@ attentive operator would. Per control step it times
 
 and prints their medians and 90th percentiles, the total's, and the machine's load.
 
-    python benches/teleop_latency.py                 # supervise sc-ppl, H = 10, 300 steps
+    python benches/teleop_latency.py                 # supervise sc-ppl, H = 5, 300 steps
     python benches/teleop_latency.py --mode drive    # no policy: the command held H steps
     python benches/teleop_latency.py --policy results/full/runs/sc-ppl-s0-64000a7063
 
@@ -42,7 +42,7 @@ def main() -> None:
     ap.add_argument("--mode", choices=("drive", "supervise"), default="supervise")
     ap.add_argument("--method", default="sc-ppl")
     ap.add_argument("--steps", type=int, default=300)
-    ap.add_argument("--horizon", type=int, default=10)
+    ap.add_argument("--horizon", type=int, default=TeleopConfig.horizon)
     ap.add_argument("--terrain-seed", type=int, default=0)
     ap.add_argument("--policy", default=None, help="run directory: the novice's weights")
     ap.add_argument("--warmup", type=int, default=10, help="steps left out of the statistics")
