@@ -77,9 +77,9 @@ def cell_to_world(rc: np.ndarray, shape: tuple[int, int], cell_size: float) -> n
 def surface_height(heights: np.ndarray, cell_size: float, xy: np.ndarray) -> np.ndarray:
     """Bilinear terrain height (m) at world points ``xy`` (N, 2); the edge extends outward.
 
-    The four corners are gathered before the cast to float64: the result is the same, and
-    a float32 heightfield is not copied whole per call (the takeover rule calls this at
-    every predicted step).
+    The map is not cast whole: the gathered corners of a float32 map meet the float64
+    weights and promote to float64, the same floats as casting first, without copying the
+    heightfield per call (the takeover rule calls this at every predicted step).
     """
     h = np.asarray(heights)
     rows, cols = h.shape
@@ -89,12 +89,8 @@ def surface_height(heights: np.ndarray, cell_size: float, xy: np.ndarray) -> np.
     r0 = np.minimum(np.floor(r).astype(np.int64), rows - 2)
     c0 = np.minimum(np.floor(c).astype(np.int64), cols - 2)
     fr, fc = r - r0, c - c0
-
-    def corner(dr: int, dc: int) -> np.ndarray:
-        return h[r0 + dr, c0 + dc].astype(np.float64)
-
-    top = corner(0, 0) * (1 - fc) + corner(0, 1) * fc
-    bottom = corner(1, 0) * (1 - fc) + corner(1, 1) * fc
+    top = h[r0, c0] * (1 - fc) + h[r0, c0 + 1] * fc
+    bottom = h[r0 + 1, c0] * (1 - fc) + h[r0 + 1, c0 + 1] * fc
     return top * (1 - fr) + bottom * fr
 
 

@@ -27,7 +27,7 @@ class TeleopConfig:
         horizon: H, control steps of the predicted rollout (the takeover rule's lookahead);
             5 by default, the lookahead rule's H in training (``scppl train --lookahead``),
             and the longest at which a takeover step, which re-predicts all H steps, keeps
-            within 30 ms on a 2-core CPU (docs/teleop.md, "Latency"); 10 costs about 42 ms.
+            within 30 ms on a 2-core CPU (docs/teleop.md, "Latency"); 10 takes about 38 ms.
         L: PPL/SC-PPL preference horizon.
         policy: a run directory: the novice in ``drive`` mode, the learner's initial
             weights in ``supervise`` mode.
