@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from scppl import ablation, heldout, reproduce
@@ -102,6 +103,7 @@ def test_quick_ablation_writes_every_row_and_the_figure(tmp_path: Path) -> None:
     for label in labels:
         assert f"| {label} |" in table
     assert table.count("\n| ") == len(ablation.ROWS) + 1  # header + one line per row
+    assert "| Δ success |" in table and "vs sc-ppl/centre: " in table and "vs bc/centre: " in table
     # the label-matched BC trained on as many steps as the SC-PPL centre's D_h
     matched = [c for c in trainer.calls if c.startswith("bc-s0-matched")]
     assert len(matched) == 1
@@ -123,3 +125,34 @@ def test_only_finished_tabulates_what_is_there_and_trains_nothing(tmp_path: Path
     result = reproduce.reproduce(every, train_fn=trainer, backend=FakeBackend(), build=fake_build)
     assert len(trainer.calls) == 2  # nothing new was trained
     assert [r["row"] for r in result["ablation"]] == ["sc-ppl/centre", "bc/centre"]
+
+
+def _episodes(successes: list[float], routes: list[str]) -> list[dict]:
+    return [{"route": r, "success": s} for r, s in zip(routes, successes, strict=True)]
+
+
+def test_rows_are_compared_with_their_method_centre_on_the_same_routes() -> None:
+    rows = {ablation.row_label(r): r for r in ablation.ROWS}
+    routes = [f"v{i}" for i in range(40)]
+    bc = [_episodes([1.0] * 40, routes)] * 2  # BC succeeds everywhere
+    centre = [_episodes([1.0] * 20 + [0.0] * 20, routes)] * 2  # SC-PPL on half the routes
+    # latch10 fails exactly where the centre fails, and on 2 more: a gap of −2/40
+    latch = [_episodes([1.0] * 18 + [0.0] * 22, routes)] * 2
+    episodes = {rows["bc/centre"]: bc, rows["sc-ppl/centre"]: centre, rows["sc-ppl/latch10"]: latch}
+    diffs = ablation.paired_to_reference(episodes, routes)
+    assert set(diffs) == {rows["sc-ppl/centre"], rows["sc-ppl/latch10"]}  # BC has no reference
+    centre_gap, latch_gap = diffs[rows["sc-ppl/centre"]], diffs[rows["sc-ppl/latch10"]]
+    assert (centre_gap.a, centre_gap.b) == ("sc-ppl/centre", "bc/centre")
+    assert centre_gap.mean == pytest.approx(-0.5)
+    assert centre_gap.hi < 0  # half the routes lost: the interval excludes 0
+    assert (latch_gap.b, latch_gap.mean) == ("sc-ppl/centre", pytest.approx(-0.05))
+    # paired: the gap is 0 on 38 of 40 routes, so the interval is narrow and touches 0
+    assert -0.15 < latch_gap.lo < 0.0 and latch_gap.hi == pytest.approx(0.0)
+    table = {
+        r["row"]: r for r in ablation.table_rows({r: [{"success": 0.5}] for r in episodes}, diffs)
+    }
+    assert table["sc-ppl/centre"]["verdict"] == "worse"
+    assert table["sc-ppl/latch10"]["verdict"] == "no decision"
+    assert table["bc/centre"]["vs"] == "" and np.isnan(table["bc/centre"]["delta"][0])
+    # a row whose centre has no finished run is left out, not compared with nothing
+    assert ablation.paired_to_reference({rows["ppl/obj-dpo"]: latch}, routes) == {}

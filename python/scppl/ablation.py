@@ -7,6 +7,11 @@ training defaults of :class:`scppl.train.TrainConfig`; each other row changes on
 
 Rows run seed-major in :data:`ROWS` order (every row's seed 0 first, takeover rows early),
 so an interrupted study has already measured one seed of the most telling rows.
+
+Each row is compared with its method's centre (the centres with BC's) on the same routes:
+:func:`paired_to_reference` gives the success gap with a paired bootstrap interval over
+routes and seeds (:mod:`scppl.paired`), so a row is called better or worse only where that
+interval excludes 0.
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from scppl import figures, metrics, tables
+from scppl import figures, metrics, paired, tables
 
 CENTER_SEEDS = 3
 """Seeds of the chosen configuration (SC-PPL's centre row)."""
@@ -152,14 +157,53 @@ def per_seed_extras(summary: Mapping[str, Any]) -> dict[str, float]:
     }
 
 
-def table_rows(done: Mapping[AblationRow, Sequence[Mapping[str, Any]]]) -> list[dict[str, Any]]:
-    """One entry per row with results: label, factor, seeds and (mean, std) per column."""
+def reference_label(row: AblationRow) -> str | None:
+    """The row ``row`` is compared with: its method's centre; a centre with BC's centre."""
+    if row.key != "centre":
+        return f"{row.method}/centre"
+    return None if row.method == "bc" else "bc/centre"
+
+
+def paired_to_reference(
+    episodes: Mapping[AblationRow, Sequence[Sequence[Mapping[str, object]]]],
+    routes: Sequence[str],
+) -> dict[AblationRow, paired.PairedDiff]:
+    """Success of each row minus its :func:`reference_label` row's, paired over routes.
+
+    Args:
+        episodes: ``{row: [episodes of seed 0, episodes of seed 1, …]}`` (``eval.json``).
+        routes: the validation route names every run was evaluated on.
+
+    Rows whose reference has no finished run are left out.
+    """
+    by_label = {row_label(r): runs for r, runs in episodes.items() if runs}
+    out = {}
+    for row, runs in episodes.items():
+        ref = reference_label(row)
+        if not runs or ref is None or ref not in by_label:
+            continue
+        label = row_label(row)
+        (diff,) = paired.compare(
+            {label: runs, ref: by_label[ref]}, routes, pairs=[(label, ref)], metrics=["success"]
+        )
+        out[row] = diff
+    return out
+
+
+def table_rows(
+    done: Mapping[AblationRow, Sequence[Mapping[str, Any]]],
+    diffs: Mapping[AblationRow, paired.PairedDiff] | None = None,
+) -> list[dict[str, Any]]:
+    """One entry per row with results: label, factor, seeds, (mean, std) per column and,
+    where ``diffs`` has the row, its paired gap to its reference (``vs``, ``delta``:
+    (mean, lo, hi), ``verdict``)."""
     rows = []
     for row in ROWS:
         per_seed = list(done.get(row, ()))
         if not per_seed:
             continue
         agg = metrics.aggregate(per_seed)
+        d = (diffs or {}).get(row)
         rows.append(
             {
                 "row": row_label(row),
@@ -169,9 +213,25 @@ def table_rows(done: Mapping[AblationRow, Sequence[Mapping[str, Any]]]) -> list[
                 "seeds": len(per_seed),
                 "success_per_seed": [float(r.get("success", np.nan)) for r in per_seed],
                 **{k: agg.get(k, (np.nan, np.nan)) for k in COLUMNS},
+                "vs": d.b if d else "",
+                "delta": (d.mean, d.lo, d.hi) if d else (np.nan, np.nan, np.nan),
+                "verdict": _verdict(d) if d else "",
             }
         )
     return rows
+
+
+def _verdict(d: paired.PairedDiff) -> str:
+    if d.verdict == "no decision":
+        return "no decision"
+    return "better" if d.lo > 0 else "worse"
+
+
+def _delta_cell(r: Mapping[str, Any]) -> str:
+    mean, lo, hi = r["delta"]
+    if np.isnan(mean):
+        return "—"
+    return f"{mean:+.2f} [{lo:+.2f}, {hi:+.2f}] vs {r['vs']}: {r['verdict']}"
 
 
 def write_outputs(out: Path, rows: list[dict[str, Any]], routes: int) -> None:
@@ -179,18 +239,21 @@ def write_outputs(out: Path, rows: list[dict[str, Any]], routes: int) -> None:
     head = ["Row", "Factor", "Description", "Seeds"]
     tables.write_md(
         out / "ablation.md",
-        f"Ablation — validation success on {routes} routes (mean ± std over seeds)",
-        head + list(COLUMNS.values()),
+        f"Ablation — validation success on {routes} routes (mean ± std over seeds; "
+        "Δ success: paired, 95 % bootstrap interval over routes and seeds)",
+        head + list(COLUMNS.values()) + ["Δ success"],
         [
             [r["row"], r["factor"], r["description"], str(r["seeds"])]
             + [tables.fmt(r[k], 0 if k == "dh_labels" else 2) for k in COLUMNS]
+            + [_delta_cell(r)]
             for r in rows
         ],
     )
     tables.write_csv(
         out / "ablation.csv",
         ["row", "factor", "description", "seeds"]
-        + [f"{k}_{s}" for k in COLUMNS for s in ("mean", "std")],
+        + [f"{k}_{s}" for k in COLUMNS for s in ("mean", "std")]
+        + ["vs", "delta_success", "delta_lo", "delta_hi", "verdict"],
         [
             [
                 r["row"],
@@ -198,6 +261,9 @@ def write_outputs(out: Path, rows: list[dict[str, Any]], routes: int) -> None:
                 r["description"],
                 r["seeds"],
                 *(v for k in COLUMNS for v in r[k]),
+                r["vs"],
+                *r["delta"],
+                r["verdict"],
             ]
             for r in rows
         ],

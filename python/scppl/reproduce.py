@@ -61,7 +61,7 @@ from scppl.studies import (
     beta_outputs,
     horizon_outputs,
 )
-from scppl.study_outputs import CURVE_TAG, main_outputs, per_seed
+from scppl.study_outputs import CURVE_TAG, episodes_of, main_outputs, per_seed
 from scppl.sweep import (
     BACKENDS,
     Cluster,
@@ -410,6 +410,7 @@ def reproduce(
             ran[i] = (spec, unit.run_dir, outcome)
     done: dict[RunSpec, tuple[Path, dict]] = {}
     rows_done: dict[Any, list[dict]] = {}
+    row_dirs: dict[Any, list[Path]] = {}
     for i in sorted(ran):  # plan order, whichever order the runs finished in
         spec, run_dir, outcome = ran[i]
         if outcome is None:
@@ -419,6 +420,7 @@ def reproduce(
         if row is not None:
             done[spec][1].update(ablation.per_seed_extras(outcome.summary))
             rows_done.setdefault(row, []).append(done[spec][1])
+            row_dirs.setdefault(row, []).append(run_dir)
     result: dict[str, Any] = {
         "setting": {
             "seeds": setting.seeds,
@@ -438,7 +440,11 @@ def reproduce(
     elif setting.study == "beta":
         result["beta"] = beta_outputs(out, done)
     elif setting.study == "ablation":
-        result["ablation"] = ablation.table_rows(rows_done)
+        diffs = ablation.paired_to_reference(
+            {row: [episodes_of(d) for d in dirs] for row, dirs in row_dirs.items()},
+            [r.name for r in setting.routes],
+        )
+        result["ablation"] = ablation.table_rows(rows_done, diffs)
         ablation.write_outputs(out, result["ablation"], len(setting.routes))
     else:
         expert = None
