@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scppl import cli, evaluate, reproduce, rollout
+from scppl import cli, evaluate, reproduce, rollout, studies, study_runs
 from scppl.heldout import HELDOUT_TERRAIN_SEEDS, EvalRoute
 from test_evaluate import FakeBackend
 
@@ -175,7 +175,7 @@ def test_horizon_study_outputs(tmp_path: Path, fake_policies):
     for name in ["horizon.md", "horizon.csv", "fig_horizon.png"]:
         assert (out / name).exists()
     rows = {(r["method"], r["L"]): r for r in result["horizon"]}
-    assert set(rows) == {(m, h) for m in ("PPL", "SC-PPL") for h in reproduce.HORIZONS}
+    assert set(rows) == {(m, h) for m in ("PPL", "SC-PPL") for h in studies.HORIZONS}
     assert rows[("SC-PPL", 8)]["label_error"][0] == 0.0
     assert rows[("SC-PPL", 8)]["seeds"] == 1  # the table says how many seeds each row has
     assert "| Seeds |" in (out / "horizon.md").read_text()
@@ -183,7 +183,7 @@ def test_horizon_study_outputs(tmp_path: Path, fake_policies):
     assert sorted(trainer.calls) == sorted(
         f"{m}-s0" + ("" if h == 2 else f"-L{h}")
         for m in ("ppl", "sc-ppl")
-        for h in reproduce.HORIZONS
+        for h in studies.HORIZONS
     )
 
 
@@ -195,7 +195,7 @@ def test_beta_study_outputs(tmp_path: Path, fake_policies):
     for name in ["beta.md", "beta.csv", "fig_beta.png", "results_beta.json"]:
         assert (out / name).stat().st_size > 0, name
     rows = {(r["method"], r["beta"]): r for r in result["beta"]}
-    assert set(rows) == {(m, b) for m in ("PPL", "SC-PPL") for b in reproduce.BETAS}
+    assert set(rows) == {(m, b) for m in ("PPL", "SC-PPL") for b in studies.BETAS}
     assert rows[("PPL", 10.0)]["pref_loss"][0] == pytest.approx(0.7 / 11)
     assert rows[("SC-PPL", 0.1)]["seeds"] == 1
     table = (out / "beta.md").read_text()
@@ -215,7 +215,7 @@ def test_beta_specs_pass_beta_to_the_trainer(tmp_path: Path):
     )
     assert config.beta == 10.0 and run_dir.name.startswith("ppl-s0-b10-")
     default, _, _ = reproduce.build_config(reproduce.RunSpec("ppl", 0, 300), tmp_path)
-    assert default.beta == reproduce.DEFAULT_BETA
+    assert default.beta == studies.DEFAULT_BETA
 
 
 def test_run_specs_and_hash_are_stable():
@@ -253,7 +253,7 @@ def test_horizon_study_splits_by_method():
     s = reproduce.Setting(seeds=3, study="horizon", methods=("sc-ppl",))
     specs = reproduce.run_specs(s)
     assert {spec.method for spec in specs} == {"sc-ppl"}
-    assert len(specs) == 3 * len(reproduce.HORIZONS)
+    assert len(specs) == 3 * len(studies.HORIZONS)
 
 
 def test_built_configs_equal_what_scppl_train_parses_from_their_argv(tmp_path: Path):
@@ -266,7 +266,7 @@ def test_built_configs_equal_what_scppl_train_parses_from_their_argv(tmp_path: P
     specs = reproduce.run_specs(s) + [reproduce.RunSpec("ppl", 1, 300, horizon=4, beta=1.0)]
     for spec in specs:
         config, run_dir, _ = reproduce.build_config(spec, tmp_path)
-        argv = reproduce._argv(spec) + ["--out", str(run_dir)]
+        argv = study_runs._argv(spec) + ["--out", str(run_dir)]
         assert config == train.config_from_args(parser.parse_args(argv)), spec.label
     with pytest.raises(reproduce.ConfigError, match="no field 'gamma'"):
         reproduce.build_config(reproduce.RunSpec("bc", 0, 10, overrides=(("gamma", 1),)), tmp_path)

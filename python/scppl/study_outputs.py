@@ -1,6 +1,6 @@
 """The main study's outputs: Table I/II rows, paired intervals, figures 2–6, the
-label-efficiency figure and the rerun recordings, from finished runs (:mod:`scppl.reproduce`
-plans and runs them)."""
+label-efficiency figure and the rerun recordings, from finished runs (:mod:`scppl.study_runs`
+plans them, :mod:`scppl.reproduce` runs them)."""
 
 from __future__ import annotations
 
@@ -15,13 +15,11 @@ import numpy as np
 from scppl import figures, metrics, paired
 from scppl.evaluate import EVAL_CTE, EVAL_JSON, AgentSpec, Backend
 from scppl.heldout import EvalRoute
+from scppl.study_runs import CURVE_TAG
 from scppl.tables import DISPLAY, write_paired, write_tables
 
 if TYPE_CHECKING:
-    from scppl.reproduce import RunSpec, Setting
-
-CURVE_TAG = "n"
-"""Run-directory tag of BC's label-efficiency runs (``bc-s0-n2500``)."""
+    from scppl.study_runs import RunSpec, Setting
 
 
 def per_seed(run_dir: Path, evaluation: dict, summary: dict) -> dict[str, Any]:

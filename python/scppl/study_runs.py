@@ -1,0 +1,294 @@
+"""The runs a study consists of: what each trains, and the directory it lives in.
+
+:class:`Setting` is what ``scppl reproduce`` was asked for; :func:`run_specs` turns it into
+:class:`RunSpec` s (one training run each: the main study's methods × seeds and BC's
+label-efficiency curve, a sweep, or the ablation's rows), and :func:`build_config` gives a
+spec its :class:`~scppl.train.TrainConfig` and run directory, named by
+:func:`config_hash`, so a rerun finds the runs that already finished.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from scppl import ablation
+from scppl import config as env_config
+from scppl.algorithms.registry import REGISTRY, method_names
+from scppl.errors import ConfigError
+from scppl.heldout import EvalRoute, check_training_config, heldout_routes
+from scppl.routes import LEGACY_ROUTE_SCALE
+from scppl.studies import BETAS, DEFAULT_BETA, DEFAULT_HORIZON, HORIZONS
+from scppl.sweep import Evaluation
+
+METHODS = tuple(m.name for m in REGISTRY.values() if not m.optional)
+"""The study's training methods, as ``scppl train --method`` names them (the registry's
+non-optional ones: what ``scppl reproduce`` runs by default)."""
+ALL_METHODS = method_names()
+"""Every registered method, the optional baselines included (``--methods`` choices)."""
+CURVE_TAG = "n"
+"""Run-directory tag of BC's label-efficiency runs (``bc-s0-n2500``)."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run: method, seed, step budget and (PPL/SC-PPL) horizon L and β.
+
+    ``None`` leaves the learner's default, so those runs are the main study's own.
+    """
+
+    method: str
+    seed: int
+    steps: int
+    horizon: int | None = None
+    beta: float | None = None
+    overrides: tuple[tuple[str, Any], ...] = ()
+    """Further ``(TrainConfig field, value)`` pairs (the ablation's rows)."""
+    tag: str = ""
+    """Names the overrides in the run directory (``sc-ppl-s0-latch10``)."""
+    route_scale: str | None = None
+    """Scale of the training routes (the study's evaluation scale; None: the env default)."""
+
+    @property
+    def label(self) -> str:
+        """``ppl-s0-L4``- or ``ppl-s0-b10``-style prefix of the run directory."""
+        label = f"{self.method}-s{self.seed}"
+        label += f"-L{self.horizon}" if self.horizon else ""
+        label += f"-b{self.beta:g}" if self.beta is not None else ""
+        return label + (f"-{self.tag}" if self.tag else "")
+
+
+@dataclass
+class Setting:
+    """What ``scppl reproduce`` does (see :func:`add_arguments`)."""
+
+    out: Path = Path("results")
+    seeds: int = 3
+    steps: int = 20_000
+    quick: bool = False
+    study: str | None = None
+    methods: Sequence[str] = METHODS
+    routes: list[EvalRoute] = field(default_factory=heldout_routes)
+    workers: int = 2
+    max_steps: int | None = None
+    record: bool = True
+    expert_row: bool = True
+    rows: Sequence[str] | None = None
+    """Ablation only: run just these rows (``sc-ppl/latch10``; default all)."""
+    only_finished: bool = False
+    """Train and evaluate nothing: tabulate the runs already trained and evaluated."""
+    bc_curve: tuple[int, ...] = (2500, 5000, 10000)
+    """Main study: BC also trained on these many expert steps (the label-efficiency curve)."""
+    sweep_backend: str = "processes"
+    """Where the runs execute: ``processes`` (here) or ``ray`` (see :mod:`scppl.sweep`)."""
+    address: str | None = None
+    """Ray only: a running cluster (``None``: start a local Ray in-process)."""
+    cpus_per_run: int = 1
+    """A run's torch threads and, on Ray, the CPUs its task reserves."""
+    ray_cpus: int | None = None
+    """A local Ray's CPUs (``None``: the machine's)."""
+
+    @property
+    def route_scale(self) -> str:
+        """The one route scale of :attr:`routes`; runs train at the scale they are tested at."""
+        scales = {r.scale for r in self.routes} or {env_config.EnvConfig().route_scale}
+        if len(scales) != 1:
+            raise ConfigError(f"a study's routes must share one scale, got {sorted(scales)}")
+        return scales.pop()
+
+    @property
+    def evaluation(self) -> Evaluation:
+        """How the runs (and the expert row) are evaluated."""
+        return Evaluation(routes=self.routes, workers=self.workers, max_steps=self.max_steps)
+
+
+def _argv(spec: RunSpec, *, scale: bool = True) -> list[str]:
+    """The ``scppl train`` command line of a run: how a user would train it by hand, and
+    (without its route scale, which the hash takes from the config) what the run-directory
+    hash is made of with the config's fields."""
+    argv = ["--method", spec.method, "--steps", str(spec.steps), "--seed", str(spec.seed)]
+    if scale and spec.route_scale is not None:
+        argv += ["--route-scale", spec.route_scale]
+    if spec.horizon is not None:
+        argv += ["--L", str(spec.horizon)]
+    if spec.beta is not None:
+        argv += ["--beta", repr(float(spec.beta))]
+    for name, value in spec.overrides:
+        flag = "--" + name.replace("_", "-")
+        argv += [flag, repr(value) if isinstance(value, float) else str(value)]
+    return argv
+
+
+def build_config(spec: RunSpec, runs_dir: Path) -> tuple[Any, Path, str]:
+    """``(TrainConfig, run_dir, config_hash)`` for a run, built directly from the spec."""
+    from scppl import train
+
+    fields = {f.name for f in dataclasses.fields(train.TrainConfig)}
+    values: dict[str, Any] = {"method": spec.method, "steps": spec.steps, "seed": spec.seed}
+    if spec.horizon is not None:
+        values["L"] = spec.horizon
+    if spec.beta is not None:
+        values["beta"] = float(spec.beta)
+    for name, value in spec.overrides:
+        if name not in fields:
+            raise ConfigError(f"TrainConfig has no field {name!r} (run {spec.label})")
+        values[name] = value
+    if spec.route_scale is not None:
+        values["route_scale"] = spec.route_scale
+    config = train.TrainConfig(**values)
+    digest = config_hash(_argv(spec, scale=False), config)
+    run_dir = runs_dir / f"{spec.label}-{digest}"
+    config = dataclasses.replace(config, out=str(run_dir))
+    check_training_config(config)
+    return config, run_dir, digest
+
+
+HASH_IGNORED = frozenset({"out", "progress", "tensorboard"})
+"""TrainConfig fields that do not change what a run learns (left out of the hash)."""
+HASH_OMITTED_AT_DEFAULT: dict[str, Any] = {"demos": None}
+"""TrainConfig fields added after runs were hashed: left out while at this default, so the
+runs that predate them keep their hashes, and counted once set."""
+
+
+def config_hash(argv: Sequence[str], config: Any = None, route_scale: str | None = None) -> str:
+    """First 10 hex digits of the SHA-256 of the argv and the config's fields.
+
+    Every field counts except :data:`HASH_IGNORED`, and so do the defaults of
+    :class:`~scppl.config.EnvConfig`, so a changed default (or a new field) of either
+    makes a new run instead of reusing a stale one. The route scale counts as the scale the
+    run drives (its own, else the env default, else ``route_scale``), except at
+    :data:`LEGACY_ROUTE_SCALE`.
+    """
+    fields: Any = None
+    if dataclasses.is_dataclass(config) and not isinstance(config, type):
+        fields = {
+            k: v
+            for k, v in dataclasses.asdict(config).items()
+            if k not in HASH_IGNORED
+            and "@OUT@" not in str(v)
+            and not (k in HASH_OMITTED_AT_DEFAULT and v == HASH_OMITTED_AT_DEFAULT[k])
+        }
+    # The env's defaults shape every run too (a training config leaves most at None).
+    env_defaults = dataclasses.asdict(env_config.EnvConfig())
+    scale = (fields or {}).get("route_scale") or route_scale or env_defaults["route_scale"]
+    for d in (fields, env_defaults):
+        if d is not None:
+            d.pop("route_scale", None)
+            if scale != LEGACY_ROUTE_SCALE:
+                d["route_scale"] = scale
+    blob = json.dumps(
+        {"argv": list(argv), "config": fields, "env": env_defaults}, sort_keys=True, default=str
+    )
+    return hashlib.sha256(blob.encode()).hexdigest()[:10]
+
+
+def ablation_specs(setting: Setting) -> list[tuple[RunSpec, ablation.AblationRow]]:
+    """The ablation's runs, seed-major, each with its row (``--methods`` filters rows)."""
+    return [
+        (
+            RunSpec(
+                row.method,
+                seed,
+                setting.steps,
+                overrides=row.overrides,
+                tag="" if row.key == "centre" else row.key,
+                route_scale=setting.route_scale,
+            ),
+            row,
+        )
+        for seed in range(setting.seeds)
+        for row in ablation.ROWS
+        if seed < min(row.seeds, setting.seeds)
+        and row.method in setting.methods
+        and (setting.rows is None or ablation.row_label(row) in setting.rows)
+    ]
+
+
+def label_matched(
+    spec: RunSpec, setting: Setting, build: Callable[[RunSpec, Path], tuple[Any, Path, str]]
+) -> RunSpec | None:
+    """The label-matched BC run: as many expert steps as the SC-PPL centre's D_h at the same
+    seed (read from its finished run), or ``None`` while that run has not finished."""
+    centre = RunSpec("sc-ppl", spec.seed, setting.steps, route_scale=setting.route_scale)
+    _, centre_dir, _ = build(centre, Path(setting.out) / "runs")
+    summary_path, config_path = centre_dir / "summary.json", centre_dir / "config.json"
+    if not summary_path.exists():
+        return None
+    dh = ablation.per_seed_extras(json.loads(summary_path.read_text()))["dh_labels"]
+    every = (
+        json.loads(config_path.read_text()).get("update_every", 50) if config_path.exists() else 50
+    )
+    if np.isnan(dh):
+        return None
+    over = ablation.matched_overrides(int(dh), setting.steps, int(every))
+    return dataclasses.replace(spec, overrides=over)
+
+
+def run_specs(setting: Setting) -> list[RunSpec]:
+    """The training runs a setting needs, in execution order."""
+    if setting.study == "ablation":
+        return [spec for spec, _ in ablation_specs(setting)]
+    seeds = range(setting.seeds)
+    # Both sweeps are of PPL and SC-PPL only; --methods lets two processes split one.
+    sweeping = [m for m in ("ppl", "sc-ppl") if m in setting.methods]
+    if setting.study == "horizon":
+        return [
+            RunSpec(
+                m,
+                s,
+                setting.steps,
+                None if h == DEFAULT_HORIZON else h,
+                route_scale=setting.route_scale,
+            )
+            for m in sweeping
+            for h in HORIZONS
+            for s in seeds
+        ]
+    if setting.study == "beta":
+        return [
+            RunSpec(
+                m,
+                s,
+                setting.steps,
+                beta=None if b == DEFAULT_BETA else b,
+                route_scale=setting.route_scale,
+            )
+            for m in sweeping
+            for b in BETAS
+            for s in seeds
+        ]
+    main = [
+        RunSpec(m, s, setting.steps, route_scale=setting.route_scale)
+        for m in setting.methods
+        for s in seeds
+    ]
+    return main + curve_specs(setting)
+
+
+def curve_specs(setting: Setting) -> list[RunSpec]:
+    """BC on fewer expert steps (:attr:`Setting.bc_curve`), at the main runs' gradient steps:
+    the label-efficiency curve the interactive methods are plotted against."""
+    if "bc" not in setting.methods:
+        return []
+    every = 50  # TrainConfig's update_every: scaled so each point takes as many grad steps
+    return [
+        RunSpec(
+            "bc",
+            s,
+            n,
+            # the label-matched BC's rule: as many gradient steps as a main run
+            overrides=ablation.matched_overrides(n, setting.steps, every)[1:],
+            tag=f"{CURVE_TAG}{n}",
+            route_scale=setting.route_scale,
+        )
+        for n in setting.bc_curve
+        if n < setting.steps
+        for s in range(setting.seeds)
+    ]
