@@ -222,9 +222,8 @@ def table_rows(
 
 
 def _verdict(d: paired.PairedDiff) -> str:
-    if d.verdict == "no decision":
-        return "no decision"
-    return "better" if d.lo > 0 else "worse"
+    """:attr:`~scppl.paired.PairedDiff.verdict` in the row's terms: better, worse, or neither."""
+    return "better" if d.lo > 0 else "worse" if d.hi < 0 else "no decision"
 
 
 def _delta_cell(r: Mapping[str, Any]) -> str:
