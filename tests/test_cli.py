@@ -306,10 +306,12 @@ def test_cli_parses_every_subcommand():
     setting = reproduce.setting_from_args(parser.parse_args(["reproduce", "--study", "horizon"]))
     assert setting.seeds == 3 and setting.steps == 20_000 and setting.study == "horizon"
     assert len(setting.routes) == 100 and {r.scale for r in setting.routes} == {"study"}
+    setting = reproduce.setting_from_args(parser.parse_args(["reproduce"]))
+    assert setting.seeds == 5 and setting.study is None and len(setting.routes) == 100
     setting = reproduce.setting_from_args(
         parser.parse_args(["reproduce", "--study", "long-routes"])
     )
-    assert len(setting.routes) == 50 and setting.route_scale == "long"
+    assert len(setting.routes) == 50 and setting.route_scale == "long" and setting.seeds == 3
     setting = reproduce.setting_from_args(parser.parse_args(["reproduce", "--study", "ablation"]))
     assert len(setting.routes) == 20 and setting.route_scale == "long"
     ns = parser.parse_args(["record", "--terrain-seed", "3", "--policy", "random", "--out", "e"])

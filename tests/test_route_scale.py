@@ -110,7 +110,7 @@ def test_bad_route_scales_are_named() -> None:
 def test_showcase_drives_the_committed_policies_on_their_own_route_scale(tmp_path: Path) -> None:
     from scppl.showcase import study_routes
 
-    committed = study_routes(ROOT / "results" / "full")  # a study from before route scales
+    committed = study_routes(ROOT / "results" / "long-routes")  # a study from before route scales
     assert len(committed) == 50 and {r.scale for r in committed} == {"long"}
     (tmp_path / "results.json").write_text(json.dumps({"setting": {"route_scale": "study"}}))
     assert {r.scale for r in study_routes(tmp_path)} == {"study"}

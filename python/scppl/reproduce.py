@@ -59,6 +59,7 @@ from scppl.study_runs import (
     ablation_specs,
     build_config,
     config_hash,
+    default_seeds,
     label_matched,
     run_specs,
 )
@@ -233,7 +234,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help=f"smoke size: {QUICK_STEPS} steps, 1 seed, {QUICK_ROUTES} routes",
     )
-    parser.add_argument("--seeds", type=int, default=None, help="training seeds 0…N-1 (3)")
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        default=None,
+        help="training seeds 0…N-1 (main study: 5; horizon, beta, long-routes: 3)",
+    )
     parser.add_argument("--steps", type=int, default=None, help="env steps per run (20000)")
     parser.add_argument("--out", type=Path, default=Path("results"), help="output directory")
     parser.add_argument(
@@ -308,7 +314,7 @@ def setting_from_args(ns: argparse.Namespace) -> Setting:
         routes = pool[: ns.routes]
     return Setting(
         out=ns.out,
-        seeds=ns.seeds or (1 if ns.quick else 3),  # ablation: its rows cap their own seeds
+        seeds=ns.seeds or (1 if ns.quick else default_seeds(ns.study)),
         steps=ns.steps or (QUICK_STEPS if ns.quick else 20_000),
         quick=ns.quick,
         study=ns.study,

@@ -35,6 +35,16 @@ ALL_METHODS = method_names()
 """Every registered method, the optional baselines included (``--methods`` choices)."""
 CURVE_TAG = "n"
 """Run-directory tag of BC's label-efficiency runs (``bc-s0-n2500``)."""
+MAIN_SEEDS = 5
+"""Training seeds of the main held-out study: five, so paired intervals can decide its gaps."""
+SWEEP_SEEDS = 3
+"""Training seeds of the horizon and β sweeps and of the long-route study."""
+
+
+def default_seeds(study: str | None) -> int:
+    """``scppl reproduce``'s seeds when ``--seeds`` is not given (the ablation's rows cap
+    their own)."""
+    return MAIN_SEEDS if study is None else SWEEP_SEEDS
 
 
 @dataclass(frozen=True)
@@ -70,7 +80,7 @@ class Setting:
     """What ``scppl reproduce`` does (see :func:`add_arguments`)."""
 
     out: Path = Path("results")
-    seeds: int = 3
+    seeds: int = MAIN_SEEDS
     steps: int = 20_000
     quick: bool = False
     study: str | None = None
