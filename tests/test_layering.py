@@ -28,6 +28,7 @@ ENVIRONMENT = ["scppl.env", "scppl.routes", "scppl.vector", "scppl.config"]
 ABOVE_ENVIRONMENT = [
     "scppl.expert",
     "scppl.algorithms",
+    "scppl.train_config",
     "scppl.train",
     "scppl.rollout",
     "scppl.evaluate",
