@@ -273,6 +273,7 @@ def test_evaluate_run_writes_json_csv_and_cte(tmp_path: Path, workers: int):
     assert data["num_episodes"] == 3 and data["routes"] == [r.name for r in ROUTES]
     assert data["summary"]["success"] == 1.0
     assert data["summary"] == pytest.approx(res["summary"])
+    assert data["machine"]["cpu"] and data["machine"]["cores"] >= 1  # which CPU ran it
     with open(run / "eval_episodes.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert [r["route"] for r in rows] == [r.name for r in ROUTES]  # route order kept

@@ -82,6 +82,7 @@ def _assert_same_run(a: Path, b: Path) -> None:
         assert ma[key] == mb[key], key
     assert _metrics(a) == _metrics(b)
     sa, sb = (json.loads((p / "summary.json").read_text()) for p in (a, b))
+    assert sa["machine"]["cpu"] and "torch" in sa["machine"]  # which CPU and torch trained it
     for key in (
         "total_steps",
         "expert_data_percentage",

@@ -30,6 +30,7 @@ import numpy as np
 from scppl import metrics
 from scppl.errors import EvaluationError
 from scppl.heldout import EvalRoute, heldout_routes
+from scppl.machine import machine_info
 from scppl.rollout import (
     Agent,
     AgentSpec,
@@ -194,6 +195,7 @@ def write_results(out_dir: Path, spec: AgentSpec, traces: Sequence[EpisodeTrace]
             "label_error_by_horizon": train.get("label_error_by_horizon"),
             "wall_time_s": train.get("wall_time_s"),
         },
+        "machine": machine_info(),
         "episodes": rows,
     }
     (out_dir / EVAL_JSON).write_text(json.dumps(_jsonable(result), indent=2))

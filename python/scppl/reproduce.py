@@ -46,6 +46,7 @@ from scppl.heldout import (
     long_heldout_routes,
     validation_routes,
 )
+from scppl.machine import cpu_model
 from scppl.studies import (
     beta_outputs,
     horizon_outputs,
@@ -190,7 +191,7 @@ def reproduce(
             "route_scale": setting.route_scale,
             "git_commit": _git_commit(),
             "machine": platform.platform(),
-            "processor": platform.processor() or platform.machine(),
+            "processor": cpu_model(),
         },
         "runs": {s.label: {"dir": str(d.relative_to(out)), **row} for s, (d, row) in done.items()},
     }

@@ -34,6 +34,7 @@ from tqdm import tqdm
 from scppl import checkpoint
 from scppl.algorithms import Algorithm, StepContext, Stopwatch, registry
 from scppl.errors import ConfigError
+from scppl.machine import machine_info
 from scppl.policy import parameter_count
 from scppl.train_config import (  # re-exported: ``scppl.train.TrainConfig`` stays the name
     RESUME_MUTABLE,
@@ -473,6 +474,7 @@ def train(config: TrainConfig, resume: bool = False) -> dict[str, Any]:
             trainer.env.close()
     summary = trainer.summary()
     summary["interrupted"] = not summary["completed"]
+    summary["machine"] = machine_info()
     if summary["completed"]:
         (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
     else:
