@@ -384,6 +384,7 @@ def test_reproduce_quick_real(tmp_path: Path):
     assert list(out.glob("fig2_terrain_*.png"))
     paired_md = (out / "paired.md").read_text()
     assert "| SC-PPL − PPL | Success rate |" in paired_md and "Paired differences" in paired_md
+    assert "| All | 5 | 10 |" in (out / "cost.md").read_text()  # 5 runs × 2 quick routes
 
 
 def test_label_efficiency_curve_runs_stay_out_of_table1(tmp_path: Path, fake_policies):
@@ -395,3 +396,18 @@ def test_label_efficiency_curve_runs_stay_out_of_table1(tmp_path: Path, fake_pol
     table1 = (setting.out / "table1.md").read_text()
     assert "| BC | no | 100.0 ± 0.0 | 350 ± 0 |" in table1  # the 50-step run only
     assert (setting.out / "fig_label_efficiency.png").stat().st_size > 0
+    cost = (setting.out / "cost.md").read_text()  # the curve run is costed on its own row
+    assert "| BC | 1 |" in cost and "| BC curve | 1 |" in cost and "| All | 3 |" in cost
+
+
+def test_the_cost_table_sums_each_rows_runs_and_the_whole_study(tmp_path: Path) -> None:
+    from scppl.tables import write_cost
+
+    runs = [("bc", 3600.0, 1800.0, 100), ("bc", 1800.0, 1800.0, 100), ("ppl", 7200.0, 0.0, 50)]
+    totals = write_cost(tmp_path, runs)
+    assert totals == {"runs": 3, "episodes": 250, "train_s": 12600.0, "eval_s": 3600.0}
+    cost = (tmp_path / "cost.md").read_text()
+    assert "| BC | 2 | 200 | 1.50 | 1.00 | 2.50 |" in cost
+    assert "| PPL | 1 | 50 | 2.00 | 0.00 | 2.00 |" in cost
+    assert "| All | 3 | 250 | 3.50 | 1.00 | 4.50 |" in cost
+    assert (tmp_path / "cost.csv").read_text().splitlines()[1] == "bc,2,200,5400.0,3600.0"

@@ -69,7 +69,9 @@ def _setting(out: Path, **kw) -> reproduce.Setting:
 
 def _results_without_wall_time(out: Path) -> dict:
     data = json.loads((out / "results.json").read_text())
-    assert data["setting"].pop("wall_time_s") >= 0  # the one field that may differ
+    assert data["setting"].pop("wall_time_s") >= 0  # the fields that may differ: timings
+    cost = data.pop("cost")
+    assert cost["runs"] == 2 and cost["train_s"] > 0 and cost["eval_s"] > 0
     return data
 
 

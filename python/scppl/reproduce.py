@@ -5,6 +5,9 @@ Layout under ``--out`` (default ``results/``)::
     runs/<method>-s<seed>[-L<l>|-b<β>]-<hash>/  one training run each (summary.json, eval.json, …)
     runs/expert-<hash>/                   the expert on the same routes (reference row)
     table1.md/.csv  table2.md/.csv        Table I and Table II, mean ± std over seeds
+    paired.md/.csv                        paired bootstrap intervals of the study's gaps
+    fig_label_efficiency.png              success against expert labels (BC's curve)
+    cost.md/.csv                          process time per method and in all
     fig2_terrain_<seed>.png               elevation map of each evaluation terrain
     fig3_success.png fig4_cte.png fig5_jitter.png fig6_radar.png
     recordings/<method>.rrd               one rerun recording per method, same route
@@ -215,7 +218,8 @@ def reproduce(
             )
             spec = AgentSpec(kind="expert")
             expert = (expert_dir, ensure_evaluated(expert_dir, setting.evaluation, backend, spec))
-        result["aggregate"], result["paired"] = main_outputs(out, setting, done, backend, expert)
+        outputs = main_outputs(out, setting, done, backend, expert)
+        result["aggregate"], result["paired"], result["cost"] = outputs
     result["setting"]["wall_time_s"] = round(time.perf_counter() - start, 1)
     name = "results.json" if setting.study is None else f"results_{setting.study}.json"
     (out / name).write_text(json.dumps(result, indent=2, default=_json_default))

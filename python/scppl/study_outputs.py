@@ -16,7 +16,7 @@ from scppl import figures, metrics, paired
 from scppl.evaluate import EVAL_CTE, EVAL_JSON, AgentSpec, Backend
 from scppl.heldout import EvalRoute
 from scppl.study_runs import CURVE_TAG
-from scppl.tables import DISPLAY, write_paired, write_tables
+from scppl.tables import DISPLAY, write_cost, write_paired, write_tables
 
 if TYPE_CHECKING:
     from scppl.study_runs import RunSpec, Setting
@@ -33,6 +33,16 @@ def per_seed(run_dir: Path, evaluation: dict, summary: dict) -> dict[str, Any]:
     row["pref_loss"] = (summary.get("final_losses") or {}).get("pref_loss", np.nan)
     row["run"] = run_dir.name
     return row
+
+
+def run_cost(run_dir: Path) -> tuple[float, float, int]:
+    """``(training s, evaluation s, episodes)`` of a finished run, from its files: kept out of
+    the per-seed rows, which two identical runs must share."""
+    summary_path = run_dir / "summary.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+    episodes = episodes_of(run_dir)
+    evaluation = sum(float(e.get("wall_time_s") or 0.0) for e in episodes)
+    return float(summary.get("wall_time_s", np.nan)), evaluation, len(episodes)
 
 
 def episodes_of(run_dir: Path) -> list[dict[str, Any]]:
@@ -54,8 +64,9 @@ def main_outputs(
     done: dict[RunSpec, tuple[Path, dict]],
     backend: Backend | None,
     expert: tuple[Path, dict] | None = None,
-) -> tuple[dict, list[dict]]:
-    """Tables, figures, terrain maps and recordings of the five-method comparison.
+) -> tuple[dict, list[dict], dict[str, float]]:
+    """Tables, figures, terrain maps, recordings and the compute table of the five-method
+    comparison.
 
     Args:
         out: the study's output directory.
@@ -65,9 +76,14 @@ def main_outputs(
         backend: builds envs and experts for the terrain maps and recordings.
         expert: the expert row's run directory and evaluation, if the table has one.
 
-    Returns the per-method aggregates and the paired differences (:mod:`scppl.paired`).
+    Returns the per-method aggregates, the paired differences (:mod:`scppl.paired`) and
+    the study's process time (:func:`~scppl.tables.write_cost`'s totals).
     """
     curve_runs = {s: v for s, v in done.items() if s.tag.startswith(CURVE_TAG)}
+    cost = write_cost(
+        out,
+        [("BC curve" if s in curve_runs else s.method, *run_cost(d)) for s, (d, _) in done.items()],
+    )
     done = {s: v for s, v in done.items() if s not in curve_runs}
     methods = [m for m in setting.methods if any(s.method == m for s in done)]
     rows = {m: [row for s, (_, row) in done.items() if s.method == m] for m in methods}
@@ -99,7 +115,7 @@ def main_outputs(
             first_runs["expert"] = expert[0]
         record_methods(out, first_runs, setting.routes[0], backend)
     aggregate = {m: {k: list(v) for k, v in a.items()} for m, a in agg.items()}
-    return aggregate, [dataclasses.asdict(d) for d in diffs]
+    return aggregate, [dataclasses.asdict(d) for d in diffs], cost
 
 
 def label_efficiency(

@@ -192,3 +192,44 @@ def sweep_tables(
         ["method", key, "seeds"] + [f"{k}_{x}" for k in columns for x in ("mean", "std")],
         [[r["method"], r[key], r["seeds"], *(v for k in columns for v in r[k])] for r in rows],
     )
+
+
+def write_cost(out: Path, runs: Sequence[tuple[str, float, float, int]]) -> dict[str, float]:
+    """``cost.md/.csv``: what the study cost in process time, per method and in all.
+
+    Args:
+        runs: one ``(row name, training s, evaluation s, episodes)`` per finished run:
+            the training's wall time (``summary.json``) and the sum of its episodes'
+            (``eval.json``).
+
+    Returns the totals (``runs``, ``episodes``, ``train_s``, ``eval_s``).
+    """
+    names = list(dict.fromkeys(name for name, *_ in runs))
+
+    def total(rows: Sequence[tuple[str, float, float, int]]) -> list[float]:
+        train, evaluate = sum(r[1] for r in rows), sum(r[2] for r in rows)
+        return [len(rows), sum(r[3] for r in rows), train, evaluate]
+
+    per = {n: total([r for r in runs if r[0] == n]) for n in names}
+    per["All"] = total(runs)
+
+    def hours(seconds: float) -> str:
+        return f"{seconds / 3600:.2f}"
+
+    write_md(
+        out / "cost.md",
+        "Compute — process time of the finished runs (a run's training wall time plus its "
+        "episodes'); runs side by side share the wall clock",
+        ["Row", "Runs", "Episodes", "Training (h)", "Evaluation (h)", "Total (h)"],
+        [
+            [DISPLAY.get(n, n), f"{k:.0f}", f"{e:.0f}", hours(t), hours(v), hours(t + v)]
+            for n, (k, e, t, v) in per.items()
+        ],
+    )
+    write_csv(
+        out / "cost.csv",
+        ["row", "runs", "episodes", "train_s", "eval_s"],
+        [[n, *vals] for n, vals in per.items()],
+    )
+    k, e, t, v = per["All"]
+    return {"runs": k, "episodes": e, "train_s": t, "eval_s": v}
