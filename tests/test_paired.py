@@ -19,6 +19,29 @@ def test_a_constant_gap_on_every_route_gives_a_zero_width_interval() -> None:
     assert lo == pytest.approx(0.2) and hi == pytest.approx(0.2)
 
 
+def test_an_interval_that_touches_zero_is_no_decision_despite_rounding() -> None:
+    # B is A + 0.1 on route 0 alone, so every replicate's exact A − B is -0.1 × (times route 0
+    # was drawn) <= 0, and it is exactly 0 in the ~37 % of replicates that miss route 0: the
+    # upper bound is exactly 0, an interval that holds 0. Unrounded, the seed weights' float
+    # sums put it at ±1e-16, and a -1e-16 would call "B wins".
+    for seed in range(20):
+        row = np.random.default_rng(seed).integers(0, 10, 100) / 10
+        a, b = np.tile(row, (3, 1)), np.tile(row, (4, 1))
+        b[:, 0] += 0.1
+        mean, lo, hi = paired_bootstrap(a, b, resamples=2000, seed=seed)
+        assert hi == 0.0 and lo < 0.0
+        assert mean == pytest.approx(-0.001)
+        diff = compare(
+            {"a": [_by_route(r) for r in a], "b": [_by_route(r) for r in b]},
+            [f"r{j}" for j in range(100)],
+            pairs=[("a", "b")],
+            metrics=["success"],
+            resamples=2000,
+            seed=seed,
+        )[0]
+        assert diff.verdict == "no decision"
+
+
 def test_pairing_is_narrower_than_resampling_routes_independently() -> None:
     rng = np.random.default_rng(1)
     hard = rng.random(50)
@@ -80,6 +103,10 @@ def test_bad_input_names_the_argument(a, b, kwargs, needle) -> None:
 
 def _episodes(values: dict[str, float]) -> list[dict]:
     return [{"route": r, "success": v, "route_completion": v} for r, v in values.items()]
+
+
+def _by_route(values: np.ndarray) -> list[dict]:
+    return _episodes({f"r{j}": float(v) for j, v in enumerate(values)})
 
 
 def test_route_matrix_aligns_by_route_name_and_names_missing_routes() -> None:

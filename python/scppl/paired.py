@@ -151,9 +151,16 @@ def _weights(rng: np.random.Generator, n: int, resamples: int) -> np.ndarray:
     return rng.multinomial(n, np.full(n, 1.0 / n), size=resamples) / n
 
 
+ROUNDING = 12
+"""Decimals the replicates are rounded to before their percentiles are taken. A weighted mean
+in floating point is off by ~1e-16, so a replicate whose exact difference is 0 could come
+out as -3e-16 and turn an interval that touches 0 into a "win"; 1e-12 is far below any real
+difference of the metrics compared (success and completion move in steps of ~1e-4)."""
+
+
 def _percentiles(values: np.ndarray, level: float) -> tuple[float, float]:
     tail = 0.5 * (1.0 - level)
-    lo, hi = np.quantile(values, [tail, 1.0 - tail])
+    lo, hi = np.quantile(np.round(values, ROUNDING), [tail, 1.0 - tail])
     return float(lo), float(hi)
 
 
