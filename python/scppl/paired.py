@@ -154,8 +154,8 @@ def _weights(rng: np.random.Generator, n: int, resamples: int) -> np.ndarray:
 ROUNDING = 12
 """Decimals the replicates are rounded to before their percentiles are taken. A weighted mean
 in floating point is off by ~1e-16, so a replicate whose exact difference is 0 could come
-out as -3e-16 and turn an interval that touches 0 into a "win"; 1e-12 is far below any real
-difference of the metrics compared (success and completion move in steps of ~1e-4)."""
+out as -3e-16 and turn an interval that touches 0 into a "win"; 1e-12 is far below any
+difference worth reporting (success moves in steps of 1/(routes × seeds), ~1e-3)."""
 
 
 def _percentiles(values: np.ndarray, level: float) -> tuple[float, float]:
