@@ -33,7 +33,7 @@ install: build
 # held-out routes and where its figures and recordings are.
 run: install
 	$(VENV)/bin/scppl reproduce --quick --out results/quick
-	$(VENV)/bin/scppl showcase --results results/long-routes --routes 2
+	$(VENV)/bin/scppl showcase --routes 2
 
 test: install test-rust test-py
 

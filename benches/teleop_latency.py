@@ -14,7 +14,7 @@ and prints their medians and 90th percentiles, the total's, and the machine's lo
 
     python benches/teleop_latency.py                 # supervise sc-ppl, H = 5, 300 steps
     python benches/teleop_latency.py --mode drive    # no policy: the command held H steps
-    python benches/teleop_latency.py --policy results/long-routes/runs/sc-ppl-s0-64000a7063
+    python benches/teleop_latency.py --policy results/full/runs/sc-ppl-s0-70c155700a
 
 An untrained novice fails at once and is taken over at every step, so every step predicts
 all H steps (the worst case); a trained one mostly drives, and the rule then slides its

@@ -30,7 +30,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--policy", default=str(REPO / "results/long-routes/runs/sc-ppl-s0-64000a7063"))
+    ap.add_argument("--policy", default=str(REPO / "results/full/runs/sc-ppl-s0-70c155700a"))
     ap.add_argument("--steps", type=int, default=150)
     ap.add_argument("--terrain-seed", type=int, default=3)
     ap.add_argument("--route-seed", type=int, default=1)

@@ -245,7 +245,7 @@ def build_parser(with_train: bool = True) -> argparse.ArgumentParser:
     p.set_defaults(func=_reproduce)
 
     p = sub.add_parser("showcase", help="the committed study's policies on a few held-out routes")
-    p.add_argument("--results", type=Path, default=Path("results/long-routes"))
+    p.add_argument("--results", type=Path, default=Path("results/full"))
     p.add_argument("--routes", type=int, default=2, help="first N held-out routes")
     p.add_argument("--workers", type=int, default=2, help="parallel episode processes")
     p.set_defaults(func=_showcase)

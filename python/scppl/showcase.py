@@ -2,7 +2,7 @@
 
 ``make run`` ends with it, so a newcomer sees real policies drive (not only the smoke-sized
 ones it has just trained) and learns where the figures and recordings are. Each method's
-first-seed policy of a committed study (``results/long-routes`` by default, named in its
+first-seed policy of a committed study (``results/full`` by default, named in its
 ``results.json``) is evaluated on the first ``routes`` held-out routes into a scratch
 directory; the committed files are never changed.
 """
@@ -17,7 +17,7 @@ from scppl.errors import CheckpointError
 from scppl.evaluate import evaluate_run
 from scppl.heldout import EvalRoute, heldout_routes, long_heldout_routes
 
-DEFAULT_RESULTS = Path("results/long-routes")
+DEFAULT_RESULTS = Path("results/full")
 
 
 def first_seed_runs(results: Path) -> dict[str, Path]:
