@@ -67,11 +67,11 @@ def _bars(ax: Any, agg: Mapping[str, MeanStd], key: str, title: str, ylabel: str
         edgecolor="black",
         lw=0.6,
     )
-    for bar, m in zip(bars, means, strict=True):
+    for bar, m, s in zip(bars, means, stds, strict=True):
         label = "n/a" if np.isnan(m) else f"{m:.2f}"
-        ax.annotate(
+        ax.annotate(  # above the error bar's cap, where the cap cannot strike it through
             label,
-            (bar.get_x() + bar.get_width() / 2, bar.get_height()),
+            (bar.get_x() + bar.get_width() / 2, bar.get_height() + np.nan_to_num(s)),
             ha="center",
             va="bottom",
             fontsize=9,
