@@ -185,6 +185,51 @@ def test_horizon_study_outputs(tmp_path: Path, fake_policies):
         for m in ("ppl", "sc-ppl")
         for h in studies.HORIZONS
     )
+    # SC-PPL − PPL at every L, in success and completion, from the runs' own episodes.
+    gaps = {(g["L"], g["metric"]): g for g in result["horizon_paired"]}
+    assert set(gaps) == {(h, m) for h in studies.HORIZONS for m in ("success", "route_completion")}
+    success = {
+        label: json.loads((out / run["dir"] / "eval.json").read_text())["summary"]["success"]
+        for label, run in result["runs"].items()
+    }
+    for h in studies.HORIZONS:
+        suffix = "" if h == 2 else f"-L{h}"
+        assert gaps[(h, "success")]["mean"] == pytest.approx(
+            success[f"sc-ppl-s0{suffix}"] - success[f"ppl-s0{suffix}"]
+        )
+    assert "| L | A − B |" in (out / "horizon_paired.md").read_text()
+
+
+def _episodes(successes: list[int]) -> list[dict]:
+    return [
+        {"route": f"r{j}", "success": v, "route_completion": 0.5 * v}
+        for j, v in enumerate(successes)
+    ]
+
+
+def test_horizon_paired_gaps_by_hand() -> None:
+    spec = study_runs.RunSpec
+    routes = ["r0", "r1", "r2", "r3"]
+    episodes = {
+        # L = 4: SC-PPL succeeds on every route and PPL on none, in both seeds: +1 exactly.
+        spec("sc-ppl", 0, 50, horizon=4): _episodes([1, 1, 1, 1]),
+        spec("sc-ppl", 1, 50, horizon=4): _episodes([1, 1, 1, 1]),
+        spec("ppl", 0, 50, horizon=4): _episodes([0, 0, 0, 0]),
+        # L = 2 (the default, horizon None): SC-PPL better on r0 only, worse on r1: 0 on
+        # average, and an interval on both sides of 0.
+        spec("sc-ppl", 0, 50): _episodes([1, 0, 1, 0]),
+        spec("ppl", 0, 50): _episodes([0, 1, 1, 0]),
+        # L = 8: PPL alone, so no pair.
+        spec("ppl", 0, 50, horizon=8): _episodes([1, 1, 1, 1]),
+    }
+    gaps = {(h, d.metric): d for h, d in studies.horizon_paired(episodes, routes)}
+    assert set(gaps) == {(h, m) for h in (2, 4) for m in ("success", "route_completion")}
+    four = gaps[(4, "success")]
+    assert (four.mean, four.lo, four.hi) == (1.0, 1.0, 1.0)
+    assert (four.seeds_a, four.seeds_b, four.verdict) == (2, 1, "sc-ppl wins")
+    assert gaps[(4, "route_completion")].mean == pytest.approx(0.5)
+    two = gaps[(2, "success")]
+    assert two.mean == 0.0 and two.lo < 0.0 < two.hi and two.verdict == "no decision"
 
 
 def test_beta_study_outputs(tmp_path: Path, fake_policies):

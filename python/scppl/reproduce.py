@@ -12,6 +12,7 @@ Layout under ``--out`` (default ``results/``)::
     fig3_success.png fig4_cte.png fig5_jitter.png fig6_radar.png
     recordings/<method>.rrd               one rerun recording per method, same route
     horizon.md/.csv fig_horizon.png       with --study horizon (results_horizon.json)
+    horizon_paired.md/.csv                SC-PPL − PPL per L, paired bootstrap intervals
     beta.md/.csv fig_beta.png             with --study beta (results_beta.json)
     ablation.md/.csv fig_ablation.png     with --study ablation, on validation routes
                                           (results_ablation.json; see scppl.ablation)
@@ -199,7 +200,10 @@ def reproduce(
         "runs": {s.label: {"dir": str(d.relative_to(out)), **row} for s, (d, row) in done.items()},
     }
     if setting.study == "horizon":
-        result["horizon"] = horizon_outputs(out, done)
+        episodes = {s: episodes_of(d) for s, (d, _) in done.items()}
+        routes = [r.name for r in setting.routes]
+        result["horizon"], gaps = horizon_outputs(out, done, episodes, routes)
+        result["horizon_paired"] = [{"L": h, **dataclasses.asdict(d)} for h, d in gaps]
     elif setting.study == "beta":
         result["beta"] = beta_outputs(out, done)
     elif setting.study == "ablation":

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from scppl import figures, metrics, tables
+from scppl import figures, metrics, paired, tables
 from scppl.tables import DISPLAY
 
 HORIZONS = (1, 2, 4, 8)
@@ -41,13 +41,51 @@ BETA_COLUMNS = {
 """What the β table shows per method and β (mean ± std over seeds)."""
 
 
-def horizon_outputs(out: Path, done: dict[Any, tuple[Path, dict]]) -> list[dict]:
-    """``horizon.md/.csv`` and ``fig_horizon.png``: success and label error against L."""
-    rows = _sweep_rows(done, "L", HORIZONS, lambda s: s.horizon or DEFAULT_HORIZON, HORIZON_COLUMNS)
+def horizon_outputs(
+    out: Path,
+    done: dict[Any, tuple[Path, dict]],
+    episodes: Mapping[Any, Sequence[Mapping[str, object]]],
+    routes: Sequence[str],
+) -> tuple[list[dict], list[tuple[int, paired.PairedDiff]]]:
+    """``horizon.md/.csv``, ``fig_horizon.png`` (success and label error against L) and
+    ``horizon_paired.md/.csv`` (SC-PPL − PPL per L on the same routes).
+
+    Args:
+        done: each finished run's spec → (run directory, per-seed row).
+        episodes: each finished run's spec → its evaluated episodes (``eval.json``).
+        routes: the route names every run was evaluated on.
+
+    Returns the table rows and the paired gaps as (L, difference).
+    """
+    rows = _sweep_rows(done, "L", HORIZONS, _horizon_of, HORIZON_COLUMNS)
     title = "Horizon study — PPL vs SC-PPL against the preference horizon L"
     tables.sweep_tables(out / "horizon", title, "L", "L", rows, HORIZON_COLUMNS)
     figures.horizon_study(rows, out / "fig_horizon.png")
-    return rows
+    gaps = horizon_paired(episodes, routes)
+    tables.write_sweep_paired(out / "horizon_paired", "L", "L", gaps)
+    return rows, gaps
+
+
+def horizon_paired(
+    episodes: Mapping[Any, Sequence[Mapping[str, object]]], routes: Sequence[str]
+) -> list[tuple[int, paired.PairedDiff]]:
+    """SC-PPL − PPL at each L where both were evaluated, in success and route completion.
+
+    The horizon study's question: PPL's broadcast label drifts from the expert's action as L
+    grows and SC-PPL's does not, so if the correction matters, this gap should grow with L.
+    """
+    gaps = []
+    for h in HORIZONS:
+        runs = {
+            m: [eps for s, eps in episodes.items() if s.method == m and _horizon_of(s) == h]
+            for m in ("sc-ppl", "ppl")
+        }
+        gaps += [(h, d) for d in paired.compare(runs, routes, pairs=(("sc-ppl", "ppl"),))]
+    return gaps
+
+
+def _horizon_of(spec: Any) -> int:
+    return spec.horizon or DEFAULT_HORIZON
 
 
 def beta_outputs(out: Path, done: dict[Any, tuple[Path, dict]]) -> list[dict]:

@@ -125,32 +125,59 @@ def write_paired(out: Path, diffs: Sequence[PairedDiff]) -> None:
         f"Paired differences — A − B on the same {d0.routes} routes, "
         f"{d0.level:.0%} bootstrap interval over routes and seeds"
     )
-    head = ["A − B", "Metric", "Difference", "Interval", "Seeds (A, B)", "Verdict"]
-    rows = [
-        [
-            f"{DISPLAY.get(d.a, d.a)} − {DISPLAY.get(d.b, d.b)}",
-            PAIRED_METRICS.get(d.metric, d.metric),
-            f"{d.mean:+.3f}",
-            f"[{d.lo:+.3f}, {d.hi:+.3f}]",
-            f"{d.seeds_a}, {d.seeds_b}",
-            d.verdict.replace(d.a, DISPLAY.get(d.a, d.a)).replace(d.b, DISPLAY.get(d.b, d.b))
-            if d.verdict != "no decision"
-            else "no decision (interval holds 0)",
-        ]
-        for d in diffs
-    ]
-    write_md(out / "paired.md", title, head, rows)
+    write_md(out / "paired.md", title, PAIRED_HEAD, [_paired_cells(d) for d in diffs])
     table1 = out / "table1.md"
     if table1.exists():
         table1.write_text(table1.read_text() + "\n" + (out / "paired.md").read_text())
-    write_csv(
-        out / "paired.csv",
-        ["a", "b", "metric", "mean", "lo", "hi", "level", "routes", "seeds_a", "seeds_b"],
-        [
-            [d.a, d.b, d.metric, d.mean, d.lo, d.hi, d.level, d.routes, d.seeds_a, d.seeds_b]
-            for d in diffs
-        ],
+    write_csv(out / "paired.csv", PAIRED_CSV, [_paired_values(d) for d in diffs])
+
+
+def write_sweep_paired(
+    stem: Path, key: str, header: str, diffs: Sequence[tuple[float, PairedDiff]]
+) -> None:
+    """``<stem>.md/.csv``: a sweep's paired gaps, one row per (swept value, pair, metric)."""
+    if not diffs:
+        return
+    d0 = diffs[0][1]
+    title = (
+        f"Paired differences per {header} — A − B on the same {d0.routes} routes, "
+        f"{d0.level:.0%} bootstrap interval over routes and seeds"
     )
+    write_md(
+        stem.with_suffix(".md"),
+        title,
+        [header, *PAIRED_HEAD],
+        [[f"{v:g}", *_paired_cells(d)] for v, d in diffs],
+    )
+    write_csv(
+        stem.with_suffix(".csv"), [key, *PAIRED_CSV], [[v, *_paired_values(d)] for v, d in diffs]
+    )
+
+
+PAIRED_HEAD = ["A − B", "Metric", "Difference", "Interval", "Seeds (A, B)", "Verdict"]
+PAIRED_CSV = ["a", "b", "metric", "mean", "lo", "hi", "level", "routes", "seeds_a", "seeds_b"]
+
+
+def _paired_cells(d: PairedDiff) -> list[str]:
+    """One Markdown row of a paired difference (:data:`PAIRED_HEAD`)."""
+    verdict = (
+        d.verdict.replace(d.a, DISPLAY.get(d.a, d.a)).replace(d.b, DISPLAY.get(d.b, d.b))
+        if d.verdict != "no decision"
+        else "no decision (interval holds 0)"
+    )
+    return [
+        f"{DISPLAY.get(d.a, d.a)} − {DISPLAY.get(d.b, d.b)}",
+        PAIRED_METRICS.get(d.metric, d.metric),
+        f"{d.mean:+.3f}",
+        f"[{d.lo:+.3f}, {d.hi:+.3f}]",
+        f"{d.seeds_a}, {d.seeds_b}",
+        verdict,
+    ]
+
+
+def _paired_values(d: PairedDiff) -> list[Any]:
+    """One CSV row of a paired difference (:data:`PAIRED_CSV`)."""
+    return [d.a, d.b, d.metric, d.mean, d.lo, d.hi, d.level, d.routes, d.seeds_a, d.seeds_b]
 
 
 def write_md(path: Path, title: str, head: list[str], rows: list[list[str]]) -> None:
