@@ -223,7 +223,7 @@ def table_rows(
 
 def _verdict(d: paired.PairedDiff) -> str:
     """:attr:`~scppl.paired.PairedDiff.verdict` in the row's terms: better, worse, or neither."""
-    return "better" if d.lo > 0 else "worse" if d.hi < 0 else "no decision"
+    return {1: "better", -1: "worse", 0: "no decision"}[d.sign]
 
 
 def _delta_cell(r: Mapping[str, Any]) -> str:

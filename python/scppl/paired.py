@@ -52,13 +52,14 @@ class PairedDiff:
     seeds_b: int
 
     @property
+    def sign(self) -> int:
+        """+1 where the interval lies above 0, −1 where below, 0 where it holds 0."""
+        return 1 if self.lo > 0 else -1 if self.hi < 0 else 0
+
+    @property
     def verdict(self) -> str:
         """``"A wins"`` / ``"B wins"`` where the interval excludes 0, else ``"no decision"``."""
-        if self.lo > 0:
-            return f"{self.a} wins"
-        if self.hi < 0:
-            return f"{self.b} wins"
-        return "no decision"
+        return {1: f"{self.a} wins", -1: f"{self.b} wins", 0: "no decision"}[self.sign]
 
 
 def route_matrix(
