@@ -173,8 +173,7 @@ def reproduce(
         for (i, (spec, unit)), outcome in zip(units.items(), results, strict=True):
             ran[i] = (spec, unit.run_dir, outcome)
     done: dict[RunSpec, tuple[Path, dict]] = {}
-    rows_done: dict[Any, list[dict]] = {}
-    row_dirs: dict[Any, list[Path]] = {}
+    ablation_runs: dict[Any, list[tuple[Path, dict]]] = {}  # ablation row → its seeds' runs
     for i in sorted(ran):  # plan order, whichever order the runs finished in
         spec, run_dir, outcome = ran[i]
         if outcome is None:
@@ -183,8 +182,7 @@ def reproduce(
         row = planned[i][1]
         if row is not None:
             done[spec][1].update(ablation.per_seed_extras(outcome.summary))
-            rows_done.setdefault(row, []).append(done[spec][1])
-            row_dirs.setdefault(row, []).append(run_dir)
+            ablation_runs.setdefault(row, []).append(done[spec])
     result: dict[str, Any] = {
         "setting": {
             "seeds": setting.seeds,
@@ -208,10 +206,11 @@ def reproduce(
         result["beta"] = beta_outputs(out, done)
     elif setting.study == "ablation":
         diffs = ablation.paired_to_reference(
-            {row: [episodes_of(d) for d in dirs] for row, dirs in row_dirs.items()},
+            {row: [episodes_of(d) for d, _ in runs] for row, runs in ablation_runs.items()},
             [r.name for r in setting.routes],
         )
-        result["ablation"] = ablation.table_rows(rows_done, diffs)
+        rows = {row: [r for _, r in runs] for row, runs in ablation_runs.items()}
+        result["ablation"] = ablation.table_rows(rows, diffs)
         ablation.write_outputs(out, result["ablation"], len(setting.routes))
     else:
         expert = None
