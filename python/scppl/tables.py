@@ -120,11 +120,7 @@ def write_paired(out: Path, diffs: Sequence[PairedDiff]) -> None:
     """``paired.md/.csv`` (A − B per route, bootstrap interval), also appended to table1.md."""
     if not diffs:
         return
-    d0 = diffs[0]
-    title = (
-        f"Paired differences — A − B on the same {d0.routes} routes, "
-        f"{d0.level:.0%} bootstrap interval over routes and seeds"
-    )
+    title = _paired_title(diffs[0], "")
     write_md(out / "paired.md", title, PAIRED_HEAD, [_paired_cells(d) for d in diffs])
     table1 = out / "table1.md"
     if table1.exists():
@@ -138,14 +134,9 @@ def write_sweep_paired(
     """``<stem>.md/.csv``: a sweep's paired gaps, one row per (swept value, pair, metric)."""
     if not diffs:
         return
-    d0 = diffs[0][1]
-    title = (
-        f"Paired differences per {header} — A − B on the same {d0.routes} routes, "
-        f"{d0.level:.0%} bootstrap interval over routes and seeds"
-    )
     write_md(
         stem.with_suffix(".md"),
-        title,
+        _paired_title(diffs[0][1], f" per {header}"),
         [header, *PAIRED_HEAD],
         [[f"{v:g}", *_paired_cells(d)] for v, d in diffs],
     )
@@ -158,15 +149,19 @@ PAIRED_HEAD = ["A − B", "Metric", "Difference", "Interval", "Seeds (A, B)", "V
 PAIRED_CSV = ["a", "b", "metric", "mean", "lo", "hi", "level", "routes", "seeds_a", "seeds_b"]
 
 
+def _paired_title(d: PairedDiff, per: str) -> str:
+    return (
+        f"Paired differences{per} — A − B on the same {d.routes} routes, "
+        f"{d.level:.0%} bootstrap interval over routes and seeds"
+    )
+
+
 def _paired_cells(d: PairedDiff) -> list[str]:
     """One Markdown row of a paired difference (:data:`PAIRED_HEAD`)."""
-    verdict = (
-        d.verdict.replace(d.a, DISPLAY.get(d.a, d.a)).replace(d.b, DISPLAY.get(d.b, d.b))
-        if d.verdict != "no decision"
-        else "no decision (interval holds 0)"
-    )
+    a, b = DISPLAY.get(d.a, d.a), DISPLAY.get(d.b, d.b)
+    verdict = {1: f"{a} wins", -1: f"{b} wins", 0: "no decision (interval holds 0)"}[d.sign]
     return [
-        f"{DISPLAY.get(d.a, d.a)} − {DISPLAY.get(d.b, d.b)}",
+        f"{a} − {b}",
         PAIRED_METRICS.get(d.metric, d.metric),
         f"{d.mean:+.3f}",
         f"[{d.lo:+.3f}, {d.hi:+.3f}]",
