@@ -116,22 +116,31 @@ def test_reproduce_smoke_with_stand_ins(tmp_path: Path, fake_policies):
         assert (out / name).stat().st_size > 0, name
     for seed in {r.terrain_seed for r in ROUTES}:
         assert (out / f"fig2_terrain_{seed}.png").exists()
-    for method in [*reproduce.METHODS, "expert"]:
+    for method in [*reproduce.METHODS, "expert", "blind"]:
         assert (out / "recordings" / f"{method}.rrd").stat().st_size > 0, method
     table1 = (out / "table1.md").read_text()
-    for name in ["BC", "Ensemble DAgger", "MoE", "PPL", "SC-PPL", "Expert (oracle)"]:
+    blind = f"Blind (no perception, {result['blind']['speed']:.1f} m/s)"
+    for name in ["BC", "Ensemble DAgger", "MoE", "PPL", "SC-PPL", "Expert (oracle)", blind]:
         assert f"| {name} |" in table1
+        assert f"| {name} |" in (out / "table2.md").read_text()
     assert "| BC | no | 100.0 ± 0.0 | 350 ± 0 |" in table1  # expert labels from the summary
     assert "| Expert (oracle) | — | n/a | — |" in table1
+    assert (
+        f"| Expert (oracle) | — | n/a | — | — | 1.00 ± 0.00 | 1.00 ± 0.00 |\n| {blind} |" in table1
+    )
     assert len(trainer.calls) == 5
     assert result["aggregate"]["expert"]["success"][0] == 1.0
-    # paired differences of the study's five comparisons, per route, for both Table I metrics
+    assert set(result["blind"]["validation"]) == {str(v) for v in rollout.BLIND_SPEEDS}
+    assert len(result["blind"]["validation_routes"]) == 20  # not --quick: every one
+    # paired differences of the study's five comparisons and of each learner with the blind
+    # agent, per route, for both Table I metrics
     pairs = {(d["a"], d["b"], d["metric"]) for d in result["paired"]}
-    assert len(pairs) == 10 and ("sc-ppl", "ppl", "success") in pairs
+    assert len(pairs) == 20 and ("sc-ppl", "ppl", "success") in pairs
+    assert {a for a, b, _ in pairs if b == "blind"} == set(reproduce.METHODS)
     for d in result["paired"]:
         assert d["routes"] == len(ROUTES) and d["lo"] <= d["mean"] <= d["hi"]
     assert "Paired differences" in table1 and "| SC-PPL − PPL | Success rate |" in table1
-    assert (out / "paired.csv").read_text().count("\n") == 11
+    assert (out / "paired.csv").read_text().count("\n") == 21
     # the predicted rollouts are in the PPL/SC-PPL recordings only
     from scppl.viz import read_entities
 
@@ -153,7 +162,7 @@ def test_reproduce_smoke_with_stand_ins(tmp_path: Path, fake_policies):
 
 
 def test_interrupted_run_is_resumed(tmp_path: Path, fake_policies):
-    setting = _setting(tmp_path, methods=("bc",), record=False, expert_row=False)
+    setting = _setting(tmp_path, methods=("bc",), record=False, expert_row=False, blind_row=False)
     _, run_dir, _ = fake_build(reproduce.RunSpec("bc", 0, 50), setting.out / "runs")
     run_dir.mkdir(parents=True)
     (run_dir / "checkpoint.partial").write_text("x")
@@ -429,6 +438,13 @@ def test_reproduce_quick_real(tmp_path: Path):
     assert list(out.glob("fig2_terrain_*.png"))
     paired_md = (out / "paired.md").read_text()
     assert "| SC-PPL − PPL | Success rate |" in paired_md and "Paired differences" in paired_md
+    assert "| SC-PPL − Blind (no perception) | Success rate |" in paired_md
+    for table in ("table1.md", "table2.md"):
+        text = (out / table).read_text()
+        assert "| Expert (oracle) |" in text and "| Blind (no perception, " in text, table
+    blind = json.loads((out / "results.json").read_text())["blind"]
+    assert blind["speed"] in rollout.BLIND_SPEEDS and len(blind["validation_routes"]) == 2
+    assert all(name.startswith("t200") for name in blind["validation_routes"])  # validation
     assert "| All | 5 | 10 |" in (out / "cost.md").read_text()  # 5 runs × 2 quick routes
 
 

@@ -2,7 +2,8 @@
 
 The study here is the smallest ``reproduce`` allows, not ``--quick`` (five methods at 300
 steps: minutes per backend on two cores): ``--steps 60 --seeds 1|3 --routes 1
---max-steps 60 --no-record --no-expert`` with BC and SC-PPL, real training and evaluation.
+--max-steps 60 --no-record --no-expert --no-blind`` with BC and SC-PPL, real training and
+evaluation.
 One local Ray (2 CPUs) serves the module; the killed sweep joins it through ``--address``
 from a child process, so that path is exercised against a live cluster too.
 """
@@ -30,6 +31,7 @@ from scppl.heldout import heldout_routes
 REPO = Path(__file__).resolve().parents[1]
 TINY = {"steps": 60, "seeds": 1, "routes": heldout_routes()[:1], "max_steps": 60}
 TINY_ARGV = ["--steps", "60", "--routes", "1", "--max-steps", "60", "--no-record", "--no-expert"]
+TINY_ARGV += ["--no-blind"]
 TABLES = ("table1.md", "table1.csv", "table2.md", "table2.csv")
 
 
@@ -64,6 +66,7 @@ def local_ray():
 
 def _setting(out: Path, **kw) -> reproduce.Setting:
     values = {**TINY, "methods": ("bc", "sc-ppl"), "record": False, "expert_row": False, **kw}
+    values.setdefault("blind_row", False)
     return reproduce.Setting(out=out, workers=2, **values)
 
 

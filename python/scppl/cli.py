@@ -15,8 +15,12 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from scppl.errors import CheckpointError, ConfigError, ScpplError
+
+if TYPE_CHECKING:
+    from scppl.rollout import AgentSpec
 
 EXIT_USAGE = 2
 """Exit status of an expected error (argparse's own, for a bad command line)."""
@@ -33,16 +37,17 @@ def _train(ns: argparse.Namespace) -> int:
 
 
 def _evaluate(ns: argparse.Namespace) -> int:
-    from scppl.evaluate import AgentSpec, evaluate_run
+    from scppl.evaluate import evaluate_run
     from scppl.heldout import heldout_routes
 
+    spec = _policy_spec(ns.policy, ns.speed)
     routes = heldout_routes(ns.terrain_seeds, ns.routes_per_seed or 5, ns.route_scale)
-    spec = AgentSpec.parse(ns.policy) if ns.policy else None
     if ns.run is None and spec is None:
-        raise ConfigError("evaluate: give --run runs/NAME or --policy expert|random")
+        raise ConfigError("evaluate: give --run runs/NAME or --policy expert|random|blind")
     if spec is None:
         _check_run_dir(ns.run)
-    run_dir = ns.run or Path("runs") / (ns.policy or "eval")
+    name = f"blind-v{spec.speed}" if spec is not None and spec.kind == "blind" else ns.policy
+    run_dir = ns.run or Path("runs") / (name or "eval")
     evaluate_run(
         run_dir,
         routes=routes,
@@ -55,6 +60,18 @@ def _evaluate(ns: argparse.Namespace) -> int:
     )
     print(f"wrote {(ns.out or run_dir) / 'eval.json'}")
     return 0
+
+
+def _policy_spec(policy: str | None, speed: float | None) -> AgentSpec | None:
+    """The ``--policy`` agent's spec (``None`` without one); ``--speed`` is the blind agent's."""
+    from scppl.rollout import BLIND_DEFAULT_SPEED, AgentSpec, check_blind_speed
+
+    if speed is not None and policy != "blind":
+        raise ConfigError(f"--speed is for --policy blind only, not --policy {policy or '(none)'}")
+    if policy == "blind":
+        speed = check_blind_speed(BLIND_DEFAULT_SPEED if speed is None else speed, "--speed")
+        return AgentSpec(kind="blind", speed=speed)
+    return None if policy is None else AgentSpec.parse(policy)
 
 
 def _check_run_dir(run: Path) -> None:
@@ -217,7 +234,13 @@ def build_parser(with_train: bool = True) -> argparse.ArgumentParser:
 
     p = sub.add_parser("evaluate", help="evaluate a run on the held-out routes")
     p.add_argument("--run", type=Path, default=None, help="run directory, e.g. runs/NAME")
-    p.add_argument("--policy", default=None, help="evaluate 'expert' or 'random' instead")
+    p.add_argument("--policy", default=None, help="evaluate 'expert', 'random' or 'blind' instead")
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=None,
+        help="--policy blind: its forward speed in (0, 2] m/s (1.0)",
+    )
     p.add_argument("--episodes", type=int, default=None, help="first N routes only")
     p.add_argument(
         "--terrain-seeds",
@@ -253,7 +276,7 @@ def build_parser(with_train: bool = True) -> argparse.ArgumentParser:
     p = sub.add_parser("record", help="write one episode to a rerun .rrd file")
     p.add_argument("--terrain-seed", type=int, default=0)
     p.add_argument("--route-seed", type=int, default=0)
-    p.add_argument("--policy", default="expert", help="expert | random | a run directory")
+    p.add_argument("--policy", default="expert", help="expert | random | blind | a run directory")
     p.add_argument("--out", type=Path, default=Path("episode.rrd"))
     p.add_argument(
         "--predict",

@@ -32,9 +32,11 @@ from scppl.errors import EvaluationError
 from scppl.heldout import EvalRoute, heldout_routes
 from scppl.machine import machine_info
 from scppl.rollout import (
+    BLIND_SPEEDS,
     Agent,
     AgentSpec,
     Backend,
+    BlindAgent,
     EpisodeTrace,
     ExpertAgent,
     Observer,
@@ -52,12 +54,14 @@ EVAL_CSV = "eval_episodes.csv"
 EVAL_CTE = "eval_cte.npz"
 
 __all__ = [
+    "BLIND_SPEEDS",
     "EVAL_CSV",
     "EVAL_CTE",
     "EVAL_JSON",
     "Agent",
     "AgentSpec",
     "Backend",
+    "BlindAgent",
     "EpisodeTrace",
     "EvalRoute",
     "ExpertAgent",
@@ -180,8 +184,9 @@ def write_results(out_dir: Path, spec: AgentSpec, traces: Sequence[EpisodeTrace]
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = [t.row() for t in traces]
     train = training_summary(out_dir) if spec.kind == "run" else {}
+    agent = {k: v for k, v in asdict(spec).items() if k != "speed" or v is not None}
     result = {
-        "agent": asdict(spec),
+        "agent": agent,  # a speed only for the blind agent: other files stay as they were
         "num_episodes": len(rows),
         "routes": [t.route.name for t in traces],
         "route_scale": _one_scale(traces),

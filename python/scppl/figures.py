@@ -33,6 +33,7 @@ PALETTE = {
     "ThriftyDAgger": "#b07aa1",
     "PVP": "#9c755f",
     "Expert": "#222222",
+    "Blind": "#bcbd22",
 }
 """One colour per method, shared by every figure (the optional baselines' too, so no two
 methods of one figure share a colour)."""

@@ -4,6 +4,8 @@ Layout under ``--out`` (default ``results/``)::
 
     runs/<method>-s<seed>[-L<l>|-b<β>]-<hash>/  one training run each (summary.json, eval.json, …)
     runs/expert-<hash>/                   the expert on the same routes (reference row)
+    runs/blind-v<speed>-<hash>/           the blind agent at each candidate speed on the
+                                          validation routes, and the chosen one on the study's
     table1.md/.csv  table2.md/.csv        Table I and Table II, mean ± std over seeds
     paired.md/.csv                        paired bootstrap intervals of the study's gaps
     fig_label_efficiency.png              success against expert labels (BC's curve)
@@ -43,8 +45,9 @@ import numpy as np
 
 from scppl import ablation
 from scppl.errors import ConfigError
-from scppl.evaluate import AgentSpec, Backend
+from scppl.evaluate import BLIND_SPEEDS, AgentSpec, Backend
 from scppl.heldout import (
+    EvalRoute,
     check_selection_routes,
     heldout_routes,
     long_heldout_routes,
@@ -55,7 +58,7 @@ from scppl.studies import (
     beta_outputs,
     horizon_outputs,
 )
-from scppl.study_outputs import episodes_of, main_outputs, per_seed
+from scppl.study_outputs import BlindRow, episodes_of, main_outputs, per_seed
 from scppl.study_runs import (
     ALL_METHODS,
     METHODS,
@@ -213,7 +216,7 @@ def reproduce(
         result["ablation"] = ablation.table_rows(rows, diffs)
         ablation.write_outputs(out, result["ablation"], len(setting.routes))
     else:
-        expert = None
+        expert = blind = None
         if setting.expert_row:
             names = [r.name for r in setting.routes]
             expert_dir = (
@@ -221,12 +224,84 @@ def reproduce(
             )
             spec = AgentSpec(kind="expert")
             expert = (expert_dir, ensure_evaluated(expert_dir, setting.evaluation, backend, spec))
-        outputs = main_outputs(out, setting, done, backend, expert)
+        if setting.blind_row:
+            result["blind"], blind = blind_reference(out, setting, backend)
+        outputs = main_outputs(out, setting, done, backend, expert, blind)
         result["aggregate"], result["paired"], result["cost"] = outputs
     result["setting"]["wall_time_s"] = round(time.perf_counter() - start, 1)
     name = "results.json" if setting.study is None else f"results_{setting.study}.json"
     (out / name).write_text(json.dumps(result, indent=2, default=_json_default))
     return result
+
+
+def blind_validation_routes(setting: Setting) -> list[EvalRoute]:
+    """Where the blind agent's speed is chosen: the validation routes at the study's scale
+    (``--quick``: only as many as the study has routes, so it stays quick)."""
+    routes = validation_routes(scale=setting.route_scale)
+    if setting.quick:
+        routes = routes[: max(1, len(setting.routes))]
+    check_selection_routes(routes)  # never a held-out route
+    return routes
+
+
+def blind_reference(
+    out: Path, setting: Setting, backend: Backend | None
+) -> tuple[dict[str, Any], BlindRow]:
+    """The blind reference row: :class:`~scppl.rollout.BlindAgent` at each of
+    :data:`~scppl.rollout.BLIND_SPEEDS` on the validation routes, the best one (success,
+    then route completion, then the lower speed) on the study's routes.
+
+    Every evaluation is cached in ``runs/blind-v<speed>-<hash of its routes>/``. Returns
+    the choice for ``results.json`` and the row.
+    """
+    routes = blind_validation_routes(setting)
+    scale = setting.route_scale
+
+    def run_dir(speed: float, rs: list[EvalRoute]) -> Path:
+        digest = config_hash(
+            [r.name for r in rs] + ["--blind-speed", repr(speed)], route_scale=scale
+        )
+        return out / "runs" / f"blind-v{speed}-{digest}"
+
+    evaluation = dataclasses.replace(setting.evaluation, routes=routes)
+    validation: dict[float, dict[str, Any]] = {}
+    for speed in BLIND_SPEEDS:
+        d, spec = run_dir(speed, routes), AgentSpec("blind", speed=speed)
+        summary = ensure_evaluated(d, evaluation, backend, spec)["summary"]
+        validation[speed] = {
+            "success": summary.get("success"),
+            "route_completion": summary.get("route_completion"),
+            "dir": str(d.relative_to(out)),
+        }
+
+    def score(speed: float) -> tuple[float, float, float]:  # rates in [0, 1]: NaN never wins
+        success, completion = (
+            float(np.nan_to_num(_num(validation[speed][k]), nan=-1.0))
+            for k in ("success", "route_completion")
+        )
+        return success, completion, -speed
+
+    speed = max(BLIND_SPEEDS, key=score)
+    chosen = run_dir(speed, list(setting.routes))
+    ev = ensure_evaluated(chosen, setting.evaluation, backend, AgentSpec("blind", speed=speed))
+    choice = {
+        "speed": speed,
+        "dir": str(chosen.relative_to(out)),
+        "validation_routes": [r.name for r in routes],
+        "validation": {str(v): row for v, row in validation.items()},
+    }
+    print(
+        f"blind: {speed} m/s chosen on {len(routes)} validation routes ("
+        + ", ".join(f"{v} m/s {_num(r['success']):.2f}" for v, r in validation.items())
+        + f"); success {_num(ev['summary'].get('success')):.2f} on the study's routes"
+    )
+    success = {v: _num(row["success"]) for v, row in validation.items()}
+    return choice, BlindRow(chosen, ev, speed, success, len(routes))
+
+
+def _num(value: Any) -> float:
+    """A summary value as a float (NaN for a missing one)."""
+    return float("nan") if value is None else float(value)
 
 
 def _json_default(obj: Any) -> Any:
@@ -273,6 +348,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-steps", type=int, default=None, help="episode step limit")
     parser.add_argument("--no-record", action="store_true", help="skip the rerun recordings")
     parser.add_argument("--no-expert", action="store_true", help="skip the expert reference row")
+    parser.add_argument(
+        "--no-blind",
+        action="store_true",
+        help="skip the blind reference row (its speed is chosen on the validation routes)",
+    )
     parser.add_argument(
         "--rows",
         nargs="+",
@@ -332,6 +412,7 @@ def setting_from_args(ns: argparse.Namespace) -> Setting:
         max_steps=ns.max_steps,
         record=not ns.no_record,
         expert_row=not ns.no_expert,
+        blind_row=not ns.no_blind,
         rows=ns.rows,
         only_finished=ns.only_finished,
         sweep_backend=ns.sweep_backend,

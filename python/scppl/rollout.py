@@ -5,7 +5,8 @@ episodes — :mod:`scppl.evaluate` (metrics over route sets, worker pools, resul
 and :mod:`scppl.viz` (rerun recordings) — so that neither of those imports the other:
 
 * agents: the :class:`Agent` protocol and :class:`PolicyAgent` (a trained policy),
-  :class:`ExpertAgent` (the privileged expert) and :class:`RandomAgent`;
+  :class:`ExpertAgent` (the privileged expert), :class:`BlindAgent` (go-to-goal with no
+  perception, the floor a policy with eyes must beat) and :class:`RandomAgent`;
   :class:`AgentSpec`, a picklable recipe that rebuilds one in a worker process, and
   :func:`load_policy`;
 * :class:`Backend`, which builds the environment and the expert for a route;
@@ -35,13 +36,17 @@ from typing import Any, Protocol
 import numpy as np
 
 from scppl import metrics
+from scppl.errors import ConfigError
 from scppl.heldout import EvalRoute
 from scppl.types import ACTION_HIGH, ACTION_LOW
 
 __all__ = [
+    "BLIND_DEFAULT_SPEED",
+    "BLIND_SPEEDS",
     "Agent",
     "AgentSpec",
     "Backend",
+    "BlindAgent",
     "EpisodeTrace",
     "ExpertAgent",
     "Observer",
@@ -51,8 +56,14 @@ __all__ = [
     "load_policy",
     "run_episode",
     "single_threaded_torch",
+    "check_blind_speed",
     "surface_height",
 ]
+
+BLIND_SPEEDS = (0.6, 1.0, 1.5)
+"""The blind agent's candidate speeds (m/s); a study picks one on the validation routes."""
+BLIND_DEFAULT_SPEED = 1.0
+""":class:`BlindAgent`'s speed when none is given (m/s)."""
 
 
 class Agent(Protocol):
@@ -109,24 +120,81 @@ class RandomAgent:
         return self.rng.uniform(ACTION_LOW, ACTION_HIGH).astype(np.float32)
 
 
+class BlindAgent:
+    """Go-to-goal with no perception: it reads only ``obs["goal"]`` (distance m, heading rad).
+
+    ``ω = clip(2 · heading, −2, 2)``; ``v = speed``, or 0.2 m/s while ``|heading| > 70°``
+    (turn nearly in place towards a goal behind). Camera, LiDAR and IMU are ignored, so a
+    route it completes needs no eyes: the floor of a benchmark that should need them.
+
+    Raises:
+        ConfigError: ``speed`` is not finite or outside ``(0, 2.0]`` m/s.
+    """
+
+    TURN_GAIN = 2.0
+    """rad/s of ω per rad of heading error."""
+    SLOW_SPEED = 0.2
+    """Forward speed (m/s) while the goal lies more than :attr:`SLOW_HEADING` off the nose."""
+    SLOW_HEADING = float(np.deg2rad(70.0))
+    """Heading error (rad) beyond which the agent slows to :attr:`SLOW_SPEED`."""
+
+    def __init__(self, speed: float = BLIND_DEFAULT_SPEED) -> None:
+        self.speed = check_blind_speed(speed)
+
+    def reset(self, env: Any, expert: Any) -> None:
+        """Stateless: nothing to reset."""
+
+    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """``(v, ω)`` from the goal's heading alone."""
+        heading = float(np.asarray(obs["goal"], dtype=np.float64).reshape(-1)[1])
+        omega = float(np.clip(self.TURN_GAIN * heading, ACTION_LOW[1], ACTION_HIGH[1]))
+        v = self.SLOW_SPEED if abs(heading) > self.SLOW_HEADING else self.speed
+        return np.array([v, omega], dtype=np.float32)
+
+
+def check_blind_speed(speed: Any, name: str = "speed") -> float:
+    """``speed`` as a float if it is finite and in ``(0, ACTION_HIGH[0]]``, else ConfigError."""
+    high = float(ACTION_HIGH[0])
+    try:
+        value = float(speed)
+    except (TypeError, ValueError):
+        value = float("nan")
+    if not (np.isfinite(value) and 0.0 < value <= high):
+        raise ConfigError(f"{name} must be finite and in (0, {high}] m/s, got {speed!r}")
+    return value
+
+
 @dataclass(frozen=True)
 class AgentSpec:
     """A picklable recipe for an agent, rebuilt inside each worker process.
 
     Attributes:
-        kind: ``"run"`` (a trained run directory), ``"expert"`` or ``"random"``.
+        kind: ``"run"`` (a trained run directory), ``"expert"``, ``"random"`` or ``"blind"``.
         run_dir: the run directory for ``kind="run"``.
         seed: RNG seed for ``kind="random"``.
+        speed: :class:`BlindAgent`'s speed for ``kind="blind"`` (default 1.0 m/s); ``None``
+            for every other kind.
+
+    Raises:
+        ConfigError: a blind speed out of range, or a speed given to another kind.
     """
 
     kind: str
     run_dir: str | None = None
     seed: int = 0
+    speed: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind == "blind":
+            speed = BLIND_DEFAULT_SPEED if self.speed is None else self.speed
+            object.__setattr__(self, "speed", check_blind_speed(speed))
+        elif self.speed is not None:
+            raise ConfigError(f"speed is for the blind agent only, not kind {self.kind!r}")
 
     @classmethod
     def parse(cls, text: str) -> AgentSpec:
-        """``"expert"``, ``"random"`` or a run directory."""
-        if text in ("expert", "random"):
+        """``"expert"``, ``"random"``, ``"blind"`` or a run directory."""
+        if text in ("expert", "random", "blind"):
             return cls(kind=text)
         return cls(kind="run", run_dir=str(text))
 
@@ -136,6 +204,8 @@ class AgentSpec:
             return ExpertAgent()
         if self.kind == "random":
             return RandomAgent(self.seed)
+        if self.kind == "blind":
+            return BlindAgent(BLIND_DEFAULT_SPEED if self.speed is None else self.speed)
         if self.kind == "run" and self.run_dir:
             return PolicyAgent(load_policy(self.run_dir))
         raise ValueError(f"unknown agent kind {self.kind!r}")

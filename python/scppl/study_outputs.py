@@ -16,10 +16,31 @@ from scppl import figures, metrics, paired
 from scppl.evaluate import EVAL_CTE, EVAL_JSON, AgentSpec, Backend
 from scppl.heldout import EvalRoute
 from scppl.study_runs import CURVE_TAG
-from scppl.tables import DISPLAY, write_cost, write_paired, write_tables
+from scppl.tables import DISPLAY, blind_label, write_cost, write_paired, write_tables
 
 if TYPE_CHECKING:
     from scppl.study_runs import RunSpec, Setting
+
+
+@dataclasses.dataclass(frozen=True)
+class BlindRow:
+    """The blind reference row: its run directory and evaluation on the study's routes, the
+    speed chosen on the validation routes, and each candidate speed's validation success."""
+
+    run_dir: Path
+    evaluation: dict
+    speed: float
+    validation_success: Mapping[float, float]
+    validation_routes: int
+
+    def note(self) -> str:
+        """The line under Tables I and II that says what the row is and how it was chosen."""
+        tried = ", ".join(f"{v} m/s {s:.2f}" for v, s in self.validation_success.items())
+        return (
+            f"{blind_label(self.speed)}: steers at the goalpoint from its distance and heading "
+            f"alone (no camera, LiDAR or IMU). Its speed had the best success on "
+            f"{self.validation_routes} validation routes ({tried})."
+        )
 
 
 def per_seed(run_dir: Path, evaluation: dict, summary: dict) -> dict[str, Any]:
@@ -64,6 +85,7 @@ def main_outputs(
     done: dict[RunSpec, tuple[Path, dict]],
     backend: Backend | None,
     expert: tuple[Path, dict] | None = None,
+    blind: BlindRow | None = None,
 ) -> tuple[dict, list[dict], dict[str, float]]:
     """Tables, figures, terrain maps, recordings and the compute table of the five-method
     comparison.
@@ -75,6 +97,8 @@ def main_outputs(
             label-curve runs (tag ``n…``) included.
         backend: builds envs and experts for the terrain maps and recordings.
         expert: the expert row's run directory and evaluation, if the table has one.
+        blind: the blind row, if the table has one; every learner is also paired with it
+            (``SC-PPL − Blind``).
 
     Returns the per-method aggregates, the paired differences (:mod:`scppl.paired`) and
     the study's process time (:func:`~scppl.tables.write_cost`'s totals).
@@ -94,26 +118,43 @@ def main_outputs(
     }
     first_runs = {m: next(d for s, (d, _) in done.items() if s.method == m) for m in methods}
     table_methods = list(methods)
+    labels = {m: DISPLAY[m] for m in methods}
+    references: dict[str, Path] = {}
+    notes = []
     if expert is not None:
-        expert_dir, ev = expert
+        references["expert"], ev = expert
         agg["expert"] = metrics.aggregate([ev["summary"]])
-        cte[DISPLAY["expert"]] = cte_of(expert_dir)
-        table_methods.append("expert")
-    write_tables(out, agg, table_methods)
+        labels["expert"] = DISPLAY["expert"]
+    if blind is not None:
+        references["blind"] = blind.run_dir
+        agg["blind"] = metrics.aggregate([blind.evaluation["summary"]])
+        labels["blind"] = blind_label(blind.speed)
+        notes.append(blind.note())
+    for ref, ref_dir in references.items():
+        cte[labels[ref]] = cte_of(ref_dir)
+        table_methods.append(ref)
+    write_tables(out, agg, table_methods, labels, notes)
     episodes = {m: [episodes_of(d) for s, (d, _) in done.items() if s.method == m] for m in methods}
-    diffs = paired.compare(episodes, [r.name for r in setting.routes])
+    pairs = paired.DEFAULT_PAIRS
+    if blind is not None:
+        pairs = (*pairs, *((m, "blind") for m in methods))
+    diffs = paired.compare(
+        {**episodes, **({"blind": [episodes_of(blind.run_dir)]} if blind is not None else {})},
+        [r.name for r in setting.routes],
+        pairs,
+    )
     write_paired(out, diffs)
     label_efficiency(out, setting, episodes, agg, curve_runs)
-    named = {DISPLAY[m]: agg[m] for m in table_methods}
+    named = {labels[m]: agg[m] for m in table_methods}
     figures.success_bars(named, out / "fig3_success.png")
     figures.cte_distribution(cte, out / "fig4_cte.png")
     figures.jitter_bars(named, out / "fig5_jitter.png")
     figures.radar(named, out / "fig6_radar.png")
     terrain_maps(out, setting.routes, backend)
     if setting.record and setting.routes:
-        if expert is not None:
-            first_runs["expert"] = expert[0]
-        record_methods(out, first_runs, setting.routes[0], backend)
+        first_runs.update(references)
+        specs = {"blind": AgentSpec("blind", speed=blind.speed)} if blind is not None else {}
+        record_methods(out, first_runs, setting.routes[0], backend, specs)
     aggregate = {m: {k: list(v) for k, v in a.items()} for m, a in agg.items()}
     return aggregate, [dataclasses.asdict(d) for d in diffs], cost
 
@@ -184,9 +225,17 @@ def terrain_maps(out: Path, routes: Sequence[EvalRoute], backend: Backend | None
 
 
 def record_methods(
-    out: Path, runs: dict[str, Path], route: EvalRoute, backend: Backend | None
+    out: Path,
+    runs: dict[str, Path],
+    route: EvalRoute,
+    backend: Backend | None,
+    specs: Mapping[str, AgentSpec] | None = None,
 ) -> dict[str, str]:
-    """One rerun recording per method (its first seed) on ``route``; cached by run name."""
+    """One rerun recording per method (its first seed) on ``route``; cached by run name.
+
+    ``specs`` gives the agent of a row that is not a trained run or the expert (the blind
+    agent; its run directory's name holds its speed, so the cache follows it).
+    """
     from scppl import viz
 
     rec_dir = out / "recordings"
@@ -197,7 +246,9 @@ def record_methods(
         key = f"{run_dir.name}:{route.name}"
         if target.exists() and manifest.get(method) == key:
             continue
-        spec = AgentSpec(kind="expert") if method == "expert" else AgentSpec.parse(str(run_dir))
+        spec = (specs or {}).get(method) or (
+            AgentSpec(kind="expert") if method == "expert" else AgentSpec.parse(str(run_dir))
+        )
         monitor = viz.PredictiveMonitor.from_run(run_dir) if method in ("ppl", "sc-ppl") else None
         viz.record_episode(
             spec.build(),

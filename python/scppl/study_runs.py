@@ -90,6 +90,8 @@ class Setting:
     max_steps: int | None = None
     record: bool = True
     expert_row: bool = True
+    blind_row: bool = True
+    """Main study: the blind agent's reference row (its speed chosen on validation routes)."""
     rows: Sequence[str] | None = None
     """Ablation only: run just these rows (``sc-ppl/latch10``; default all)."""
     only_finished: bool = False

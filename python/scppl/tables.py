@@ -17,8 +17,19 @@ from scppl import metrics
 from scppl.algorithms.registry import REGISTRY
 from scppl.paired import PairedDiff
 
-DISPLAY = {**{m.name: m.display for m in REGISTRY.values()}, "expert": "Expert (oracle)"}
-"""Table name of each method (and of the expert's reference row)."""
+DISPLAY = {
+    **{m.name: m.display for m in REGISTRY.values()},
+    "expert": "Expert (oracle)",
+    "blind": "Blind (no perception)",
+}
+"""Table name of each method (and of the expert's and the blind agent's reference rows)."""
+
+
+def blind_label(speed: float) -> str:
+    """The blind row's name with its chosen speed: ``Blind (no perception, 1.0 m/s)``."""
+    return f"Blind (no perception, {speed:.1f} m/s)"
+
+
 HUMAN_IN_LOOP = {m.name: m.human_in_the_loop for m in REGISTRY.values()}
 """Table I's "Human-in-the-loop" column."""
 
@@ -37,9 +48,22 @@ def fmt(ms: tuple[float, float], digits: int = 3) -> str:
     return metrics.format_mean_std(ms[0], ms[1], digits)
 
 
-def write_tables(out: Path, agg: dict[str, dict], methods: Sequence[str]) -> None:
-    """Write ``table1.md/.csv`` and ``table2.md/.csv`` from ``{method: aggregate}``."""
+def write_tables(
+    out: Path,
+    agg: dict[str, dict],
+    methods: Sequence[str],
+    labels: Mapping[str, str] | None = None,
+    notes: Sequence[str] = (),
+) -> None:
+    """Write ``table1.md/.csv`` and ``table2.md/.csv`` from ``{method: aggregate}``.
+
+    Args:
+        labels: a row's Markdown name where it is not :data:`DISPLAY`'s (the CSVs keep
+            the method's key).
+        notes: lines written under both Markdown tables (what a reference row is).
+    """
     nan = (np.nan, np.nan)
+    names = {m: (labels or {}).get(m, DISPLAY.get(m, m)) for m in methods}
     t1_head = [
         "Method",
         "Human-in-the-loop",
@@ -58,7 +82,7 @@ def write_tables(out: Path, agg: dict[str, dict], methods: Sequence[str]) -> Non
         labels = a.get("expert_labels", nan)
         t1_md.append(
             [
-                DISPLAY.get(m, m),
+                names[m],
                 hil,
                 fmt(a.get("expert_data_percentage", nan), 1),
                 "—" if np.isnan(labels[0]) else f"{labels[0]:,.0f} ± {labels[1]:,.0f}",
@@ -78,10 +102,14 @@ def write_tables(out: Path, agg: dict[str, dict], methods: Sequence[str]) -> Non
                 *a.get("route_completion", nan),
             ]
         )
-        t2_md.append([DISPLAY.get(m, m)] + [fmt(a.get(k, nan)) for k, _ in TABLE2])
+        t2_md.append([names[m]] + [fmt(a.get(k, nan)) for k, _ in TABLE2])
         t2_csv.append([m] + [v for k, _ in TABLE2 for v in a.get(k, nan)])
     write_md(
-        out / "table1.md", "Table I — held-out success (mean ± std over seeds)", t1_head, t1_md
+        out / "table1.md",
+        "Table I — held-out success (mean ± std over seeds)",
+        t1_head,
+        t1_md,
+        notes,
     )
     write_csv(
         out / "table1.csv",
@@ -105,6 +133,7 @@ def write_tables(out: Path, agg: dict[str, dict], methods: Sequence[str]) -> Non
         "Table II — driving quality (mean ± std over seeds)",
         ["Method"] + [h for _, h in TABLE2],
         t2_md,
+        notes,
     )
     write_csv(
         out / "table2.csv",
@@ -175,7 +204,10 @@ def _paired_values(d: PairedDiff) -> list[Any]:
     return [d.a, d.b, d.metric, d.mean, d.lo, d.hi, d.level, d.routes, d.seeds_a, d.seeds_b]
 
 
-def write_md(path: Path, title: str, head: list[str], rows: list[list[str]]) -> None:
+def write_md(
+    path: Path, title: str, head: list[str], rows: list[list[str]], notes: Sequence[str] = ()
+) -> None:
+    """A bold title, a Markdown table and optional note lines under it."""
     lines = [
         f"**{title}**",
         "",
@@ -183,6 +215,7 @@ def write_md(path: Path, title: str, head: list[str], rows: list[list[str]]) -> 
         "|" + "|".join("---" for _ in head) + "|",
     ]
     lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows]
+    lines += ["", *notes] if notes else []
     path.write_text("\n".join(lines) + "\n")
 
 
