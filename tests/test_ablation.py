@@ -52,6 +52,7 @@ def test_ablation_is_chosen_on_validation_routes_only(tmp_path: Path) -> None:
         max_steps=None,
         no_record=True,
         no_expert=True,
+        no_blind=True,
         rows=None,
         only_finished=False,
         sweep_backend="processes",
