@@ -238,6 +238,12 @@ def test_the_blind_row_is_chosen_on_validation_routes_and_tabulated(
     stamps = {p: p.stat().st_mtime_ns for p in out.glob("runs/blind-*/eval.json")}
     reproduce.reproduce(setting, train_fn=FakeTrainer(), backend=FakeBackend(), build=fake_build)
     assert stamps == {p: p.stat().st_mtime_ns for p in out.glob("runs/blind-*/eval.json")}
+    setting.only_finished = True  # the row is tabulated from its cached evaluations
+    trainer = FakeTrainer()
+    result = reproduce.reproduce(setting, train_fn=trainer, backend=FakeBackend(), build=fake_build)
+    assert trainer.calls == []
+    assert result["blind"]["speed"] == 1.0 and result["aggregate"]["blind"]["success"][0] == 1.0
+    assert stamps == {p: p.stat().st_mtime_ns for p in out.glob("runs/blind-*/eval.json")}
     setting.blind_row = False
     result = reproduce.reproduce(
         setting, train_fn=FakeTrainer(), backend=FakeBackend(), build=fake_build
