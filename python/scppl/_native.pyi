@@ -8,6 +8,7 @@ NaN/inf, raises ``ActionError`` and nothing steps (finite values are clamped to 
 Frames: world ENU (z up), body x forward / y left / z up; SI units.
 """
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -21,9 +22,16 @@ class Terrain:
 
     @staticmethod
     def generate(
-        seed: int, *, size: float = 100.0, cell_size: float = 0.25, difficulty: float = 1.0
+        seed: int,
+        *,
+        size: float = 100.0,
+        cell_size: float = 0.25,
+        difficulty: float = 1.0,
+        walls: Sequence[tuple[float, float, float, float, float]] | None = None,
     ) -> Terrain:
-        """Procedural terrain: ``size`` and ``cell_size`` in metres, ``difficulty`` in [0, 1]."""
+        """Procedural terrain: ``size`` and ``cell_size`` in metres, ``difficulty`` in [0, 1],
+        with rock ``walls`` ``(x0, y0, x1, y1, height)`` in metres laid over it (none: the
+        terrain as it was before walls existed)."""
     @staticmethod
     def from_array(heights: npt.NDArray[np.float32], cell_size: float) -> Terrain:
         """Terrain from a float32 (rows, cols) array of heights in metres; cell size in metres."""

@@ -38,9 +38,11 @@ class EnvConfig:
         goalpoints: optional list of ``(x, y)`` in metres; overrides the generated goalpoints.
         num_goalpoints: goalpoints of a generated route, 3–8 (None: drawn from the seed
             within the route scale's range).
-        route_scale: length of generated routes, a name in ``scppl.routes.ROUTE_SCALES``:
-            ``"study"`` (default) an expert path of 45–55 m over 3–5 goalpoints, the
-            study's scale; ``"long"`` the earlier 40–70 m straight-line routes over 3–8
+        route_scale: the route preset, a name in ``scppl.routes.ROUTE_SCALES``:
+            ``"blocked"`` (default) the perception benchmark: rock walls on the terrain and
+            every leg's straight line blocked, expert paths of 45–55 m over 3–5 goalpoints
+            (docs/benchmark.md); ``"study"`` the earlier default, the same scale on the bare
+            terrain; ``"long"`` the first generator, 40–70 m straight-line routes over 3–8
             goalpoints (expert paths of about 90 m).
         reach_radius: a goalpoint counts as reached within this distance (m).
         max_steps: episode step limit; None derives it from the route length
@@ -62,7 +64,7 @@ class EnvConfig:
     start_pose: tuple[float, float, float] | None = None
     goalpoints: list[tuple[float, float]] | None = None
     num_goalpoints: int | None = None
-    route_scale: str = "study"
+    route_scale: str = "blocked"
     reach_radius: float = 1.0
     max_steps: int | None = None
     imu_noise: float = 0.005

@@ -17,7 +17,8 @@ from gymnasium import spaces
 from scppl import _native
 from scppl.config import EnvConfig
 from scppl.errors import ConfigError
-from scppl.routes import route_length, sample_route
+from scppl.routes import ROUTE_SCALES, route_length, sample_route
+from scppl.walls import as_tuples, terrain_walls
 from scppl.types import ACTION_HIGH, ACTION_LOW, RobotState, Route
 
 CONTROL_DT = 0.1
@@ -32,10 +33,17 @@ MAX_GOAL_DISTANCE = 1500.0
 
 @functools.lru_cache(maxsize=16)
 def procedural_terrain(
-    seed: int, size: float, cell_size: float, difficulty: float
+    seed: int, size: float, cell_size: float, difficulty: float, walls: int = 0
 ) -> _native.Terrain:
-    """The procedural terrain for these parameters (cached: terrains are immutable)."""
-    return _native.Terrain.generate(seed, size=size, cell_size=cell_size, difficulty=difficulty)
+    """The procedural terrain for these parameters (cached: terrains are immutable), with
+    ``walls`` rock walls laid over it (:func:`scppl.walls.terrain_walls`)."""
+    return _native.Terrain.generate(
+        seed,
+        size=size,
+        cell_size=cell_size,
+        difficulty=difficulty,
+        walls=as_tuples(terrain_walls(seed, walls, size)) if walls else None,
+    )
 
 
 @functools.lru_cache(maxsize=256)
@@ -49,9 +57,16 @@ def _cached_route(
     radius: float,
     scale: str,
 ) -> Route:
-    terrain = procedural_terrain(seed, size, cell_size, difficulty)
+    walls = ROUTE_SCALES[scale].walls
+    terrain = procedural_terrain(seed, size, cell_size, difficulty, walls)
     return sample_route(
-        terrain.heights, cell_size, route_seed, num_goalpoints=n, reach_radius=radius, scale=scale
+        terrain.heights,
+        cell_size,
+        route_seed,
+        num_goalpoints=n,
+        reach_radius=radius,
+        scale=scale,
+        walls=terrain_walls(seed, walls, size) if walls else None,
     )
 
 
@@ -113,6 +128,7 @@ class TerrainNavEnv(gym.Env):
                 float(cfg.terrain_size),
                 float(cfg.cell_size),
                 float(cfg.difficulty),
+                ROUTE_SCALES[cfg.route_scale].walls,
             )
         self.heightfield: np.ndarray = self.terrain.heights
         self.surface: np.ndarray = self.terrain.surface

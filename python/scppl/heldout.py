@@ -25,6 +25,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from scppl.routes import DEFAULT_ROUTE_SCALE
+
 TRAINING_TERRAIN_SEEDS = range(0, 100)
 """Terrain seeds the learners may train on."""
 HELDOUT_TERRAIN_SEEDS = range(1000, 1020)
@@ -54,7 +56,7 @@ class EvalRoute:
 
     terrain_seed: int
     route_seed: int
-    scale: str = "study"
+    scale: str = DEFAULT_ROUTE_SCALE
 
     @property
     def name(self) -> str:
@@ -65,7 +67,7 @@ class EvalRoute:
 def heldout_routes(
     terrain_seeds: Sequence[int] | None = None,
     routes_per_seed: int = HELDOUT_ROUTES_PER_SEED,
-    scale: str = "study",
+    scale: str = DEFAULT_ROUTE_SCALE,
 ) -> list[EvalRoute]:
     """The evaluation route set, route-major: route 0 on every terrain, then route 1, …
 
@@ -90,7 +92,7 @@ def long_heldout_routes() -> list[EvalRoute]:
 
 
 def validation_routes(
-    routes_per_seed: int = VALIDATION_ROUTES_PER_SEED, scale: str = "study"
+    routes_per_seed: int = VALIDATION_ROUTES_PER_SEED, scale: str = DEFAULT_ROUTE_SCALE
 ) -> list[EvalRoute]:
     """The validation route set (route-major, like :func:`heldout_routes`)."""
     return heldout_routes(VALIDATION_TERRAIN_SEEDS, routes_per_seed, scale)

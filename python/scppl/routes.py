@@ -38,21 +38,32 @@ class RouteScale:
     Attributes:
         goalpoints: (min, max) goalpoint count drawn when the env does not fix it.
         straight_m: range of the drawn straight-line length (m) the goalpoints are laid on
-            (with ``path_m``, of the 8-goalpoint candidate that is cut back to fit).
+            (with ``path_m``, of the 8-goalpoint candidate that is cut back to fit); with
+            ``blocked``, the range of each leg's length instead.
         path_m: accepted range of the expert's planned path length (m); None accepts any.
+        walls: rock walls laid over the procedural terrain (``Terrain.generate(walls=…)``).
+        blocked: every leg must be blocked (:func:`scppl.blocking.check_leg`).
     """
 
     goalpoints: tuple[int, int]
     straight_m: tuple[float, float]
     path_m: tuple[float, float] | None
+    walls: int = 0
+    blocked: bool = False
 
 
 ROUTE_SCALES: dict[str, RouteScale] = {
+    "blocked": RouteScale(
+        goalpoints=(3, 5), straight_m=(7.0, 12.0), path_m=(45.0, 55.0), walls=60, blocked=True
+    ),
     "study": RouteScale(goalpoints=(3, 5), straight_m=(55.0, 75.0), path_m=(45.0, 55.0)),
     "long": RouteScale(goalpoints=(3, 8), straight_m=(40.0, 70.0), path_m=None),
 }
-"""The named route scales (``EnvConfig.route_scale``)."""
-DEFAULT_ROUTE_SCALE = "study"
+"""The named route presets (``EnvConfig.route_scale``): ``"blocked"`` the perception
+benchmark (rock walls on the terrain, every leg blocked, expert paths of 45–55 m over 3–5
+goalpoints; docs/benchmark.md); ``"study"`` the earlier default at the same scale on the
+bare terrain; ``"long"`` the first generator. The older two are kept bit for bit."""
+DEFAULT_ROUTE_SCALE = "blocked"
 LEGACY_ROUTE_SCALE = "long"
 """The scale of every route made before scales existed: run hashes and evaluation files from
 then name no scale, and mean this one."""
@@ -66,6 +77,7 @@ def sample_route(
     num_goalpoints: int | None = None,
     reach_radius: float = 1.0,
     scale: str = DEFAULT_ROUTE_SCALE,
+    walls: np.ndarray | None = None,
 ) -> Route:
     """Draws a feasible route on a heightfield.
 
@@ -76,6 +88,9 @@ def sample_route(
         num_goalpoints: 3–8, or None to draw it from the seed within the scale's range.
         reach_radius: goalpoint reach radius in metres, stored on the route.
         scale: a name in :data:`ROUTE_SCALES`.
+        walls: the rock walls on the terrain (:func:`scppl.walls.terrain_walls`), which a
+            ``blocked`` preset aims its legs across; without them it aims at any step
+            the robot cannot climb (:func:`scppl.blocking.barrier_mask`).
 
     Raises:
         TerrainError: when no feasible route (planned, and within the scale's path length)
@@ -89,6 +104,11 @@ def sample_route(
     rng = np.random.default_rng(route_seed)
     # The same cached map plan_route uses below, so each terrain pays for it once.
     free = np.isfinite(cached_costmap(heights, cell_size, None).cost)
+    if spec.blocked:
+        return _sample_blocked(
+            heights, cell_size, rng, free, spec, route_seed, num_goalpoints, reach_radius, scale,
+            walls,
+        )
     last_error: Exception | None = None
     for _ in range(MAX_ATTEMPTS):
         if spec.path_m is None:
@@ -240,3 +260,167 @@ def route_length(route: Route) -> float:
 def path_length(path: np.ndarray) -> float:
     """Length of a polyline ``(N, 3)`` in metres."""
     return float(np.linalg.norm(np.diff(np.asarray(path), axis=0), axis=1).sum())
+
+
+BLOCKED_ATTEMPTS = 1024
+"""Candidate routes tried on one terrain by the ``"blocked"`` preset."""
+LEG_TRIES = 96
+"""Directions tried for each leg of a ``"blocked"`` candidate."""
+
+
+def _sample_blocked(
+    heights: np.ndarray,
+    cell_size: float,
+    rng: np.random.Generator,
+    free: np.ndarray,
+    spec: RouteScale,
+    route_seed: int,
+    num_goalpoints: int | None,
+    reach_radius: float,
+    scale: str,
+    walls: np.ndarray | None,
+) -> Route:
+    """A route whose every leg is blocked (:func:`scppl.blocking.check_leg`).
+
+    Each candidate is a random walk whose legs cross untraversable ground on the cost map
+    (cheap, so tried first), cut back to the prefix whose planned path fits the scale; its
+    legs are then driven by the blind rule in the simulator and checked against the
+    expert's path, and the candidate is dropped at the first leg that is not blocked.
+    """
+    from scppl import _native
+    from scppl.blocking import check_leg
+
+    from scppl.blocking import barrier_mask
+
+    terrain = _native.Terrain.from_array(np.ascontiguousarray(heights, np.float32), cell_size)
+    aim = free & ~barrier_mask(heights, cell_size)  # legs are aimed across barriers
+    rejected = {"draw": 0, "plan": 0, "blind": 0, "sight": 0}
+    for _ in range(BLOCKED_ATTEMPTS):
+        candidate = _draw_blocked(rng, free, aim, cell_size, spec, walls)
+        if candidate is None:
+            rejected["draw"] += 1
+            continue
+        start, goals = candidate
+        try:
+            goals, planned = _fitting_prefix(heights, cell_size, start, goals, spec, num_goalpoints)
+        except (PlanningError, _NoFit):
+            rejected["plan"] += 1
+            continue
+        points = [np.asarray(start[:2])] + [np.asarray(g) for g in goals]
+        bounds = [0, *planned.leg_ends]
+        ok = True
+        for k in range(len(goals)):
+            leg_path = planned.path[bounds[k] : bounds[k + 1] + 1]
+            check = check_leg(
+                terrain, free, points[k], points[k + 1], path_xy=leg_path,
+                reach_radius=reach_radius,
+            )
+            if not check.blocked:
+                rejected["blind" if check.on_costmap and check.in_sight else "sight"] += 1
+                ok = False
+                break
+        if not ok:
+            continue
+        return Route(
+            start_pose=start,
+            goalpoints=np.asarray(goals, dtype=np.float64),
+            reach_radius=reach_radius,
+            meta={
+                "route_seed": route_seed,
+                "path_length": path_length(planned.path),
+                "scale": scale,
+            },
+        )
+    raise TerrainError(
+        f"no route with every leg blocked found after {BLOCKED_ATTEMPTS} draws "
+        f"(route_seed={route_seed}, scale={scale!r}; rejected: {rejected})"
+    )
+
+
+def _draw_blocked(
+    rng: np.random.Generator,
+    free: np.ndarray,
+    aim: np.ndarray,
+    cell_size: float,
+    spec: RouteScale,
+    walls: np.ndarray | None,
+) -> tuple[tuple[float, float, float], list[tuple[float, float]]] | None:
+    """A random walk of up to ``spec.goalpoints[1]`` legs (at least ``[0]``), each
+    crossing a barrier (``aim`` false) away from its ends, with every goalpoint on free
+    ground; the walk stops early when no direction gives such a leg. With ``walls``, each
+    leg is proposed across the middle of a wall (:func:`_across_wall`), else at random."""
+    from scppl.blocking import MIN_BLOCK_GAP_M, line_blocks
+
+    rows, cols = free.shape
+    half_x, half_y = 0.5 * (cols - 1) * cell_size, 0.5 * (rows - 1) * cell_size
+    lo_x, hi_x = -half_x + MARGIN_M, half_x - MARGIN_M
+    lo_y, hi_y = -half_y + MARGIN_M, half_y - MARGIN_M
+
+    def is_free(x: float, y: float) -> bool:
+        if not (lo_x <= x <= hi_x and lo_y <= y <= hi_y):
+            return False
+        c = int(round((x + half_x) / cell_size))
+        r = int(round((y + half_y) / cell_size))
+        return bool(free[r, c])
+
+    for _ in range(32):
+        x, y = rng.uniform(lo_x, hi_x), rng.uniform(lo_y, hi_y)
+        if is_free(x, y):
+            break
+    else:
+        return None
+    heading = rng.uniform(-math.pi, math.pi)
+    goals: list[tuple[float, float]] = []
+    p = np.array([x, y])
+    lo_n, hi_n = spec.goalpoints
+    for _ in range(hi_n):
+        for _ in range(LEG_TRIES):
+            if walls is not None and len(walls):
+                g = _across_wall(rng, p, walls, spec.straight_m)
+                if g is None:
+                    continue
+                h, leg = math.atan2(g[1] - p[1], g[0] - p[0]), float(np.hypot(*(g - p)))
+            else:
+                h = heading + rng.uniform(-0.75 * math.pi, 0.75 * math.pi)
+                leg = rng.uniform(*spec.straight_m)
+                g = p + leg * np.array([math.cos(h), math.sin(h)])
+            if not is_free(float(g[0]), float(g[1])):
+                continue
+            first, last = line_blocks(aim, cell_size, p, g)
+            if first is not None and first >= MIN_BLOCK_GAP_M and last <= leg - MIN_BLOCK_GAP_M:
+                break
+        else:
+            if len(goals) >= lo_n:
+                break
+            return None
+        goals.append((float(g[0]), float(g[1])))
+        heading, p = h, g
+    yaw = math.atan2(goals[0][1] - y, goals[0][0] - x)
+    return (float(x), float(y), float(yaw)), goals
+
+
+WALL_SPAN = (0.25, 0.75)
+"""A leg crosses a wall between these fractions of its length, away from its ends."""
+MAX_CROSSING_DEG = 45.0
+"""Largest angle between a leg and a wall's normal where it crosses it."""
+
+
+def _across_wall(
+    rng: np.random.Generator, p: np.ndarray, walls: np.ndarray, leg_m: tuple[float, float]
+) -> np.ndarray | None:
+    """A goalpoint beyond a wall from ``p``: the leg crosses the middle half of a wall near
+    its normal, the crossing 35–65 % of the way along a leg of ``leg_m`` metres."""
+    a, b = walls[:, 0:2], walls[:, 2:4]
+    t = rng.uniform(*WALL_SPAN, len(walls))
+    cross = a + t[:, None] * (b - a)
+    to = cross - p[None, :]
+    dist = np.hypot(to[:, 0], to[:, 1])
+    along = (b - a) / np.maximum(np.hypot(*(b - a).T), 1e-9)[:, None]
+    cos_normal = np.sqrt(np.maximum(0.0, 1.0 - ((to * along).sum(1) / np.maximum(dist, 1e-9)) ** 2))
+    lo, hi = leg_m
+    ok = (dist >= 0.35 * lo) & (dist <= 0.65 * hi) & (cos_normal >= math.cos(math.radians(MAX_CROSSING_DEG)))
+    if not ok.any():
+        return None
+    i = int(rng.choice(np.flatnonzero(ok)))
+    leg = float(np.clip(dist[i] / rng.uniform(0.35, 0.65), lo, hi))
+    return p + to[i] / dist[i] * leg

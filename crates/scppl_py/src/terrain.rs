@@ -5,6 +5,7 @@ use std::sync::Arc;
 use numpy::{IntoPyArray, PyArray2, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
 use terrain_sim::terrain::{generate, roughness_map, slope_map, TerrainConfig};
+use terrain_sim::walls::Wall;
 use terrain_sim::{Heightfield, SimError};
 
 use crate::errors::guard;
@@ -28,20 +29,32 @@ fn grid<'py, T: numpy::Element>(
 
 #[pymethods]
 impl PyTerrain {
-    /// Procedural terrain from a seed (`size` and `cell_size` in metres, `difficulty` in [0, 1]).
+    /// Procedural terrain from a seed (`size` and `cell_size` in metres, `difficulty` in
+    /// [0, 1]), with rock `walls` laid over it: `(x0, y0, x1, y1, height)` in metres each.
     #[staticmethod]
-    #[pyo3(signature = (seed, *, size=100.0, cell_size=0.25, difficulty=1.0))]
+    #[pyo3(signature = (seed, *, size=100.0, cell_size=0.25, difficulty=1.0, walls=None))]
     fn generate(
         py: Python<'_>,
         seed: u64,
         size: f32,
         cell_size: f32,
         difficulty: f32,
+        walls: Option<Vec<(f64, f64, f64, f64, f64)>>,
     ) -> PyResult<Self> {
+        let walls = walls
+            .unwrap_or_default()
+            .into_iter()
+            .map(|(x0, y0, x1, y1, height)| Wall {
+                a: [x0, y0],
+                b: [x1, y1],
+                height,
+            })
+            .collect();
         let cfg = TerrainConfig {
             size,
             cell_size,
             difficulty,
+            walls,
         };
         let hf = py.detach(|| guard(|| generate(seed, &cfg)))?;
         Ok(Self {

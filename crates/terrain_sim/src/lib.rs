@@ -13,6 +13,7 @@ pub mod sim;
 pub mod snapshot;
 pub mod state;
 pub mod terrain;
+pub mod walls;
 pub mod world;
 
 pub use action::{Action, IntoAction};

@@ -11,6 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use sensors::{Heightfield, SurfaceClass};
 
 use crate::error::{check_range, Result};
+use crate::walls::{add_walls, Wall};
 
 /// Parameters of procedural terrain. Every length is in metres.
 #[derive(Clone, Debug, PartialEq)]
@@ -21,6 +22,9 @@ pub struct TerrainConfig {
     pub cell_size: f32,
     /// 0 = gentle rolling ground, 1 = steep hills, sharp ridges, deep pits and many rocks.
     pub difficulty: f32,
+    /// Rock walls laid over the terrain ([`crate::walls`]); none (the default) leaves the
+    /// terrain exactly as it was before walls existed.
+    pub walls: Vec<Wall>,
 }
 
 impl Default for TerrainConfig {
@@ -29,6 +33,7 @@ impl Default for TerrainConfig {
             size: 100.0,
             cell_size: 0.25,
             difficulty: 1.0,
+            walls: Vec::new(),
         }
     }
 }
@@ -39,6 +44,9 @@ impl TerrainConfig {
         check_range("size", self.size, 5.0, 1000.0)?;
         check_range("cell_size", self.cell_size, 0.05, 2.0)?;
         check_range("difficulty", self.difficulty, 0.0, 1.0)?;
+        for wall in &self.walls {
+            wall.validate()?;
+        }
         let samples = (self.size / self.cell_size).round() as usize + 1;
         if samples > 4097 {
             return Err(crate::SimError::Config {
@@ -134,6 +142,7 @@ pub fn generate(seed: u64, config: &TerrainConfig) -> Result<Heightfield> {
         });
         mark_disc(&mut rock_mask, n, cs, half, cx, cy, radius);
     }
+    add_walls(&mut heights, &mut rock_mask, n, cs, &config.walls);
     let hf = Heightfield::new(n, n, config.cell_size, heights)?;
     let surface = surface_classes(&hf, &rock_mask, &fine);
     Ok(hf.with_surface(surface)?)
@@ -343,6 +352,7 @@ mod tests {
             size: 30.0,
             cell_size: 0.25,
             difficulty,
+            walls: Vec::new(),
         }
     }
 
@@ -407,6 +417,41 @@ mod tests {
                 assert!((coarse[r * n + c] - exact).abs() < tol, "({r}, {c})");
             }
         }
+    }
+
+    #[test]
+    fn walls_add_rock_ridges_and_leave_the_terrain_as_it_was_without_them() {
+        let plain = generate(5, &small(1.0)).unwrap();
+        let wall = Wall {
+            a: [-5.0, 1.0],
+            b: [6.0, -2.0],
+            height: 1.1,
+        };
+        let cfg = TerrainConfig {
+            walls: vec![wall],
+            ..small(1.0)
+        };
+        let walled = generate(5, &cfg).unwrap();
+        let raised: Vec<usize> = (0..plain.heights().len())
+            .filter(|&i| walled.heights()[i] > plain.heights()[i] + 0.05)
+            .collect();
+        assert!(!raised.is_empty());
+        assert!(plain
+            .heights()
+            .iter()
+            .zip(walled.heights())
+            .all(|(p, w)| w >= p));
+        assert!(raised
+            .iter()
+            .all(|&i| walled.surface()[i] == SurfaceClass::Rock));
+        // Walls draw nothing from the seed's stream: the rest of the terrain is unchanged.
+        let far: Vec<usize> = (0..plain.heights().len())
+            .filter(|&i| {
+                let (r, c) = (i / plain.cols(), i % plain.cols());
+                wall.distance(plain.x_of_col(c) as f64, plain.y_of_row(r) as f64) > 1.0
+            })
+            .collect();
+        assert!(far.iter().all(|&i| walled.heights()[i] == plain.heights()[i]));
     }
 
     #[test]

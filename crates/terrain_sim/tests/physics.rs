@@ -394,6 +394,7 @@ fn random_driving_on_rough_terrain_stays_sane() {
         size: 60.0,
         cell_size: 0.25,
         difficulty: 1.0,
+        walls: Vec::new(),
     };
     let hf = Arc::new(generate(11, &cfg).unwrap());
     let mut w = world(hf, WorldConfig::default(), [0.0, 0.0, 0.0]);

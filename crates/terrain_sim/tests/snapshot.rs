@@ -44,6 +44,7 @@ fn bumpy() -> Arc<Heightfield> {
         size: 30.0,
         cell_size: 0.25,
         difficulty: 1.0,
+        walls: Vec::new(),
     };
     Arc::new(generate(7, &cfg).unwrap())
 }

@@ -13,6 +13,7 @@ fn terrain() -> Arc<Heightfield> {
         size: 30.0,
         cell_size: 0.25,
         difficulty: 0.6,
+        walls: Vec::new(),
     };
     Arc::new(generate(3, &cfg).unwrap())
 }
