@@ -359,9 +359,11 @@ def test_cli_parses_every_subcommand():
     assert all(r.terrain_seed in HELDOUT_TERRAIN_SEEDS for r in setting.routes)
     setting = reproduce.setting_from_args(parser.parse_args(["reproduce", "--study", "horizon"]))
     assert setting.seeds == 3 and setting.steps == 20_000 and setting.study == "horizon"
-    assert len(setting.routes) == 100 and {r.scale for r in setting.routes} == {"study"}
+    assert len(setting.routes) == 100 and {r.scale for r in setting.routes} == {"blocked"}
     setting = reproduce.setting_from_args(parser.parse_args(["reproduce"]))
     assert setting.seeds == 5 and setting.study is None and len(setting.routes) == 100
+    earlier = parser.parse_args(["reproduce", "--route-scale", "study", "--out", "results/full"])
+    assert reproduce.setting_from_args(earlier).route_scale == "study"  # results/full's routes
     setting = reproduce.setting_from_args(
         parser.parse_args(["reproduce", "--study", "long-routes"])
     )

@@ -7,7 +7,8 @@ The import graph is read from the sources with :mod:`ast` — every ``import`` a
 count as imported too, and the checks follow the graph transitively: ``env`` importing
 ``routes`` that imported ``evaluate`` would be caught in ``env``.
 
-Lower layers, bottom up: the environment (``env``, ``vector``, ``routes``, ``config``),
+Lower layers, bottom up: the environment (``env``, ``vector``, ``routes`` with its
+``blocking`` criterion and ``walls``, ``config``),
 then the expert and the learners, then ``rollout`` (agents, episodes), then ``evaluate``
 and ``viz`` side by side, then ``reproduce`` and the CLI.
 """
@@ -24,7 +25,15 @@ import pytest
 SRC = Path(__file__).resolve().parents[1] / "python"
 PACKAGE = "scppl"
 
-ENVIRONMENT = ["scppl.env", "scppl.routes", "scppl.vector", "scppl.config"]
+ENVIRONMENT = [
+    "scppl.env",
+    "scppl.routes",
+    "scppl.blocking",
+    "scppl.walls",
+    "scppl.route_cache",
+    "scppl.vector",
+    "scppl.config",
+]
 ABOVE_ENVIRONMENT = [
     "scppl.expert",
     "scppl.algorithms",

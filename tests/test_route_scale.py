@@ -93,7 +93,10 @@ def test_evaluations_without_a_scale_count_as_long_routes() -> None:
     old = {"routes": [r.name for r in long.routes]}  # an eval.json from before route scales
     assert covers(old, long.routes)
     assert not covers({"routes": [r.name for r in long.routes]}, study.routes)
-    assert covers({"routes": [r.name for r in study.routes], "route_scale": "study"}, study.routes)
+    names = [r.name for r in study.routes]
+    assert covers({"routes": names, "route_scale": "blocked"}, study.routes)
+    # The same names on the earlier preset's routes are other routes.
+    assert not covers({"routes": names, "route_scale": "study"}, study.routes)
 
 
 def test_bad_route_scales_are_named() -> None:
@@ -114,18 +117,21 @@ def test_showcase_drives_the_committed_policies_on_their_own_route_scale(tmp_pat
     assert len(committed) == 50 and {r.scale for r in committed} == {"long"}
     (tmp_path / "results.json").write_text(json.dumps({"setting": {"route_scale": "study"}}))
     assert {r.scale for r in study_routes(tmp_path)} == {"study"}
+    assert {r.scale for r in study_routes(ROOT / "results" / "full")} == {"study"}
 
 
-def test_the_expert_drives_the_default_scale_routes_of_20_held_out_terrains() -> None:
+def test_the_expert_drives_the_study_scale_routes_of_20_held_out_terrains() -> None:
     from scppl.evaluate import AgentSpec, evaluate_routes
     from scppl.heldout import heldout_routes
 
-    routes = heldout_routes(routes_per_seed=1)  # route 0 on each of the 20 held-out terrains
+    # Route 0 on each of the 20 held-out terrains, at the earlier default preset.
+    routes = heldout_routes(routes_per_seed=1, scale="study")
     assert len(routes) == 20 and {r.scale for r in routes} == {"study"}
     lo, hi = ROUTE_SCALES["study"].path_m
     for r in routes:
         terrain = procedural_terrain(r.terrain_seed, 100.0, 0.25, 1.0)
-        length = sample_route(terrain.heights, 0.25, r.route_seed).meta["path_length"]
+        route = sample_route(terrain.heights, 0.25, r.route_seed, scale="study")
+        length = route.meta["path_length"]
         assert lo <= length <= hi, r.name
     traces = evaluate_routes(AgentSpec(kind="expert"), routes, workers=2, progress=False)
     assert sum(t.success for t in traces) >= 19, [t.route.name for t in traces if not t.success]

@@ -33,7 +33,7 @@ BLIND_SLOW_SPEED = 0.2
 BLIND_TURN_DEG = 70.0
 BLIND_GAIN = 2.0
 """ω = clip(gain · heading, ±2 rad/s)."""
-MIN_BLOCK_GAP_M = 2.5
+MIN_BLOCK_GAP_M = 1.5
 """The block starts at least this far from a leg's first point and ends this far from its
 goalpoint (m), so neither stands on it and the robot has room to see it and turn."""
 MAX_SIGHT_M = 15.0

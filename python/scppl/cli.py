@@ -1,4 +1,5 @@
-"""The ``scppl`` command line: ``train``, ``evaluate``, ``reproduce``, ``record``, ``teleop``.
+"""The ``scppl`` command line: ``train``, ``evaluate``, ``reproduce``, ``benchmark``,
+``record``, ``teleop``.
 
 Heavy modules (torch, the simulator) are imported only by the subcommand that
 needs them, so ``scppl --help`` is instant.
@@ -94,6 +95,25 @@ def _reproduce(ns: argparse.Namespace) -> int:
     if table.exists():
         print("\n" + table.read_text())
     print(f"wrote {ns.out} in {result['setting']['wall_time_s']:.0f}s")
+    return 0
+
+
+def _benchmark(ns: argparse.Namespace) -> int:
+    from scppl.benchmark import measure, routes_figure, split_routes
+
+    result = measure(
+        ns.out,
+        splits=ns.splits,
+        scale=ns.route_scale,
+        workers=ns.workers,
+        progress=sys.stderr.isatty(),
+    )
+    if not ns.no_figure:
+        speed = result["blind_speed"] or 1.0
+        shown = split_routes("validation", ns.route_scale)[:3]
+        path = routes_figure(Path(ns.out) / "fig_routes.png", shown, speed=speed)
+        print(f"wrote {path}")
+    print((Path(ns.out) / "benchmark.md").read_text())
     return 0
 
 
@@ -252,9 +272,10 @@ def build_parser(with_train: bool = True) -> argparse.ArgumentParser:
     p.add_argument("--routes-per-seed", type=int, default=None, help="routes per terrain (5)")
     p.add_argument(
         "--route-scale",
-        choices=("study", "long"),
-        default="study",
-        help="route length: study (45–55 m expert path) | long (the earlier ~90 m routes)",
+        choices=("blocked", "study", "long"),
+        default="blocked",
+        help="route preset: blocked (the perception benchmark: walls across every leg, "
+        "45–55 m expert paths) | study (the earlier default, bare terrain) | long (~90 m)",
     )
     p.add_argument("--workers", type=int, default=2, help="parallel episode processes")
     p.add_argument("--max-steps", type=int, default=None, help="episode step limit")
@@ -266,6 +287,26 @@ def build_parser(with_train: bool = True) -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="train + evaluate all methods, write tables/figures")
     add_arguments(p)
     p.set_defaults(func=_reproduce)
+
+    p = sub.add_parser(
+        "benchmark", help="the expert and the blind rule on every route split, and a figure"
+    )
+    p.add_argument("--out", type=Path, default=Path("results/benchmark"), help="output directory")
+    p.add_argument(
+        "--splits",
+        nargs="+",
+        choices=("train", "validation", "heldout"),
+        default=["train", "validation", "heldout"],
+    )
+    p.add_argument(
+        "--route-scale",
+        choices=("blocked", "study", "long"),
+        default="blocked",
+        help="route preset to measure (blocked: the perception benchmark)",
+    )
+    p.add_argument("--workers", type=int, default=2, help="parallel episode processes")
+    p.add_argument("--no-figure", action="store_true", help="skip fig_routes.png")
+    p.set_defaults(func=_benchmark)
 
     p = sub.add_parser("showcase", help="the committed study's policies on a few held-out routes")
     p.add_argument("--results", type=Path, default=Path("results/full"))

@@ -18,8 +18,8 @@ from scppl import _native
 from scppl.config import EnvConfig
 from scppl.errors import ConfigError
 from scppl.routes import ROUTE_SCALES, route_length, sample_route
-from scppl.walls import as_tuples, terrain_walls
 from scppl.types import ACTION_HIGH, ACTION_LOW, RobotState, Route
+from scppl.walls import as_tuples, terrain_walls
 
 CONTROL_DT = 0.1
 """Seconds per control step (10 Hz)."""

@@ -54,6 +54,7 @@ from scppl.heldout import (
     validation_routes,
 )
 from scppl.machine import cpu_model
+from scppl.routes import DEFAULT_ROUTE_SCALE, ROUTE_SCALES
 from scppl.studies import (
     beta_outputs,
     horizon_outputs,
@@ -346,6 +347,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="parallel evaluation processes (a Ray task uses its --cpus-per-run)",
     )
     parser.add_argument("--max-steps", type=int, default=None, help="episode step limit")
+    parser.add_argument(
+        "--route-scale",
+        choices=tuple(ROUTE_SCALES),
+        default=None,
+        help="route preset of the main, horizon and beta studies: blocked (the default, the "
+        "perception benchmark) | study (the earlier routes of results/full) | long",
+    )
     parser.add_argument("--no-record", action="store_true", help="skip the rerun recordings")
     parser.add_argument("--no-expert", action="store_true", help="skip the expert reference row")
     parser.add_argument(
@@ -396,7 +404,7 @@ def setting_from_args(ns: argparse.Namespace) -> Setting:
     elif ns.study == "long-routes":
         pool = long_heldout_routes()
     else:
-        pool = heldout_routes()
+        pool = heldout_routes(scale=getattr(ns, "route_scale", None) or DEFAULT_ROUTE_SCALE)
     routes = pool[:QUICK_ROUTES] if ns.quick else pool
     if ns.routes is not None:
         routes = pool[: ns.routes]

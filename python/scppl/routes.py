@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from scppl import route_cache
 from scppl.errors import PlanningError, TerrainError
 from scppl.types import Route
 
@@ -54,7 +55,7 @@ class RouteScale:
 
 ROUTE_SCALES: dict[str, RouteScale] = {
     "blocked": RouteScale(
-        goalpoints=(3, 5), straight_m=(7.0, 12.0), path_m=(45.0, 55.0), walls=60, blocked=True
+        goalpoints=(3, 5), straight_m=(7.0, 13.0), path_m=(45.0, 55.0), walls=81, blocked=True
     ),
     "study": RouteScale(goalpoints=(3, 5), straight_m=(55.0, 75.0), path_m=(45.0, 55.0)),
     "long": RouteScale(goalpoints=(3, 8), straight_m=(40.0, 70.0), path_m=None),
@@ -105,10 +106,26 @@ def sample_route(
     # The same cached map plan_route uses below, so each terrain pays for it once.
     free = np.isfinite(cached_costmap(heights, cell_size, None).cost)
     if spec.blocked:
-        return _sample_blocked(
-            heights, cell_size, rng, free, spec, route_seed, num_goalpoints, reach_radius, scale,
+        key = route_cache.key(
+            heights, cell_size, route_seed, num_goalpoints, reach_radius, scale, walls
+        )
+        cached = route_cache.load(key)
+        if cached is not None:
+            return cached
+        route = _sample_blocked(
+            heights,
+            cell_size,
+            rng,
+            free,
+            spec,
+            route_seed,
+            num_goalpoints,
+            reach_radius,
+            scale,
             walls,
         )
+        route_cache.store(key, route)
+        return route
     last_error: Exception | None = None
     for _ in range(MAX_ATTEMPTS):
         if spec.path_m is None:
@@ -262,7 +279,7 @@ def path_length(path: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(np.asarray(path), axis=0), axis=1).sum())
 
 
-BLOCKED_ATTEMPTS = 1024
+BLOCKED_ATTEMPTS = 4096
 """Candidate routes tried on one terrain by the ``"blocked"`` preset."""
 LEG_TRIES = 96
 """Directions tried for each leg of a ``"blocked"`` candidate."""
@@ -288,15 +305,13 @@ def _sample_blocked(
     expert's path, and the candidate is dropped at the first leg that is not blocked.
     """
     from scppl import _native
-    from scppl.blocking import check_leg
-
-    from scppl.blocking import barrier_mask
+    from scppl.blocking import barrier_mask, check_leg
 
     terrain = _native.Terrain.from_array(np.ascontiguousarray(heights, np.float32), cell_size)
     aim = free & ~barrier_mask(heights, cell_size)  # legs are aimed across barriers
     rejected = {"draw": 0, "plan": 0, "blind": 0, "sight": 0}
     for _ in range(BLOCKED_ATTEMPTS):
-        candidate = _draw_blocked(rng, free, aim, cell_size, spec, walls)
+        candidate = _draw_blocked(rng, heights, free, aim, cell_size, spec, walls)
         if candidate is None:
             rejected["draw"] += 1
             continue
@@ -312,7 +327,11 @@ def _sample_blocked(
         for k in range(len(goals)):
             leg_path = planned.path[bounds[k] : bounds[k + 1] + 1]
             check = check_leg(
-                terrain, free, points[k], points[k + 1], path_xy=leg_path,
+                terrain,
+                free,
+                points[k],
+                points[k + 1],
+                path_xy=leg_path,
                 reach_radius=reach_radius,
             )
             if not check.blocked:
@@ -339,6 +358,7 @@ def _sample_blocked(
 
 def _draw_blocked(
     rng: np.random.Generator,
+    heights: np.ndarray,
     free: np.ndarray,
     aim: np.ndarray,
     cell_size: float,
@@ -348,8 +368,18 @@ def _draw_blocked(
     """A random walk of up to ``spec.goalpoints[1]`` legs (at least ``[0]``), each
     crossing a barrier (``aim`` false) away from its ends, with every goalpoint on free
     ground; the walk stops early when no direction gives such a leg. With ``walls``, each
-    leg is proposed across the middle of a wall (:func:`_across_wall`), else at random."""
+    leg is proposed across the middle of a wall (:func:`_across_wall`), else at random.
+
+    Each accepted leg is planned on its own as it is drawn, so a goalpoint the expert
+    cannot reach is never kept, and the walk ends as soon as its planned length lies in
+    ``spec.path_m`` with enough goalpoints (a leg that would overshoot it is redrawn).
+    """
     from scppl.blocking import MIN_BLOCK_GAP_M, line_blocks
+    from scppl.planning import plan_route
+
+    assert spec.path_m is not None
+    lo_m, hi_m = spec.path_m
+    planned_m = 0.0
 
     rows, cols = free.shape
     half_x, half_y = 0.5 * (cols - 1) * cell_size, 0.5 * (rows - 1) * cell_size
@@ -376,9 +406,10 @@ def _draw_blocked(
     for _ in range(hi_n):
         for _ in range(LEG_TRIES):
             if walls is not None and len(walls):
-                g = _across_wall(rng, p, walls, spec.straight_m)
-                if g is None:
+                found = _across_wall(rng, p, walls, spec.straight_m, heading if goals else None)
+                if found is None:
                     continue
+                g, _ = found
                 h, leg = math.atan2(g[1] - p[1], g[0] - p[0]), float(np.hypot(*(g - p)))
             else:
                 h = heading + rng.uniform(-0.75 * math.pi, 0.75 * math.pi)
@@ -386,30 +417,50 @@ def _draw_blocked(
                 g = p + leg * np.array([math.cos(h), math.sin(h)])
             if not is_free(float(g[0]), float(g[1])):
                 continue
+            if min(math.dist(g, q) for q in [(x, y), *goals]) < MIN_SEPARATION_M:
+                continue  # the route moves on, not back and forth over one wall
             first, last = line_blocks(aim, cell_size, p, g)
-            if first is not None and first >= MIN_BLOCK_GAP_M and last <= leg - MIN_BLOCK_GAP_M:
+            if first is None or first < MIN_BLOCK_GAP_M or last > leg - MIN_BLOCK_GAP_M:
+                continue
+            try:
+                leg_m = path_length(plan_route(heights, cell_size, p, g[None]).path)
+            except PlanningError:
+                continue
+            if planned_m + leg_m <= hi_m:
                 break
         else:
-            if len(goals) >= lo_n:
-                break
             return None
         goals.append((float(g[0]), float(g[1])))
         heading, p = h, g
+        planned_m += leg_m
+        if len(goals) >= lo_n and planned_m >= lo_m:
+            break
+    if planned_m < lo_m:
+        return None
     yaw = math.atan2(goals[0][1] - y, goals[0][0] - x)
     return (float(x), float(y), float(yaw)), goals
 
 
 WALL_SPAN = (0.25, 0.75)
 """A leg crosses a wall between these fractions of its length, away from its ends."""
-MAX_CROSSING_DEG = 45.0
+MAX_CROSSING_DEG = 60.0
 """Largest angle between a leg and a wall's normal where it crosses it."""
+MIN_SEPARATION_M = 6.0
+"""Each goalpoint keeps this far from the start and the earlier goalpoints (m)."""
+MIN_TURN_COS = -0.7
+"""A leg turns at most about 135° from the last one (cos 135° ≈ −0.7)."""
 
 
 def _across_wall(
-    rng: np.random.Generator, p: np.ndarray, walls: np.ndarray, leg_m: tuple[float, float]
-) -> np.ndarray | None:
-    """A goalpoint beyond a wall from ``p``: the leg crosses the middle half of a wall near
-    its normal, the crossing 35–65 % of the way along a leg of ``leg_m`` metres."""
+    rng: np.random.Generator,
+    p: np.ndarray,
+    walls: np.ndarray,
+    leg_m: tuple[float, float],
+    heading: float | None,
+) -> tuple[np.ndarray, int] | None:
+    """A goalpoint beyond a wall from ``p`` and that wall's index: the leg crosses the
+    middle half of a wall near its normal, 35–65 % of the way along a leg of ``leg_m``
+    metres, turning at most 135° from the last leg's ``heading``."""
     a, b = walls[:, 0:2], walls[:, 2:4]
     t = rng.uniform(*WALL_SPAN, len(walls))
     cross = a + t[:, None] * (b - a)
@@ -418,9 +469,15 @@ def _across_wall(
     along = (b - a) / np.maximum(np.hypot(*(b - a).T), 1e-9)[:, None]
     cos_normal = np.sqrt(np.maximum(0.0, 1.0 - ((to * along).sum(1) / np.maximum(dist, 1e-9)) ** 2))
     lo, hi = leg_m
-    ok = (dist >= 0.35 * lo) & (dist <= 0.65 * hi) & (cos_normal >= math.cos(math.radians(MAX_CROSSING_DEG)))
+    ok = (
+        (dist >= 0.35 * lo)
+        & (dist <= 0.65 * hi)
+        & (cos_normal >= math.cos(math.radians(MAX_CROSSING_DEG)))
+    )
+    if heading is not None:
+        ok &= (to @ np.array([math.cos(heading), math.sin(heading)])) > MIN_TURN_COS * dist
     if not ok.any():
         return None
     i = int(rng.choice(np.flatnonzero(ok)))
     leg = float(np.clip(dist[i] / rng.uniform(0.35, 0.65), lo, hi))
-    return p + to[i] / dist[i] * leg
+    return p + to[i] / dist[i] * leg, i

@@ -48,9 +48,8 @@ def study_routes(results: Path) -> list[EvalRoute]:
     """The held-out routes of the study in ``results`` at the scale it was run at
     (studies from before route scales existed are of long routes)."""
     setting = json.loads((results / "results.json").read_text()).get("setting", {})
-    return (
-        long_heldout_routes() if setting.get("route_scale", "long") == "long" else heldout_routes()
-    )
+    scale = setting.get("route_scale", "long")
+    return long_heldout_routes() if scale == "long" else heldout_routes(scale=scale)
 
 
 def showcase(results: Path = DEFAULT_RESULTS, routes: int = 2, workers: int = 2) -> str:

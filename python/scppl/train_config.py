@@ -87,8 +87,8 @@ class TrainConfig:
     max_episode_steps: int | None = _f(None, "episode step limit override (None: env default)")
     route_scale: str | None = _f(
         None,
-        "length of the training routes: study (45–55 m expert path) | long (about 90 m) "
-        "(None: env default)",
+        "route preset of the training routes: blocked (walls across every leg, 45–55 m "
+        "expert path) | study (the earlier default) | long (about 90 m) (None: env default)",
         choices=tuple(ROUTE_SCALES),
     )
     lidar_encoder: Literal["conv", "mlp"] = _f("conv", "LiDAR encoder of the policy")
