@@ -110,11 +110,15 @@ def test_barrier_mask_finds_the_wall_and_not_a_smooth_slope() -> None:
 
 
 def test_walls_are_a_pure_function_of_the_seed_and_change_only_their_footprint() -> None:
-    w = terrain_walls(2000, 60, 100.0)
-    assert w.shape == (60, 5) and np.array_equal(w, terrain_walls(2000, 60, 100.0))
-    assert not np.array_equal(w, terrain_walls(2001, 60, 100.0))
+    w = terrain_walls(2000, 81, 100.0)
+    assert w.shape == (81, 5) and np.array_equal(w, terrain_walls(2000, 81, 100.0))
+    assert not np.array_equal(w, terrain_walls(2001, 81, 100.0))
     lengths = np.hypot(w[:, 2] - w[:, 0], w[:, 3] - w[:, 1])
-    assert lengths.min() >= 6.0 and lengths.max() <= 14.0
+    assert lengths.min() >= 6.0 and lengths.max() <= 10.0
+    # One wall per cell of the 9 × 9 grid over the 90 m interior (pitch 10 m).
+    centre = 0.5 * (w[:, 0:2] + w[:, 2:4])
+    cells = {tuple(c) for c in np.floor((centre + 45.0) / 10.0).astype(int)}
+    assert cells == {(i, j) for i in range(9) for j in range(9)}
     assert w[:, 4].min() >= 0.9 and w[:, 4].max() <= 1.4
     bare = _native.Terrain.generate(3, size=40.0)
     assert np.array_equal(bare.heights, _native.Terrain.generate(3, size=40.0, walls=[]).heights)
@@ -145,13 +149,15 @@ def test_the_blocked_preset_is_the_default_and_the_older_ones_have_no_walls() ->
 
 @pytest.mark.parametrize("terrain_seed,route_seed", [(2000, 0), (1000, 1), (3, 2)])
 def test_generated_routes_are_deterministic_at_scale_and_every_leg_is_blocked(
-    terrain_seed: int, route_seed: int
+    terrain_seed: int, route_seed: int, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    monkeypatch.setenv("SCPPL_ROUTE_CACHE", "0")  # search afresh both times
     route = _cached_route(terrain_seed, 100.0, 0.25, 1.0, route_seed, None, 1.0, "blocked")
     _cached_route.cache_clear()
     again = _cached_route(terrain_seed, 100.0, 0.25, 1.0, route_seed, None, 1.0, "blocked")
+    _cached_route.cache_clear()
     assert np.array_equal(route.goalpoints, again.goalpoints)
-    assert route.start_pose == again.start_pose
+    assert route.start_pose == again.start_pose and route.meta == again.meta
     assert 3 <= len(route.goalpoints) <= 5
     assert 45.0 <= route.meta["path_length"] <= 55.0
     terrain = procedural_terrain(terrain_seed, 100.0, 0.25, 1.0, ROUTE_SCALES["blocked"].walls)
@@ -173,3 +179,31 @@ def test_the_three_seed_sets_stay_disjoint() -> None:
     assert not train & valid and not train & held and not valid & held
     assert {r.terrain_seed for r in heldout_routes()} == held
     assert {r.terrain_seed for r in validation_routes()} == valid
+
+
+def test_the_route_cache_returns_the_searched_route_bit_for_bit(
+    tmp_path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from scppl import route_cache
+    from scppl.routes import sample_route
+
+    terrain = procedural_terrain(2001, 100.0, 0.25, 1.0, ROUTE_SCALES["blocked"].walls)
+    walls = terrain_walls(2001, ROUTE_SCALES["blocked"].walls, 100.0)
+    monkeypatch.setenv("SCPPL_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("SCPPL_ROUTE_CACHE", "0")
+    fresh = sample_route(terrain.heights, CS, 1, walls=walls)
+    assert not (tmp_path / "routes").exists()  # off: nothing written
+    monkeypatch.setenv("SCPPL_ROUTE_CACHE", "1")
+    stored = sample_route(terrain.heights, CS, 1, walls=walls)
+    (entry,) = (tmp_path / "routes").glob("*.json")
+    loaded = sample_route(terrain.heights, CS, 1, walls=walls)
+    for r in (stored, loaded):
+        assert r.start_pose == fresh.start_pose and r.meta == fresh.meta
+        assert np.array_equal(r.goalpoints, fresh.goalpoints) and r.goalpoints.dtype == np.float64
+    # Another route seed is another entry; a corrupt entry is searched for again.
+    key = route_cache.key(terrain.heights, CS, 1, None, 1.0, "blocked", walls)
+    assert entry.stem == key != route_cache.key(terrain.heights, CS, 2, None, 1.0, "blocked", walls)
+    entry.write_text("{not json")
+    assert route_cache.load(key) is None
+    again = sample_route(terrain.heights, CS, 1, walls=walls)
+    assert np.array_equal(again.goalpoints, fresh.goalpoints)

@@ -35,7 +35,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from scppl import metrics
+from scppl import blocking, metrics
 from scppl.errors import ConfigError
 from scppl.heldout import EvalRoute
 from scppl.types import ACTION_HIGH, ACTION_LOW
@@ -60,8 +60,9 @@ __all__ = [
     "surface_height",
 ]
 
-BLIND_SPEEDS = (0.6, 1.0, 1.5)
-"""The blind agent's candidate speeds (m/s); a study picks one on the validation routes."""
+BLIND_SPEEDS = blocking.BLIND_SPEEDS
+"""The blind agent's candidate speeds (m/s); a study picks one on the validation routes
+(the same speeds a ``blocked`` route's legs are checked at)."""
 BLIND_DEFAULT_SPEED = 1.0
 """:class:`BlindAgent`'s speed when none is given (m/s)."""
 
@@ -131,11 +132,11 @@ class BlindAgent:
         ConfigError: ``speed`` is not finite or outside ``(0, 2.0]`` m/s.
     """
 
-    TURN_GAIN = 2.0
+    TURN_GAIN = blocking.BLIND_GAIN
     """rad/s of ω per rad of heading error."""
-    SLOW_SPEED = 0.2
+    SLOW_SPEED = blocking.BLIND_SLOW_SPEED
     """Forward speed (m/s) while the goal lies more than :attr:`SLOW_HEADING` off the nose."""
-    SLOW_HEADING = float(np.deg2rad(70.0))
+    SLOW_HEADING = float(np.deg2rad(blocking.BLIND_TURN_DEG))
     """Heading error (rad) beyond which the agent slows to :attr:`SLOW_SPEED`."""
 
     def __init__(self, speed: float = BLIND_DEFAULT_SPEED) -> None:
@@ -147,9 +148,7 @@ class BlindAgent:
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         """``(v, ω)`` from the goal's heading alone."""
         heading = float(np.asarray(obs["goal"], dtype=np.float64).reshape(-1)[1])
-        omega = float(np.clip(self.TURN_GAIN * heading, ACTION_LOW[1], ACTION_HIGH[1]))
-        v = self.SLOW_SPEED if abs(heading) > self.SLOW_HEADING else self.speed
-        return np.array([v, omega], dtype=np.float32)
+        return np.array(blocking.blind_action(heading, self.speed), dtype=np.float32)
 
 
 def check_blind_speed(speed: Any, name: str = "speed") -> float:
