@@ -11,7 +11,12 @@ import scppl
 from scppl import ActionError, ConfigError, TerrainError
 
 FLAT = np.zeros((121, 121), np.float32)  # 30 m × 30 m at 0.25 m
-ROUTE = {"start_pose": (0.0, 0.0, 0.0), "goalpoints": [(4.0, 0.0), (8.0, 0.0)]}
+ROUTE = {
+    "start_pose": (0.0, 0.0, 0.0),
+    "goalpoints": [(4.0, 0.0), (8.0, 0.0)],
+    "route_scale": "study",
+}
+"""A fixed route on the bare procedural terrain (the `study` preset: no walls)."""
 
 
 def flat_env(**kw):
