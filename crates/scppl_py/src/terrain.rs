@@ -10,6 +10,9 @@ use terrain_sim::{Heightfield, SimError};
 
 use crate::errors::guard;
 
+/// A wall as Python passes it: `(x0, y0, x1, y1, height)` in metres.
+type WallTuple = (f64, f64, f64, f64, f64);
+
 /// A heightfield in metres (`heights[row, col]`, row ↔ y, col ↔ x, origin at the grid
 /// centre) with its surface-class map. Immutable; cheap to share between simulations.
 #[pyclass(name = "Terrain", module = "scppl._native", frozen)]
@@ -39,7 +42,7 @@ impl PyTerrain {
         size: f32,
         cell_size: f32,
         difficulty: f32,
-        walls: Option<Vec<(f64, f64, f64, f64, f64)>>,
+        walls: Option<Vec<WallTuple>>,
     ) -> PyResult<Self> {
         let walls = walls
             .unwrap_or_default()

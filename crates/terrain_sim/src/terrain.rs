@@ -451,7 +451,9 @@ mod tests {
                 wall.distance(plain.x_of_col(c) as f64, plain.y_of_row(r) as f64) > 1.0
             })
             .collect();
-        assert!(far.iter().all(|&i| walled.heights()[i] == plain.heights()[i]));
+        assert!(far
+            .iter()
+            .all(|&i| walled.heights()[i] == plain.heights()[i]));
     }
 
     #[test]

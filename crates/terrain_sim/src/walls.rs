@@ -34,7 +34,7 @@ impl Wall {
     /// Checks that the ends are finite and the height in (0, 10] m.
     pub fn validate(&self) -> Result<()> {
         let finite = self.a.iter().chain(&self.b).all(|v| v.is_finite());
-        if !finite || !(self.height > 0.0 && self.height <= 10.0) {
+        if !(finite && self.height > 0.0 && self.height <= 10.0) {
             return Err(SimError::Config {
                 field: "walls",
                 message: format!(
@@ -158,11 +158,11 @@ mod tests {
             b: [1.0, 0.0],
             height: 1.0,
         };
-        assert!(matches!(bad.validate(), Err(SimError::Config { field: "walls", .. })));
-        let flat = Wall {
-            height: 0.0,
-            ..bad
-        };
+        assert!(matches!(
+            bad.validate(),
+            Err(SimError::Config { field: "walls", .. })
+        ));
+        let flat = Wall { height: 0.0, ..bad };
         assert!(flat.validate().is_err());
     }
 }
