@@ -207,3 +207,22 @@ def test_the_route_cache_returns_the_searched_route_bit_for_bit(
     assert route_cache.load(key) is None
     again = sample_route(terrain.heights, CS, 1, walls=walls)
     assert np.array_equal(again.goalpoints, fresh.goalpoints)
+
+
+def test_the_study_preset_drives_as_committed_in_results_full() -> None:
+    """The earlier default is kept bit for bit: the expert's episode on t1000-r0 of the
+    `study` preset matches the committed results/full expert row to the last digit (the
+    simulator and the expert are deterministic across CPUs, docs/architecture.md)."""
+    import csv
+    from pathlib import Path
+
+    from scppl.heldout import EvalRoute
+    from scppl.rollout import ExpertAgent, run_episode
+
+    committed = Path(__file__).resolve().parents[1] / "results/full/runs/expert-24492ebe6d"
+    with open(committed / "eval_episodes.csv") as fh:
+        row = next(r for r in csv.DictReader(fh) if r["route"] == "t1000-r0")
+    trace = run_episode(ExpertAgent(), EvalRoute(1000, 0, "study"))
+    assert len(trace.actions) == int(row["steps"]) and trace.final_event == row["final_event"]
+    for name in ("distance", "mean_cte", "max_pitch", "w_jitter"):
+        assert trace.metrics[name] == float(row[name]), name
