@@ -209,20 +209,29 @@ def test_the_route_cache_returns_the_searched_route_bit_for_bit(
     assert np.array_equal(again.goalpoints, fresh.goalpoints)
 
 
-def test_the_study_preset_drives_as_committed_in_results_full() -> None:
-    """The earlier default is kept bit for bit: the expert's episode on t1000-r0 of the
-    `study` preset matches the committed results/full expert row to the last digit (the
-    simulator and the expert are deterministic across CPUs, docs/architecture.md)."""
+@pytest.mark.parametrize(
+    "results,route",
+    [
+        ("results/full/runs/expert-24492ebe6d", ("t1000-r0", 1000, 0, "study")),
+        ("results/benchmark/validation/expert", ("t2000-r0", 2000, 0, "blocked")),
+    ],
+)
+def test_the_presets_drive_as_committed(results: str, route: tuple) -> None:
+    """Each preset is kept bit for bit: the expert's episode on a route matches the
+    committed evaluation to the last digit (the simulator and the expert are deterministic
+    across CPUs, docs/architecture.md): `study` as in results/full, `blocked` as in
+    results/benchmark."""
     import csv
     from pathlib import Path
 
     from scppl.heldout import EvalRoute
     from scppl.rollout import ExpertAgent, run_episode
 
-    committed = Path(__file__).resolve().parents[1] / "results/full/runs/expert-24492ebe6d"
+    name, terrain_seed, route_seed, scale = route
+    committed = Path(__file__).resolve().parents[1] / results
     with open(committed / "eval_episodes.csv") as fh:
-        row = next(r for r in csv.DictReader(fh) if r["route"] == "t1000-r0")
-    trace = run_episode(ExpertAgent(), EvalRoute(1000, 0, "study"))
+        row = next(r for r in csv.DictReader(fh) if r["route"] == name)
+    trace = run_episode(ExpertAgent(), EvalRoute(terrain_seed, route_seed, scale))
     assert len(trace.actions) == int(row["steps"]) and trace.final_event == row["final_event"]
-    for name in ("distance", "mean_cte", "max_pitch", "w_jitter"):
-        assert trace.metrics[name] == float(row[name]), name
+    for metric in ("distance", "mean_cte", "max_pitch", "w_jitter"):
+        assert trace.metrics[metric] == float(row[metric]), metric

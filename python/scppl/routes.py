@@ -147,19 +147,27 @@ def sample_route(
         except (PlanningError, _NoFit) as exc:
             last_error = exc
             continue
-        return Route(
-            start_pose=start,
-            goalpoints=np.asarray(goals, dtype=np.float64),
-            reach_radius=reach_radius,
-            meta={
-                "route_seed": route_seed,
-                "path_length": path_length(planned.path),
-                "scale": scale,
-            },
-        )
+        return _route(start, goals, planned, reach_radius, route_seed, scale)
     raise TerrainError(
         f"no feasible route found on this terrain after {MAX_ATTEMPTS} draws "
         f"(route_seed={route_seed}, scale={scale!r}; last rejection: {last_error})"
+    )
+
+
+def _route(
+    start: tuple[float, float, float],
+    goals: list[tuple[float, float]],
+    planned: Any,
+    reach_radius: float,
+    route_seed: int,
+    scale: str,
+) -> Route:
+    """The accepted route, with its planned path length and how it was drawn in ``meta``."""
+    return Route(
+        start_pose=start,
+        goalpoints=np.asarray(goals, dtype=np.float64),
+        reach_radius=reach_radius,
+        meta={"route_seed": route_seed, "path_length": path_length(planned.path), "scale": scale},
     )
 
 
@@ -340,16 +348,7 @@ def _sample_blocked(
                 break
         if not ok:
             continue
-        return Route(
-            start_pose=start,
-            goalpoints=np.asarray(goals, dtype=np.float64),
-            reach_radius=reach_radius,
-            meta={
-                "route_seed": route_seed,
-                "path_length": path_length(planned.path),
-                "scale": scale,
-            },
-        )
+        return _route(start, goals, planned, reach_radius, route_seed, scale)
     raise TerrainError(
         f"no route with every leg blocked found after {BLOCKED_ATTEMPTS} draws "
         f"(route_seed={route_seed}, scale={scale!r}; rejected: {rejected})"
