@@ -1,13 +1,9 @@
 //! Grid path planning for the expert: 8-connected A* over a cost grid.
 //!
-//! The grid is row-major, `costs[row * cols + col]`, row ↔ world y and col ↔ world x
-//! (docs/architecture.md). A cell's cost is a dimensionless traversal weight ≥ 0 per metre;
-//! `f32::INFINITY` (or any non-finite value) marks it untraversable. Moving between
-//! two neighbouring cells costs `step_length × (cost_a + cost_b) / 2`, with
-//! `step_length` 1 for an edge neighbour and √2 for a diagonal one (in cells; scale
-//! by the cell size for metres). A diagonal move is allowed only when both edge
-//! neighbours it passes between are traversable, so a path never squeezes through
-//! the corner between two blocked cells.
+//! The grid and its move model are in `grid.rs`: row-major `costs[row * cols + col]`,
+//! row ↔ world y and col ↔ world x; `f32::INFINITY` marks an untraversable cell, which A*
+//! never enters; a move costs `step_length × (cost_a + cost_b) / 2` (step 1 or √2 cells),
+//! and a diagonal move needs both edge neighbours it passes between to be traversable.
 //!
 //! The heuristic is the octile distance times the smallest finite cell cost on the
 //! grid: a lower bound on any remaining path cost, so A* returns an optimal path.
@@ -17,161 +13,7 @@
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-/// A grid cell as `(row, col)`.
-pub type Cell = (usize, usize);
-
-/// Why a grid plan could not be made.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum PlanError {
-    /// The grid is empty, has `u32::MAX` cells or more, or `costs.len() != rows * cols`.
-    #[error("cost grid has {got} values, expected rows*cols = {rows}*{cols} (non-empty)")]
-    BadGrid {
-        /// Rows given.
-        rows: usize,
-        /// Columns given.
-        cols: usize,
-        /// Values given.
-        got: usize,
-    },
-    /// A cost is negative or NaN (only non-negative costs or +inf are allowed).
-    #[error("cost at row {row}, col {col} is {value}; costs must be >= 0 or +inf")]
-    BadCost {
-        /// Row of the bad value.
-        row: usize,
-        /// Column of the bad value.
-        col: usize,
-        /// The bad value.
-        value: f32,
-    },
-    /// The start cell is outside the grid.
-    #[error("start cell ({row}, {col}) is outside the {rows}x{cols} grid")]
-    StartOutside {
-        /// Row.
-        row: usize,
-        /// Column.
-        col: usize,
-        /// Grid rows.
-        rows: usize,
-        /// Grid columns.
-        cols: usize,
-    },
-    /// The start cell is untraversable.
-    #[error("start cell ({row}, {col}) is untraversable")]
-    StartBlocked {
-        /// Row.
-        row: usize,
-        /// Column.
-        col: usize,
-    },
-    /// Goal number `index` is outside the grid.
-    #[error("goal {index} at cell ({row}, {col}) is outside the {rows}x{cols} grid")]
-    GoalOutside {
-        /// Index of the goal in the list.
-        index: usize,
-        /// Row.
-        row: usize,
-        /// Column.
-        col: usize,
-        /// Grid rows.
-        rows: usize,
-        /// Grid columns.
-        cols: usize,
-    },
-    /// Goal number `index` lies on an untraversable cell.
-    #[error("goal {index} at cell ({row}, {col}) is untraversable")]
-    GoalBlocked {
-        /// Index of the goal in the list.
-        index: usize,
-        /// Row.
-        row: usize,
-        /// Column.
-        col: usize,
-    },
-    /// No traversable path reaches goal number `index` from the previous goal (or start).
-    #[error("goal {index} at cell ({row}, {col}) is unreachable from the previous point")]
-    Unreachable {
-        /// Index of the goal in the list.
-        index: usize,
-        /// Row.
-        row: usize,
-        /// Column.
-        col: usize,
-    },
-    /// No goals were given.
-    #[error("at least one goal cell is required")]
-    NoGoals,
-}
-
-/// A checked, row-major cost grid borrowed from the caller.
-#[derive(Debug, Clone, Copy)]
-pub struct CostGrid<'a> {
-    costs: &'a [f32],
-    rows: usize,
-    cols: usize,
-    min_cost: f64,
-}
-
-impl<'a> CostGrid<'a> {
-    /// Checks the grid: `rows * cols` values (fewer than `u32::MAX`), each `>= 0` or +inf.
-    pub fn new(costs: &'a [f32], rows: usize, cols: usize) -> Result<Self, PlanError> {
-        let cells = rows.checked_mul(cols);
-        if rows == 0 || cols == 0 || cells != Some(costs.len()) || costs.len() >= NO_PARENT as usize
-        {
-            return Err(PlanError::BadGrid {
-                rows,
-                cols,
-                got: costs.len(),
-            });
-        }
-        let mut min_cost = f64::INFINITY;
-        for (i, &c) in costs.iter().enumerate() {
-            if c.is_nan() || c < 0.0 {
-                return Err(PlanError::BadCost {
-                    row: i / cols,
-                    col: i % cols,
-                    value: c,
-                });
-            }
-            if c.is_finite() {
-                min_cost = min_cost.min(c as f64);
-            }
-        }
-        Ok(Self {
-            costs,
-            rows,
-            cols,
-            min_cost,
-        })
-    }
-
-    /// Grid rows.
-    pub fn rows(&self) -> usize {
-        self.rows
-    }
-
-    /// Grid columns.
-    pub fn cols(&self) -> usize {
-        self.cols
-    }
-
-    /// Cost of a cell, `None` when untraversable.
-    pub fn cost(&self, (row, col): Cell) -> Option<f64> {
-        let c = self.costs[row * self.cols + col];
-        c.is_finite().then_some(c as f64)
-    }
-
-    fn inside(&self, (row, col): Cell) -> bool {
-        row < self.rows && col < self.cols
-    }
-}
-
-/// Octile distance between two cells, in cells.
-pub fn octile(a: Cell, b: Cell) -> f64 {
-    let dr = a.0.abs_diff(b.0) as f64;
-    let dc = a.1.abs_diff(b.1) as f64;
-    let (lo, hi) = if dr < dc { (dr, dc) } else { (dc, dr) };
-    hi + (std::f64::consts::SQRT_2 - 1.0) * lo
-}
+use crate::grid::{octile, Cell, CostGrid, PlanError, NEIGHBOURS};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Open {
@@ -199,17 +41,6 @@ impl PartialOrd for Open {
         Some(self.cmp(other))
     }
 }
-
-const NEIGHBOURS: [(isize, isize); 8] = [
-    (-1, 0),
-    (1, 0),
-    (0, -1),
-    (0, 1),
-    (-1, -1),
-    (-1, 1),
-    (1, -1),
-    (1, 1),
-];
 
 /// Reusable A* buffers, so a multi-goal plan allocates once.
 struct Search {
