@@ -15,6 +15,8 @@ import numpy as np
 import numpy.typing as npt
 
 __version__: str
+DEFAULT_UNTRAVERSABLE_COST: float
+"""Cost per untraversable cell of a cost-to-go field by default (1e3; crates/planning)."""
 
 class Terrain:
     """An immutable heightfield in metres (``heights[row, col]``, row ↔ y, col ↔ x,
@@ -200,3 +202,25 @@ def plan_grid_path(
 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
     """Optimal 8-connected A* over a float32 (rows, cols) cost grid (inf = untraversable)
     from ``start`` through every goal cell in order: ``(cells (N, 2), leg_ends, leg_costs)``."""
+
+def cost_to_go_field(
+    costs: npt.NDArray[np.float32],
+    goal: tuple[int, int],
+    untraversable_cost: float = 1e3,
+) -> npt.NDArray[np.float64]:
+    """Cost-to-go (cost × cells, 0 at the goal) of every cell of a float32 (rows, cols) cost
+    grid to the ``goal`` cell: Dijkstra over A*'s moves, with each untraversable (inf) cell
+    costing ``untraversable_cost``, so every value is finite. Every finite cost must be > 0.
+    ``PlanningError`` (``goal_index`` 0) for an untraversable goal; ``ConfigError`` for bad
+    input."""
+
+def descend_field(
+    costs: npt.NDArray[np.float32],
+    field: npt.NDArray[np.float64],
+    start: tuple[int, int],
+    max_steps: int,
+    untraversable_cost: float = 1e3,
+) -> npt.NDArray[np.int64]:
+    """The cells ``(row, col)`` (N, 2) of the descent of ``field`` (made on ``costs`` with
+    ``untraversable_cost``) from ``start``, at most ``max_steps`` moves, each to the neighbour
+    that starts an optimal path; ends at the goal unless the steps run out."""

@@ -8,6 +8,7 @@ use pyo3::prelude::*;
 mod config;
 mod convert;
 mod errors;
+mod field;
 mod planner;
 mod sim;
 mod terrain;
@@ -22,5 +23,11 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<sim::PySimSnapshot>()?;
     m.add_class::<vec_sim::PyVecSim>()?;
     m.add_function(wrap_pyfunction!(planner::plan_grid_path, m)?)?;
+    m.add_function(wrap_pyfunction!(field::cost_to_go_field, m)?)?;
+    m.add_function(wrap_pyfunction!(field::descend_field, m)?)?;
+    m.add(
+        "DEFAULT_UNTRAVERSABLE_COST",
+        planning::DEFAULT_UNTRAVERSABLE_COST,
+    )?;
     Ok(())
 }

@@ -13,7 +13,7 @@ type PlanResult<'py> = (
     Bound<'py, numpy::PyArray1<f64>>,
 );
 
-fn to_cell(what: &str, (row, col): (i64, i64)) -> PyResult<Cell> {
+pub(crate) fn to_cell(what: &str, (row, col): (i64, i64)) -> PyResult<Cell> {
     if row < 0 || col < 0 {
         return Err(raise(
             Kind::Config,

@@ -1,0 +1,151 @@
+"""A cost-to-go field per goalpoint on a cost map, and its descent from any point.
+
+The field (computed in Rust, ``crates/planning/src/field.rs``) is Dijkstra from the goal
+over A*'s moves: 8-connected, a move costs ``step × (c_a + c_b) / 2`` with step 1 or √2
+cells, no diagonal squeeze between traversable cells past an untraversable corner. An
+untraversable cell costs ``untraversable_cost`` (default 1e3, about 100× the dearest
+traversable cell of :func:`~scppl.planning.build_costmap`) instead of being a wall, so every
+cell has a finite value and from untraversable ground the field leads out by the way that
+crosses the least of it. Values are in cost × cells (× ``cell_size`` for cost × metres).
+
+>>> ctg = cost_to_go(costmap, goal_xy)
+>>> ctg.value_at(xy)           # (N,) bilinear cost-to-go at world points
+>>> ctg.descent(xy)            # (N, 2) world points from xy's cell to the goal's
+
+World ↔ cell conventions are :mod:`scppl.planning.planner`'s (``world_to_cell``,
+``cell_to_world``): row ↔ y, col ↔ x, origin at the grid centre.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from scppl import _native
+from scppl.errors import ConfigError, PlanningError
+from scppl.planning.costmap import CostMap
+from scppl.planning.planner import (
+    PlannerConfig,
+    _snap,
+    cell_to_world,
+    surface_height,
+    world_to_cell,
+)
+
+DEFAULT_UNTRAVERSABLE_COST: float = _native.DEFAULT_UNTRAVERSABLE_COST
+
+
+@dataclass(frozen=True, eq=False)
+class CostToGo:
+    """The cost-to-go field of one goalpoint on one cost map (build it with
+    :func:`cost_to_go`).
+
+    Attributes:
+        field: float64 (rows, cols), read-only: each cell's cost to the goal cell in
+            cost × cells, 0 there, finite everywhere.
+        costmap: the cost map it was computed on.
+        goal_xy: float64 (2,), the goalpoint as given, world ``(x, y)`` (m).
+        goal_cell: ``(row, col)`` of the goal cell: the goalpoint's own cell, or the nearest
+            traversable one within the snap radius.
+        untraversable_cost: the cost per untraversable cell it was computed with.
+    """
+
+    field: np.ndarray
+    costmap: CostMap
+    goal_xy: np.ndarray
+    goal_cell: tuple[int, int]
+    untraversable_cost: float
+
+    @property
+    def cell_size(self) -> float:
+        """Grid spacing (m)."""
+        return self.costmap.cell_size
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(rows, cols)``."""
+        return self.costmap.shape
+
+    def value_at(self, xy: np.ndarray) -> np.ndarray:
+        """Bilinear cost-to-go (cost × cells) at world points ``xy`` (N, 2) or (2,): (N,).
+
+        Points off the map read the nearest edge's values (the edge extends outward).
+        """
+        return surface_height(self.field, self.cell_size, xy)
+
+    def cell_of(self, xy: np.ndarray) -> tuple[int, int]:
+        """The cell whose centre is nearest the world point ``xy``, clamped into the grid."""
+        rows, cols = self.shape
+        rc = np.rint(world_to_cell(xy, self.shape, self.cell_size)[0])
+        return int(np.clip(rc[0], 0, rows - 1)), int(np.clip(rc[1], 0, cols - 1))
+
+    def descent(self, xy: np.ndarray, max_steps: int | None = None) -> np.ndarray:
+        """The field's descent from the world point ``xy`` (2,): the centres (N, 2), world
+        ``(x, y)`` in metres, of the cells visited from the one nearest ``xy`` (clamped into
+        the grid) towards the goal cell, at most ``max_steps`` moves (default ``rows *
+        cols``, which always reaches it). Each move goes to the neighbour that starts an
+        optimal path under the field's model; from untraversable ground that is the
+        shortest way out.
+        """
+        rows, cols = self.shape
+        steps = rows * cols if max_steps is None else int(max_steps)
+        cost = np.ascontiguousarray(self.costmap.cost, dtype=np.float32)  # no copy if so
+        cells = _native.descend_field(
+            cost, self.field, self.cell_of(xy), steps, self.untraversable_cost
+        )
+        return cell_to_world(cells, self.shape, self.cell_size)
+
+
+def cost_to_go(
+    costmap: CostMap,
+    goal_xy: np.ndarray,
+    *,
+    goal_index: int | None = None,
+    snap_radius: float = PlannerConfig.snap_radius,
+    untraversable_cost: float = DEFAULT_UNTRAVERSABLE_COST,
+) -> CostToGo:
+    """The cost-to-go field of the goalpoint ``goal_xy`` (world ``(x, y)``, m) on ``costmap``.
+
+    The goal cell is the goalpoint's own cell or, when that is untraversable, the nearest
+    traversable cell within ``snap_radius`` metres (as :func:`~scppl.planning.plan_path`
+    snaps goalpoints, with the same default radius; 0 accepts only the goalpoint's own
+    cell). About 40 ms for a 401 × 401 map on one core.
+
+    Args:
+        costmap: the cost map (:func:`~scppl.planning.build_costmap`), at least 2 × 2.
+        goal_xy: the goalpoint (2,).
+        goal_index: the goalpoint's index in its route, for the error (and its message).
+        snap_radius: how far the goal may move to traversable ground (m).
+        untraversable_cost: cost per untraversable cell, finite and > 0.
+
+    Raises:
+        PlanningError: the goalpoint is off the map or on untraversable ground (no
+            traversable cell within ``snap_radius``); the message names it and
+            ``goal_index`` is the caller's.
+        ConfigError: a non-finite goalpoint, a map smaller than 2 × 2, or a bad
+            ``untraversable_cost`` (or cost map).
+    """
+    goal = np.asarray(goal_xy, dtype=np.float64).reshape(2).copy()
+    if not np.isfinite(goal).all():
+        raise ConfigError(f"goal_xy must be finite, got {goal.tolist()}")
+    if min(costmap.shape) < 2:
+        raise ConfigError(f"the cost map must be at least 2x2, got shape {costmap.shape}")
+    what = "goalpoint" if goal_index is None else f"goalpoint {goal_index}"
+    cell = _snap(costmap, goal, what, snap_radius, goal_index=goal_index)
+    cost = np.ascontiguousarray(costmap.cost, dtype=np.float32)
+    try:
+        field = _native.cost_to_go_field(cost, cell, float(untraversable_cost))
+    except PlanningError as err:  # the binding's (its goal is number 0): name ours
+        raise PlanningError(
+            f"{what} at ({goal[0]:.2f}, {goal[1]:.2f}) m: {err}", goal_index=goal_index
+        ) from err
+    field.setflags(write=False)
+    goal.setflags(write=False)
+    return CostToGo(
+        field=field,
+        costmap=costmap,
+        goal_xy=goal,
+        goal_cell=cell,
+        untraversable_cost=float(untraversable_cost),
+    )
