@@ -223,8 +223,15 @@ def load_policy(run_dir: str | Path) -> Any:
 class Backend:
     """Builds the environment and the expert for a route (the real simulator by default).
 
+    ``Backend(expert="field")`` builds the cost-to-go field expert instead of the default
+    path expert (``"path"``; see :class:`~scppl.expert.ExpertConfig`'s ``kind``).
     Subclass it (at module level, so it pickles) to evaluate on another simulator.
     """
+
+    def __init__(self, expert: str = "path") -> None:
+        if expert not in ("path", "field"):
+            raise ValueError(f"unknown expert kind {expert!r}: expected 'path' or 'field'")
+        self.expert = expert
 
     def make_env(self, route: EvalRoute, max_steps: int | None = None) -> Any:
         """``scppl.TerrainNavEnv(terrain_seed=…, route_seed=…, route_scale=…)``."""
@@ -238,12 +245,16 @@ class Backend:
         return scppl.TerrainNavEnv(**overrides)
 
     def make_expert(self, env: Any) -> Any:
-        """``scppl.Expert(env.unwrapped)`` with its plan computed."""
-        import scppl
+        """``scppl.Expert(env.unwrapped)`` (or the field expert, for ``expert="field"``)
+        with its plan computed."""
+        if getattr(self, "expert", "path") == "field":
+            from scppl.expert import FieldExpert as cls
+        else:
+            import scppl
 
-        cls = getattr(scppl, "Expert", None)
-        if cls is None:
-            from scppl.expert import Expert as cls
+            cls = getattr(scppl, "Expert", None)
+            if cls is None:
+                from scppl.expert import Expert as cls
         expert = cls(env.unwrapped)
         if hasattr(expert, "plan"):
             expert.plan()

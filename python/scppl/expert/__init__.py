@@ -5,12 +5,17 @@ through every goalpoint, and terrain-aware pure pursuit.
 >>> path = expert.plan()                  # (N, 3) on the terrain surface, cached
 >>> action = expert.act(env.unwrapped.state())
 
+``make_expert(env, ExpertConfig(kind="field"))`` builds the cost-to-go field expert
+(:class:`FieldExpert`, same interface) instead; ``kind="path"`` (the default) gives
+:class:`Expert`.
+
 ``plan_route(heights, cell_size, start_xy, goalpoints)`` plans without an env (the
 route sampler uses it to reject infeasible routes).
 """
 
 from scppl.errors import PlanningError
 from scppl.expert.expert import Expert, ExpertConfig
+from scppl.expert.field_expert import FieldConfig, FieldExpert
 from scppl.expert.pursuit import PursuitConfig
 from scppl.planning import (  # the planning layer, re-exported for the expert's users
     CostMap,
@@ -22,16 +27,31 @@ from scppl.planning import (  # the planning layer, re-exported for the expert's
     plan_route,
 )
 
+
+def make_expert(env: object, config: ExpertConfig | None = None) -> Expert | FieldExpert:
+    """The expert that ``config.kind`` names (default ``"path"``: :class:`Expert`) on
+    ``env`` (``None`` binds none; use ``from_map`` then)."""
+    cfg = config or ExpertConfig()
+    if cfg.kind == "path":
+        return Expert(env, cfg)
+    if cfg.kind == "field":
+        return FieldExpert(env, cfg)
+    raise ValueError(f"unknown expert kind {cfg.kind!r}: expected 'path' or 'field'")
+
+
 __all__ = [
     "CostMap",
     "CostmapConfig",
     "Expert",
     "ExpertConfig",
+    "FieldConfig",
+    "FieldExpert",
     "PlannedPath",
     "PlannerConfig",
     "PlanningError",
     "PursuitConfig",
     "build_costmap",
+    "make_expert",
     "plan_path",
     "plan_route",
 ]

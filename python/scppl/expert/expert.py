@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -26,11 +26,16 @@ class ExpertConfig:
         costmap: cost-map parameters.
         planner: A*, shortcutting and smoothing parameters.
         pursuit: controller parameters.
+        kind: which expert :func:`~scppl.expert.make_expert` builds: ``"path"`` (A* once
+            from the start, then pure pursuit of that path: :class:`Expert`, the default)
+            or ``"field"`` (pure pursuit of each goalpoint's cost-to-go descent from
+            wherever the robot is: :class:`~scppl.expert.field_expert.FieldExpert`).
     """
 
     costmap: CostmapConfig = field(default_factory=CostmapConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     pursuit: PursuitConfig = field(default_factory=PursuitConfig)
+    kind: Literal["path", "field"] = "path"
 
 
 class Expert:
