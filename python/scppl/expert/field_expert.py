@@ -6,9 +6,11 @@ map (once, cached like :class:`~scppl.expert.Expert`'s plan). At a state it take
 field's descent from the robot's own cell for ``descent_cells`` moves, takes its first
 cost-aware line-of-sight shortcut from the robot (as the A* planner shortcuts its path, so
 that on open ground it drives straight, not along the 8-connected grid's octile path),
-and pure-pursues it with today's terrain-aware speed law
+rounds its corners (``smoothing_passes``) and pure-pursues it with today's terrain-aware speed law
 (:func:`~scppl.expert.pursuit.pursuit_action` on a :class:`~scppl.expert.pursuit.Track`
-built on that local descent).
+built on that local descent). The descents are memoised per (goalpoint, cell), which
+changes no result. The reference path (:attr:`FieldExpert.path`) is the descent from the
+start traced by the same rule, one cell at a time.
 
 **Getting out of trouble** (a pure function of the state: position, heading, measured
 forward speed). Let ``α`` be the heading error to the local descent's lookahead point and
@@ -248,8 +250,8 @@ class FieldExpert:
 
     def local_track(self, state: RobotState) -> Track | None:
         """The :class:`Track` pursued at ``state``: the robot's position, then the local
-        descent of field ``state.waypoint_index`` (smoothed), ending at the goalpoint when
-        the descent reaches it. ``None`` once every goalpoint is reached."""
+        descent of field ``state.waypoint_index`` (shortcut and smoothed), ending at the
+        goalpoint when the descent reaches it. ``None`` once every goalpoint is reached."""
         fields = self.fields
         m = int(state.waypoint_index)
         if m < 0 or m >= len(fields):
