@@ -28,7 +28,7 @@ from scppl.planning import (  # the planning layer, re-exported for the expert's
 )
 
 
-def make_expert(env: object, config: ExpertConfig | None = None) -> Expert | FieldExpert:
+def make_expert(env: object, config: ExpertConfig | None = None) -> Expert:
     """The expert that ``config.kind`` names (default ``"path"``: :class:`Expert`) on
     ``env`` (``None`` binds none; use ``from_map`` then)."""
     cfg = config or ExpertConfig()

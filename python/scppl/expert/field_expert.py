@@ -41,19 +41,11 @@ from typing import Any
 
 import numpy as np
 
-from scppl.expert.expert import (
-    ExpertConfig,
-    _route_key,
-    _segments,
-    _slope_under,
-    polyline_distance,
-)
+from scppl.expert.expert import Expert, ExpertConfig, _segments, _slope_under
 from scppl.expert.pursuit import Track, _limit, pursuit_action
-from scppl.planning.costmap import CostMap
 from scppl.planning.field import CostToGo, cost_to_go
 from scppl.planning.planner import (
     _segment_costs,
-    cached_costmap,
     cost_at,
     resample,
     surface_height,
@@ -92,13 +84,15 @@ class FieldConfig:
     reverse_omega: float = 1.0
 
 
-class FieldExpert:
+class FieldExpert(Expert):
     """A cost-to-go field per goalpoint plus terrain-aware pure pursuit of its local descent.
 
-    Same interface as :class:`~scppl.expert.Expert`: ``FieldExpert(env)`` follows the env's
-    route, :meth:`from_map` needs no env, :meth:`plan` / :attr:`path` give the reference
-    path (the chain of field descents from the start through each goalpoint, on the
-    surface), :meth:`act` is a pure function of the state and the cached fields.
+    An :class:`~scppl.expert.Expert` with another plan and another controller: it keeps the
+    path expert's binding to the env's route, :meth:`from_map`, :attr:`costmap`,
+    :attr:`path`, :attr:`leg_ends` and :meth:`cross_track_error`, and replaces
+    :meth:`plan` (the reference path: the chain of field descents from the start through
+    each goalpoint, on the surface) and :meth:`act` (a pure function of the state and the
+    cached fields).
     """
 
     kind = "field"
@@ -106,58 +100,17 @@ class FieldExpert:
     def __init__(
         self, env: Any, config: ExpertConfig | None = None, field: FieldConfig | None = None
     ) -> None:
-        self.config = config or ExpertConfig()
         self.field_config = field or FieldConfig()
-        self._env = getattr(env, "unwrapped", env)
-        self._heights: np.ndarray | None = None
-        self._cell_size = 0.0
-        self._route: Route | None = None
-        self._key: tuple | None = None
-        self._costmap: CostMap | None = None
         self._fields: list[CostToGo] | None = None
-        self._path: np.ndarray | None = None
-        self._leg_ends: np.ndarray | None = None
-        self._segments: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._descents: dict[tuple[int, tuple[int, int]], np.ndarray] = {}
-
-    @classmethod
-    def from_map(
-        cls,
-        heights: np.ndarray,
-        cell_size: float,
-        route: Route,
-        config: ExpertConfig | None = None,
-    ) -> FieldExpert:
-        """A field expert for ``route`` on a heightfield (metres; ``cell_size`` in metres)."""
-        self = cls(None, config)
-        self._set_map(np.asarray(heights), float(cell_size), route)
-        return self
+        super().__init__(env, config)
 
     # -- planning -------------------------------------------------------------------
 
     def _set_map(self, heights: np.ndarray, cell_size: float, route: Route) -> None:
-        self._heights, self._cell_size, self._route = heights, cell_size, route
-        self._key = _route_key(route)
-        self._fields = self._path = self._leg_ends = self._segments = None
+        super()._set_map(heights, cell_size, route)
+        self._fields = None
         self._descents = {}
-
-    def _sync(self) -> None:
-        if self._env is None:
-            return
-        route = self._env.route
-        if self._route is route or (self._key is not None and _route_key(route) == self._key):
-            return
-        self._costmap = None
-        self._set_map(np.asarray(self._env.heightfield), float(self._env.cell_size), route)
-
-    @property
-    def costmap(self) -> CostMap:
-        """The cost map of the current terrain."""
-        self._sync()
-        if self._costmap is None:
-            assert self._heights is not None
-            self._costmap = cached_costmap(self._heights, self._cell_size, self.config.costmap)
-        return self._costmap
 
     @property
     def fields(self) -> list[CostToGo]:
@@ -223,28 +176,6 @@ class FieldExpert:
         c = np.where(np.isfinite(c), c, f.untraversable_cost)
         step = np.linalg.norm(np.diff(pts, axis=0), axis=1) * 0.5 * (c[:-1] + c[1:])
         return np.concatenate([[0.0], np.cumsum(step)])
-
-    @property
-    def path(self) -> np.ndarray:
-        """The reference path, float64 (N, 3) world points on the terrain surface (m)."""
-        return self.plan()
-
-    @property
-    def leg_ends(self) -> np.ndarray:
-        """int64 (M,): index in :attr:`path` of the vertex at each goalpoint."""
-        self.plan()
-        assert self._leg_ends is not None
-        return self._leg_ends
-
-    def cross_track_error(self, position_xyz: np.ndarray, *, on_surface: bool = True) -> float:
-        """3-D distance (m) from a point to the reference path (see
-        :meth:`Expert.cross_track_error <scppl.expert.Expert.cross_track_error>`)."""
-        self.plan()
-        assert self._segments is not None and self._heights is not None
-        p = np.asarray(position_xyz, dtype=np.float64).reshape(3).copy()
-        if on_surface:
-            p[2] = surface_height(self._heights, self._cell_size, p[None, :2])[0]
-        return polyline_distance(p, *self._segments)
 
     # -- acting ---------------------------------------------------------------------
 
