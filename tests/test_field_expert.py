@@ -66,17 +66,41 @@ def state_at(x: float, y: float, yaw: float, wp: int = 0, v: float = 0.0) -> Rob
     )
 
 
-def test_flat_map_drives_the_straight_line_to_the_goal():
+def test_flat_map_descent_is_the_straight_line_to_the_goal():
     a, b = np.array([-10.0, -3.0]), np.array([10.0, 3.0])
-    expert, pos, event = drive(np.zeros((N, N), np.float32), (*a, 0.0), [b.tolist()])
+    flat = np.zeros((N, N), np.float32)
+    expert, pos, event = drive(flat, (*a, 0.0), [b.tolist()])
     assert event == "success"
-    d = (b - a) / np.linalg.norm(b - a)
-    off = np.abs((pos[:, :2] - a) @ np.array([-d[1], d[0]]))
-    assert off.max() < 0.3, off.max()  # not the 8-connected grid's octile detour (~2.4 m)
-    # its reference path is that straight line too
-    ref = np.abs((expert.path[:, :2] - a) @ np.array([-d[1], d[0]]))
-    assert ref.max() < 0.2
+    # where A* plans, the reference path is A*'s (an optimal descent, A*'s tie-break)
+    path_expert = Expert.from_map(flat, CELL, scppl.types.Route((*a, 0.0), b[None], 1.0))
+    assert expert.reference == "astar"
+    assert np.array_equal(expert.path, path_expert.path)
     assert np.allclose(expert.path[0, :2], a) and np.allclose(expert.path[-1, :2], b)
+    # off track, the local descent from a cell 12 m from the goal is the straight line to it
+    for p in ([-2.0, 0.0], [0.0, -6.0], [4.0, 9.0]):
+        track = expert._local_track(0, np.array(p))
+        q = track.xy[0]
+        d = (b - q) / np.linalg.norm(b - q)
+        off = np.abs((track.xy - q) @ np.array([-d[1], d[0]]))
+        assert off.max() < 0.05, (p, off.max())  # not the octile detour (~2 m)
+        assert np.allclose(track.xy[-1], b)
+
+
+def test_the_field_and_astar_agree_on_the_optimal_cost():
+    # A*'s path is a descent of the exact field: its cost is the field's value at the start
+    from scppl import _native
+    from scppl.planning.planner import _snap
+
+    h = wall(0.0, 0.5, -15.0, 3.0)
+    h = wall(-6.0, -5.5, -2.0, 12.0, h)
+    route = scppl.types.Route((-9.0, 0.0, 0.0), np.array([[6.0, 0.0]]), 1.0)
+    expert = FieldExpert.from_map(h, CELL, route)
+    cm = expert.costmap
+    s = _snap(cm, np.array([-9.0, 0.0]), "start", 0.5)
+    cost = np.ascontiguousarray(cm.cost, np.float32)
+    _, _, leg_costs = _native.plan_grid_path(cost, s, [expert.fields[0].goal_cell])
+    assert leg_costs[0] == pytest.approx(expert.fields[0].field[s], rel=1e-9)
+    assert leg_costs[0] > 1.05 * np.hypot(15.0, 0.0) / CELL  # it does detour round the walls
 
 
 def test_goes_through_the_gap_in_a_wall():
@@ -150,7 +174,9 @@ def test_act_on_predicted_states_is_bounded_and_pure():
     ahead = expert.act(state_at(-4.0, 0.0, 0.0, v=1.0))
     assert ahead[0] > 0.5 and abs(ahead[1]) < 0.1  # on the line, facing the goal: cruise
     behind = expert.act(state_at(-4.0, 0.0, math.pi))
-    assert behind[0] < 0  # the goal right behind: back up, nose coming round
+    assert behind[0] == 0 and abs(behind[1]) > 0.5  # on track, goal behind: turn on the spot
+    away = expert.act(state_at(-4.0, 2.0, math.pi))
+    assert away[0] < 0  # off track (2 m), the way behind: back up, nose coming round
     assert np.all(expert.act(state_at(-4.0, 0.0, 0.0, wp=1)) == 0)  # route done
     for x in np.linspace(-12, 12, 7):
         for yaw in np.linspace(-3, 3, 5):

@@ -2,29 +2,45 @@
 robot is, instead of chasing one path planned from the start.
 
 Per route it builds one :class:`~scppl.planning.CostToGo` per goalpoint on the expert's cost
-map (once, cached like :class:`~scppl.expert.Expert`'s plan). At a state it takes the
-field's descent from the robot's own cell for ``descent_cells`` moves, takes its first
-cost-aware line-of-sight shortcut from the robot (as the A* planner shortcuts its path, so
-that on open ground it drives straight, not along the 8-connected grid's octile path),
-rounds its corners (``smoothing_passes``) and pure-pursues it with today's terrain-aware speed law
-(:func:`~scppl.expert.pursuit.pursuit_action` on a :class:`~scppl.expert.pursuit.Track`
-built on that local descent). The descents are memoised per (goalpoint, cell), which
-changes no result. The reference path (:attr:`FieldExpert.path`) is the descent from the
-start traced by the same rule, one cell at a time.
+map (once, cached like :class:`~scppl.expert.Expert`'s plan), and its **reference path**, an
+optimal descent of those fields from the start through each goalpoint: A*'s path where A*
+can plan the route (every optimal path of the 8-connected graph descends the exact field;
+A* breaks ties towards the straight line), else the fields' own descent, shortcut and
+smoothed as the planner treats its A* cells (see :meth:`FieldExpert.plan`).
+
+At a state it pursues (today's terrain-aware speed law,
+:func:`~scppl.expert.pursuit.pursuit_action`) one of two tracks, a pure function of the state:
+
+* **on track** — within ``join_radius`` of the current leg of the reference path: that path,
+  exactly as the path expert pursues its A* path. The descent from any point of it runs
+  along it, so this is following the field without re-deriving it every step.
+* **off track** — farther away, or where both the robot and the nearest point of the path
+  stand on untraversable cells (only a descent reference crosses such ground, out of a start
+  on it): the local descent from the robot's own cell for ``descent_cells`` moves, its first
+  cost-aware line-of-sight shortcut taken (as the planner's), corners rounded
+  (``smoothing_passes``). One such track per (goalpoint, cell), memoised: it starts at the
+  cell's centre, so it depends on the cell alone.
+
+The field gives untraversable cells a finite cost, so from a learner's state on ground the
+cost map rejects the descent leads out by the shortest way; the path expert cannot plan
+from there.
 
 **Getting out of trouble** (a pure function of the state: position, heading, measured
-forward speed). Let ``α`` be the heading error to the local descent's lookahead point and
+forward speed). Let ``α`` be the heading error to the pursued track's lookahead point and
 ``blocked`` mean that the robot's cell, or the cell ``probe_ahead`` metres in front of its
 nose, is untraversable on the cost map. The expert backs up — ``v = reverse_speed`` (< 0),
-``ω = clip(turn_gain·α, ±reverse_omega)`` so that the nose comes round towards the
-descent — when
+``ω = clip(turn_gain·α, ±reverse_omega)`` so that the nose comes round towards the track —
+when
 
-* ``|α| > reverse_deg`` (the way out lies behind), or
 * ``blocked`` and ``|α| > turn_in_place_deg`` (it would otherwise turn on the spot against
   the obstacle), or
-* it is already reversing (measured forward speed < ``-reversing_speed``) and
-  ``|α| > release_deg``: the measured velocity is the hysteresis, so a three-point turn
-  finishes without hidden history.
+* it is already reversing (measured forward speed < ``-reversing_speed``) with
+  ``|α| > release_deg``, and off track or ``blocked``: the measured velocity is the
+  hysteresis, so a three-point turn finishes without hidden history, or
+* off track and ``|α| > reverse_deg`` (the way out lies behind).
+
+On track and unobstructed, a sharp turn at a goalpoint, or the robot rolling back a
+little as it brakes, keeps pursuit's turn on the spot.
 
 Otherwise it drives forward exactly as pursuit does (including pursuit's turn in place
 between ``turn_in_place_deg`` and ``reverse_deg`` on traversable, unobstructed ground).
@@ -41,38 +57,53 @@ from typing import Any
 
 import numpy as np
 
+from scppl.errors import PlanningError
 from scppl.expert.expert import Expert, ExpertConfig, _segments, _slope_under
-from scppl.expert.pursuit import Track, _limit, pursuit_action
+from scppl.expert.pursuit import Track, _limit, project, pursuit_action
 from scppl.planning.field import CostToGo, cost_to_go
 from scppl.planning.planner import (
+    PlannerConfig,
     _segment_costs,
+    _smooth_legs,
+    cell_to_world,
     cost_at,
+    plan_path,
     resample,
+    shortcut,
     surface_height,
+    world_to_cell,
 )
 from scppl.types import RobotState, Route
 
 
 @dataclasses.dataclass(frozen=True)
 class FieldConfig:
-    """Parameters of the field expert's local descent and recovery (SI units, degrees).
+    """Parameters of the field expert's tracks and recovery (SI units, degrees).
 
     Attributes:
-        descent_cells: moves of the local descent looked at from each state (cells);
-            its first line-of-sight shortcut is taken as the A* planner's (see
+        join_radius: within this distance of the reference path's current leg the
+            expert pursues that path; farther away, its local descent (m).
+        shortcut_horizon: longest line-of-sight shortcut of the descent reference path (m). The
+            planner's 8 m serves A*'s cells, which keep near the straight line on open
+            ground; a descent's cells run the octile way (diagonal, then straight), so
+            only a longer jump straightens them.
+        descent_cells: moves of the local descent looked at off track (cells); its
+            first line-of-sight shortcut is taken as the A* planner's (see
             :func:`~scppl.planning.planner.shortcut`).
         shortcut_stride: the shortcut's far end is tried at every this-many-th vertex of
-            the local descent (and its last), to bound the cost of :meth:`FieldExpert.act`.
+            the local descent (and its last), to bound the cost of building it.
         smoothing_passes: ``[¼, ½, ¼]`` passes over the local polyline, resampled at one
             cell, after the jump (its ends stay put); 0 leaves the grid's corners.
         probe_ahead: the cell this far in front of the nose is checked for ``blocked`` (m).
-        reverse_deg: back up beyond this heading error to the descent.
+        reverse_deg: back up beyond this heading error to the track.
         release_deg: while already reversing, keep backing up beyond this heading error.
         reversing_speed: measured forward speed below ``-this`` counts as reversing (m/s).
         reverse_speed: commanded speed while backing up (m/s, < 0).
         reverse_omega: yaw-rate limit while backing up (rad/s).
     """
 
+    join_radius: float = 1.0
+    shortcut_horizon: float = 30.0
     descent_cells: int = 64
     shortcut_stride: int = 4
     smoothing_passes: int = 4
@@ -85,14 +116,13 @@ class FieldConfig:
 
 
 class FieldExpert(Expert):
-    """A cost-to-go field per goalpoint plus terrain-aware pure pursuit of its local descent.
+    """A cost-to-go field per goalpoint plus terrain-aware pure pursuit of its descent.
 
     An :class:`~scppl.expert.Expert` with another plan and another controller: it keeps the
     path expert's binding to the env's route, :meth:`from_map`, :attr:`costmap`,
     :attr:`path`, :attr:`leg_ends` and :meth:`cross_track_error`, and replaces
-    :meth:`plan` (the reference path: the chain of field descents from the start through
-    each goalpoint, on the surface) and :meth:`act` (a pure function of the state and the
-    cached fields).
+    :meth:`plan` (the reference path: the field's descent from the start through each
+    goalpoint) and :meth:`act` (a pure function of the state and the cached fields).
     """
 
     kind = "field"
@@ -102,7 +132,9 @@ class FieldExpert(Expert):
     ) -> None:
         self.field_config = field or FieldConfig()
         self._fields: list[CostToGo] | None = None
-        self._descents: dict[tuple[int, tuple[int, int]], np.ndarray] = {}
+        self._local: dict[tuple[int, tuple[int, int]], Track] = {}
+        #: how the reference path was found: ``"astar"`` or ``"descent"`` (see :meth:`plan`)
+        self.reference = ""
         super().__init__(env, config)
 
     # -- planning -------------------------------------------------------------------
@@ -110,7 +142,7 @@ class FieldExpert(Expert):
     def _set_map(self, heights: np.ndarray, cell_size: float, route: Route) -> None:
         super()._set_map(heights, cell_size, route)
         self._fields = None
-        self._descents = {}
+        self._local = {}
 
     @property
     def fields(self) -> list[CostToGo]:
@@ -131,11 +163,17 @@ class FieldExpert(Expert):
         return self._fields
 
     def plan(self) -> np.ndarray:
-        """The reference path (N, 3) on the surface (m), computed once and cached: the
-        descent from the start through each goalpoint as :meth:`act` follows it — from
-        the start, repeatedly one cell along the local (shortcut) descent of the current
-        goalpoint's field until at that goalpoint — resampled at the planner's spacing and
-        lifted onto the surface.
+        """The reference path (N, 3) on the surface (m), computed once and cached: an
+        optimal descent of the fields from the start through each goalpoint.
+
+        Where the A* planner can plan the route, that is its path
+        (:func:`~scppl.planning.plan_path`): every optimal path of the 8-connected graph
+        descends the exact cost-to-go, so A*'s path is the field's descent with A*'s
+        tie-break among equal-cost cells, which keeps near the straight line on open
+        ground (a test checks that the costs agree). Where it cannot — the start on
+        untraversable ground, a goalpoint reachable only across it — it is the fields' own
+        descent from the previous goalpoint (the start for the first) to each goal cell,
+        shortcut and smoothed as :func:`~scppl.planning.plan_path` treats its A* cells.
 
         Raises:
             PlanningError: a goalpoint is off the map or on untraversable ground.
@@ -143,68 +181,95 @@ class FieldExpert(Expert):
         self._sync()
         if self._path is None:
             assert self._route is not None and self._heights is not None
-            fields, step = self.fields, self._cell_size
-            here = np.asarray(self._route.start_pose[:2], dtype=np.float64)
-            pieces: list[np.ndarray] = [here[None]]
-            for m, f in enumerate(fields):
-                pts = []
-                for _ in range(4 * sum(f.shape)):  # one cell a turn: bounded, ends sooner
-                    xy = self._local_xy(m, f, here)
-                    seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
-                    s_cum = np.concatenate([[0.0], np.cumsum(seg)])
-                    if s_cum[-1] <= step and np.allclose(xy[-1], f.goal_xy):
-                        break
-                    here = np.array(
-                        [np.interp(step, s_cum, xy[:, 0]), np.interp(step, s_cum, xy[:, 1])]
-                    )
-                    pts.append(here)
-                here = np.asarray(f.goal_xy, dtype=np.float64)
-                leg = np.vstack([pieces[-1][-1:], *pts, here[None]])
-                pieces.append(resample(leg, self.config.planner.spacing)[1:])
-            ends = np.cumsum([len(p) for p in pieces]) - 1
-            xy = np.concatenate(pieces, axis=0)
-            z = surface_height(self._heights, self._cell_size, xy)
-            self._path = np.column_stack([xy, z])
-            self._leg_ends = ends[1:].astype(np.int64)
-            self._segments = _segments(self._path)
+            cm = self.costmap
+            start = np.asarray(self._route.start_pose[:2], dtype=np.float64)
+            try:
+                path, ends = plan_path(
+                    cm, self._heights, start, self._route.goalpoints, self.config.planner
+                )
+                self.reference = "astar"
+            except PlanningError:
+                xy, ends = self._descent_path(start)
+                path = np.column_stack([xy, surface_height(self._heights, self._cell_size, xy)])
+                self.reference = "descent"
+            slope = _slope_under(cm, path) / math.radians(self.config.costmap.critical_slope_deg)
+            self._track = Track.build(path, ends, slope, self.config.pursuit)
+            self._path, self._leg_ends = path, ends
+            self._segments = _segments(path)
         return self._path
 
-    def _cum_cost(self, f: CostToGo, pts: np.ndarray) -> np.ndarray:
-        """Cumulative cost (cost × m) along a polyline, untraversable cells at the
-        field's untraversable cost (so a descent out of them has a finite cost)."""
-        c = cost_at(self.costmap, pts)
-        c = np.where(np.isfinite(c), c, f.untraversable_cost)
-        step = np.linalg.norm(np.diff(pts, axis=0), axis=1) * 0.5 * (c[:-1] + c[1:])
-        return np.concatenate([[0.0], np.cumsum(step)])
+    @property
+    def _planner_config(self) -> PlannerConfig:
+        return dataclasses.replace(
+            self.config.planner, shortcut_horizon=self.field_config.shortcut_horizon
+        )
+
+    def _descent_path(self, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The fields' descent from ``start`` through every goalpoint, shortcut and
+        smoothed: ``(xy (N, 2), leg_ends (M,))``."""
+        cm, cfg = self.costmap, self._planner_config
+        here, legs = start, []
+        for f in self.fields:
+            cells = np.rint(world_to_cell(f.descent(here), f.shape, f.cell_size))
+            goal = f.goal_xy
+            if not np.isfinite(cost_at(cm, goal[None]))[0]:  # snapped: its cell
+                goal = cell_to_world([f.goal_cell], f.shape, f.cell_size)[0]
+            xy = cell_to_world(cells, f.shape, f.cell_size)
+            if len(xy) >= 2:
+                xy[0], xy[-1] = here, goal
+            else:
+                xy = np.stack([here, goal])
+            legs.append((xy, xy[shortcut(cm, xy, self._cum_cost(f, xy), cfg)]))
+            here = goal
+        return _smooth_legs(cm, legs, cfg)
 
     # -- acting ---------------------------------------------------------------------
 
-    def local_track(self, state: RobotState) -> Track | None:
-        """The :class:`Track` pursued at ``state``: the robot's position, then the local
-        descent of field ``state.waypoint_index`` (shortcut and smoothed), ending at the
-        goalpoint when the descent reaches it. ``None`` once every goalpoint is reached."""
-        fields = self.fields
+    def track_at(self, state: RobotState) -> tuple[Track, int, float] | None:
+        """The track pursued at ``state``, the leg of it to follow and the robot's arc
+        length on that leg (m): the reference path and ``state.waypoint_index`` on track
+        (within ``join_radius`` of that leg, unless both the robot and its nearest point on
+        the leg stand on untraversable cells), else the local descent of that goalpoint's
+        field from the robot's cell and its leg 0. ``None`` once every goalpoint is reached."""
+        self.plan()
+        assert self._track is not None
         m = int(state.waypoint_index)
-        if m < 0 or m >= len(fields):
+        if m < 0 or m >= len(self._track.leg_ends):
             return None
         p = np.asarray(state.position, dtype=np.float64)[:2]
-        xy = self._local_xy(m, fields[m], p)
-        assert self._heights is not None
-        z = surface_height(self._heights, self._cell_size, xy)
-        path = np.column_stack([xy, z])
-        slope = _slope_under(self.costmap, path) / math.radians(
-            self.config.costmap.critical_slope_deg
-        )
-        n = len(path) - 1
-        # Not the route's last leg: a second, empty leg, so pursuit does not brake for it.
-        ends = [n] if m == len(fields) - 1 else [n, n]
-        return Track.build(path, np.array(ends), slope, self.config.pursuit)
+        tr = self._track
+        s_p, d = project(tr, m, p)
+        if d <= self.field_config.join_radius:
+            q = (np.interp(s_p, tr.s, tr.xy[:, 0]), np.interp(s_p, tr.s, tr.xy[:, 1]))
+            if not (self._untraversable(p) and self._untraversable(q)):
+                return tr, m, s_p
+        track = self._local_track(m, p)
+        return track, 0, project(track, 0, p)[0]
 
-    def _local_xy(self, m: int, f: CostToGo, p: np.ndarray) -> np.ndarray:
-        """The local polyline (K, 2) from ``p``: its descent on field ``f`` (goalpoint
-        ``m``) for ``descent_cells`` moves, ending at the goalpoint when it reaches it,
-        after the first cost-aware line-of-sight jump from ``p``."""
-        d = self._descent(m, f, p)
+    def _local_track(self, m: int, p: np.ndarray) -> Track:
+        """Off track: the local descent of field ``m`` from ``p``'s cell (memoised)."""
+        f = self.fields[m]
+        key = (m, f.cell_of(p))
+        track = self._local.get(key)
+        if track is None:
+            xy = self._local_xy(f, cell_to_world([key[1]], f.shape, f.cell_size)[0])
+            assert self._heights is not None
+            path = np.column_stack([xy, surface_height(self._heights, self._cell_size, xy)])
+            slope = _slope_under(self.costmap, path) / math.radians(
+                self.config.costmap.critical_slope_deg
+            )
+            n = len(path) - 1
+            # Not the route's last leg: a second, empty leg, so pursuit does not brake for it.
+            ends = [n] if m == len(self.fields) - 1 else [n, n]
+            track = Track.build(path, np.array(ends), slope, self.config.pursuit)
+            self._local[key] = track
+        return track
+
+    def _local_xy(self, f: CostToGo, p: np.ndarray) -> np.ndarray:
+        """The local polyline (K, 2) from the cell centre ``p``: its descent on field
+        ``f`` for ``descent_cells`` moves, ending at the goalpoint when it reaches it, after
+        the first cost-aware line-of-sight jump from ``p``."""
+        d = f.descent(p, self.field_config.descent_cells)
         pts = [p[None], d[1:]]
         if f.cell_of(d[-1]) == f.goal_cell:
             pts.append(f.goal_xy[None])
@@ -214,6 +279,8 @@ class FieldExpert(Expert):
         xy = xy[keep]
         if len(xy) < 2:
             xy = np.vstack([p, f.goal_xy])
+            if np.linalg.norm(xy[1] - xy[0]) <= 1e-9:  # at the goal's own centre
+                xy[1] += (1e-3, 0.0)
         if len(xy) > 2:  # the first line-of-sight jump, as the planner's shortcut takes it
             cum = self._cum_cost(f, xy)
             # candidates: the first vertex, every ``shortcut_stride``-th, and the last
@@ -231,59 +298,60 @@ class FieldExpert(Expert):
                 xy[1:-1] = 0.25 * xy[:-2] + 0.5 * xy[1:-1] + 0.25 * xy[2:]
         return xy
 
-    def _descent(self, m: int, f: CostToGo, p: np.ndarray) -> np.ndarray:
-        """``f.descent(p, descent_cells)``, memoised per (goalpoint, cell): the descent
-        depends on the cell only, so this changes no result."""
-        key = (m, f.cell_of(p))
-        d = self._descents.get(key)
-        if d is None:
-            d = f.descent(p, self.field_config.descent_cells)
-            d.setflags(write=False)
-            self._descents[key] = d
-        return d
+    def _cum_cost(self, f: CostToGo, pts: np.ndarray) -> np.ndarray:
+        """Cumulative cost (cost × m) along a polyline, untraversable cells at the
+        field's untraversable cost (so a descent out of them has a finite cost)."""
+        c = cost_at(self.costmap, pts)
+        c = np.where(np.isfinite(c), c, f.untraversable_cost)
+        step = np.linalg.norm(np.diff(pts, axis=0), axis=1) * 0.5 * (c[:-1] + c[1:])
+        return np.concatenate([[0.0], np.cumsum(step)])
+
+    def _untraversable(self, xy: np.ndarray) -> bool:
+        """Whether the cell nearest ``xy`` (clamped into the map) is untraversable."""
+        cm = self.costmap
+        rows, cols = cm.shape
+        c = int(min(max(round(xy[0] / cm.cell_size + (cols - 1) / 2.0), 0), cols - 1))
+        r = int(min(max(round(xy[1] / cm.cell_size + (rows - 1) / 2.0), 0), rows - 1))
+        return not math.isfinite(float(cm.cost[r, c]))
 
     def blocked(self, state: RobotState) -> bool:
         """Whether the robot's cell or the cell ``probe_ahead`` in front of its nose is
         untraversable on the cost map."""
-        cm = self.costmap
         p = np.asarray(state.position, dtype=np.float64)[:2]
         yaw = float(state.rpy[2])
         ahead = p + self.field_config.probe_ahead * np.array([math.cos(yaw), math.sin(yaw)])
-        rows, cols = cm.shape
-        for q in (p, ahead):
-            c = int(np.clip(np.rint(q[0] / cm.cell_size + (cols - 1) / 2.0), 0, cols - 1))
-            r = int(np.clip(np.rint(q[1] / cm.cell_size + (rows - 1) / 2.0), 0, rows - 1))
-            if not math.isfinite(float(cm.cost[r, c])):
-                return True
-        return False
+        return self._untraversable(p) or self._untraversable(ahead)
 
     def act(self, state: RobotState) -> np.ndarray:
         """``(v, ω)`` float32 (2,) inside the action bounds for ``state``: pursuit of the
-        local descent, or backing up by the module's rule; zeros once every goalpoint is
-        reached. A pure function of the state and the cached fields."""
-        track = self.local_track(state)
-        if track is None:
+        track :meth:`track_at` picks, or backing up by the module's rule; zeros once every
+        goalpoint is reached. A pure function of the state and the cached fields."""
+        picked = self.track_at(state)
+        if picked is None:
             return np.zeros(2, dtype=np.float32)
+        track, leg, s_p = picked
         cfg, fc = self.config.pursuit, self.field_config
         p = np.asarray(state.position, dtype=np.float64)[:2]
         yaw = float(state.rpy[2])
         v_meas = float(state.lin_vel_body[0])
         w_meas = float(state.ang_vel_body[2])
         look = min(cfg.lookahead_min + cfg.lookahead_time * abs(v_meas), cfg.lookahead_max)
-        s_t = min(look, float(track.s[-1]))
+        s_t = min(s_p + look, float(track.s[track.leg_ends[leg]]))
         tx = float(np.interp(s_t, track.s, track.xy[:, 0])) - p[0]
         ty = float(np.interp(s_t, track.s, track.xy[:, 1])) - p[1]
         alpha = math.atan2(
             -math.sin(yaw) * tx + math.cos(yaw) * ty, math.cos(yaw) * tx + math.sin(yaw) * ty
         )
         a = abs(alpha)
-        reverse = (
-            a > math.radians(fc.reverse_deg)
-            or (a > math.radians(cfg.turn_in_place_deg) and self.blocked(state))
-            or (v_meas < -fc.reversing_speed and a > math.radians(fc.release_deg))
+        off = track is not self._track
+        turning = a > math.radians(cfg.turn_in_place_deg)
+        reversing = v_meas < -fc.reversing_speed and a > math.radians(fc.release_deg)
+        reverse = (off and (a > math.radians(fc.reverse_deg) or reversing)) or (
+            (turning or reversing) and self.blocked(state)
         )
         if reverse and tx * tx + ty * ty > 1e-8:
             w = min(max(cfg.turn_gain * alpha, -fc.reverse_omega), fc.reverse_omega)
             return _limit(fc.reverse_speed, w, v_meas, w_meas, cfg)
-        leg_state = dataclasses.replace(state, waypoint_index=0)
-        return pursuit_action(track, leg_state, cfg)
+        if off:
+            state = dataclasses.replace(state, waypoint_index=0)
+        return pursuit_action(track, state, cfg, s_p)

@@ -180,7 +180,9 @@ def _window_max(values: np.ndarray, i0: int, i1: int) -> float:
     return float(values[i0 : max(i1, i0 + 1)].max())
 
 
-def pursuit_action(track: Track, state: RobotState, cfg: PursuitConfig) -> np.ndarray:
+def pursuit_action(
+    track: Track, state: RobotState, cfg: PursuitConfig, s_p: float | None = None
+) -> np.ndarray:
     """``(v, ω)`` that follows leg ``state.waypoint_index`` of ``track``.
 
     1. Project the robot onto the current leg (never another leg, so a self-crossing
@@ -197,6 +199,9 @@ def pursuit_action(track: Track, state: RobotState, cfg: PursuitConfig) -> np.nd
     4. ``ω = v·κ``; both are limited to ``±dv_max``/``±dw_max`` around the measured body
        velocities and to the action bounds.
 
+    ``s_p``, if given, is the caller's own :func:`project` of the robot onto that leg
+    (its arc length), to save a second projection; it changes no result.
+
     Returns float32 (2,); zeros once every goalpoint is reached.
     """
     m = int(state.waypoint_index)
@@ -207,7 +212,8 @@ def pursuit_action(track: Track, state: RobotState, cfg: PursuitConfig) -> np.nd
     yaw = float(state.rpy[2])
     v_meas = float(state.lin_vel_body[0])
     w_meas = float(state.ang_vel_body[2])
-    s_p, _ = project(track, m, p)
+    if s_p is None:
+        s_p = project(track, m, p)[0]
     s_end = float(track.s[track.leg_ends[m]])
     look = min(cfg.lookahead_min + cfg.lookahead_time * abs(v_meas), cfg.lookahead_max)
     s_t = min(s_p + look, s_end)
