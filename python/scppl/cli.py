@@ -1,5 +1,5 @@
-"""The ``scppl`` command line: ``train``, ``evaluate``, ``reproduce``, ``benchmark``,
-``record``, ``teleop``.
+"""The ``scppl`` command line: ``train``, ``evaluate``, ``diagnose``, ``reproduce``,
+``benchmark``, ``record``, ``teleop``.
 
 Heavy modules (torch, the simulator) are imported only by the subcommand that
 needs them, so ``scppl --help`` is instant.
@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 from scppl.errors import CheckpointError, ConfigError, ScpplError
 
 if TYPE_CHECKING:
+    from scppl.heldout import EvalRoute
     from scppl.rollout import AgentSpec
 
 EXIT_USAGE = 2
@@ -38,28 +39,81 @@ def _train(ns: argparse.Namespace) -> int:
 
 
 def _evaluate(ns: argparse.Namespace) -> int:
-    from scppl.evaluate import evaluate_run
-    from scppl.heldout import heldout_routes
+    from scppl import evaluate
 
     spec = _policy_spec(ns.policy, ns.speed)
-    routes = heldout_routes(ns.terrain_seeds, ns.routes_per_seed or 5, ns.route_scale)
+    routes = _route_set(ns)
     if ns.run is None and spec is None:
         raise ConfigError("evaluate: give --run runs/NAME or --policy expert|random|blind")
     if spec is None:
         _check_run_dir(ns.run)
     name = f"blind-v{spec.speed}" if spec is not None and spec.kind == "blind" else ns.policy
     run_dir = ns.run or Path("runs") / (name or "eval")
-    evaluate_run(
+    evaluate.evaluate_run(
         run_dir,
         routes=routes,
         episodes=ns.episodes,
         workers=ns.workers,
+        backend=evaluate.Backend(expert=ns.expert),
         max_steps=ns.max_steps,
         progress=sys.stderr.isatty(),  # no bar in a log: stderr stays for errors
         spec=spec,
         out_dir=ns.out,
     )
     print(f"wrote {(ns.out or run_dir) / 'eval.json'}")
+    return 0
+
+
+def _route_set(ns: argparse.Namespace, split: str | None = None) -> list[EvalRoute]:
+    """The routes that ``--terrain-seeds``/``--routes-per-seed``/``--route-scale`` name:
+    ``--terrain-seeds`` (or, without a ``split``, the held-out terrains) × route seeds
+    ``0 … N-1`` (N = 5 by default); else the ``split``'s routes (``scppl benchmark``'s)."""
+    from scppl.heldout import heldout_routes
+
+    if ns.terrain_seeds is not None or split is None:
+        return heldout_routes(ns.terrain_seeds, ns.routes_per_seed or 5, ns.route_scale)
+    if ns.routes_per_seed is not None:
+        raise ConfigError("--routes-per-seed needs --terrain-seeds (or use --split)")
+    from scppl.benchmark import split_routes
+
+    return split_routes(split, ns.route_scale)
+
+
+def _diagnose(ns: argparse.Namespace) -> int:
+    from scppl.diagnose import diagnose, parse_experts, parse_ks, write
+    from scppl.rollout import AgentSpec
+
+    ks, experts = parse_ks(ns.k), parse_experts(ns.expert)  # before anything loads
+    spec = _policy_spec(ns.policy, None)
+    if ns.run is None and spec is None:
+        raise ConfigError("diagnose: give --run runs/NAME or --policy expert|random|blind")
+    if spec is None:
+        if not ns.run.is_dir():
+            raise ConfigError(f"--run {ns.run}: no such run directory")
+        _check_run_dir(ns.run)
+        spec = AgentSpec(kind="run", run_dir=str(ns.run))
+    routes = _route_set(ns, ns.split)
+    label = ns.split if ns.terrain_seeds is None else "chosen"
+    if ns.episodes is not None:
+        if not 0 < ns.episodes <= len(routes):
+            raise ConfigError(f"--episodes must be in 1..{len(routes)}, got {ns.episodes}")
+        routes = routes[: ns.episodes]
+    name = Path(spec.run_dir).name if spec.run_dir else spec.kind
+    out = ns.out or Path("runs") / "diagnose" / name
+    result = diagnose(
+        spec,
+        routes,
+        ks=ks,
+        experts=experts,
+        max_steps=ns.max_steps,
+        workers=ns.workers,
+        progress=sys.stderr.isatty(),
+        route_set=label,
+        command=getattr(ns, "command_line", None),
+    )
+    md = write(out, result)
+    print(md.read_text())
+    print(f"wrote {out / 'diagnose.json'} and {md}")
     return 0
 
 
@@ -261,26 +315,52 @@ def build_parser(with_train: bool = True) -> argparse.ArgumentParser:
         default=None,
         help="--policy blind: its forward speed in (0, 2] m/s (1.0)",
     )
-    p.add_argument("--episodes", type=int, default=None, help="first N routes only")
+    _add_route_arguments(p, "the held-out ones")
     p.add_argument(
-        "--terrain-seeds",
-        type=int,
-        nargs="+",
-        default=None,
-        help="evaluate on these terrains instead of the held-out ones",
-    )
-    p.add_argument("--routes-per-seed", type=int, default=None, help="routes per terrain (5)")
-    p.add_argument(
-        "--route-scale",
-        choices=("blocked", "study", "long"),
-        default="blocked",
-        help="route preset: blocked (the perception benchmark: walls across every leg, "
-        "45–55 m expert paths) | study (the earlier default, bare terrain) | long (~90 m)",
+        "--expert",
+        choices=("path", "field"),
+        default="path",
+        help="the expert that drives --policy expert; its planned path is also every "
+        "evaluation's cross-track-error reference: path (A* + pure pursuit) | field "
+        "(cost-to-go field) (default: path)",
     )
     p.add_argument("--workers", type=int, default=2, help="parallel episode processes")
     p.add_argument("--max-steps", type=int, default=None, help="episode step limit")
     p.add_argument("--out", type=Path, default=None, help="output directory (the run's)")
     p.set_defaults(func=_evaluate)
+
+    p = sub.add_parser(
+        "diagnose", help="from each of a policy's failures, can the expert drive on?"
+    )
+    p.add_argument("--run", type=Path, default=None, help="run directory, e.g. runs/NAME")
+    p.add_argument("--policy", default=None, help="diagnose 'expert', 'random' or 'blind' instead")
+    p.add_argument(
+        "--split",
+        choices=("train", "validation", "heldout"),
+        default="validation",
+        help="route split of the benchmark (default: validation; --terrain-seeds overrides)",
+    )
+    _add_route_arguments(p, "the split's")
+    p.add_argument(
+        "--k",
+        default="5,20,50",
+        help="restore the state this many control steps before the failing step, "
+        "comma-separated positive integers (default: 5,20,50)",
+    )
+    p.add_argument(
+        "--expert",
+        default="path,field",
+        help="experts that drive on, comma-separated: path | field (default: path,field)",
+    )
+    p.add_argument("--workers", type=int, default=2, help="parallel episode processes")
+    p.add_argument(
+        "--max-steps",
+        type=int,
+        default=None,
+        help="step budget of the policy and of every expert drive (default: the route's limit)",
+    )
+    p.add_argument("--out", type=Path, default=None, help="output directory (runs/diagnose/NAME)")
+    p.set_defaults(func=_diagnose)
 
     from scppl.reproduce import add_arguments
 
@@ -337,6 +417,26 @@ def build_parser(with_train: bool = True) -> argparse.ArgumentParser:
     return parser
 
 
+def _add_route_arguments(p: argparse.ArgumentParser, instead_of: str) -> None:
+    """``--episodes``, ``--terrain-seeds``, ``--routes-per-seed``, ``--route-scale``."""
+    p.add_argument("--episodes", type=int, default=None, help="first N routes only")
+    p.add_argument(
+        "--terrain-seeds",
+        type=int,
+        nargs="+",
+        default=None,
+        help=f"drive on these terrains instead of {instead_of}",
+    )
+    p.add_argument("--routes-per-seed", type=int, default=None, help="routes per terrain (5)")
+    p.add_argument(
+        "--route-scale",
+        choices=("blocked", "study", "long"),
+        default="blocked",
+        help="route preset: blocked (the perception benchmark: walls across every leg, "
+        "45–55 m expert paths) | study (the earlier default, bare terrain) | long (~90 m)",
+    )
+
+
 def _add_train(p: argparse.ArgumentParser) -> None:
     try:
         from scppl.train import add_train_arguments
@@ -363,6 +463,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     command = next((a for a in argv if not a.startswith("-")), None)  # after --debug
     ns = build_parser(with_train=command == "train").parse_args(argv)
+    ns.command_line = " ".join(["scppl", *argv])  # for provenance notes
     try:
         return int(ns.func(ns) or 0)
     except (ScpplError, FileNotFoundError, ValueError) as err:

@@ -84,21 +84,27 @@ __all__ = [
 _WORKER: dict[str, Any] = {}
 
 
-def _init_worker(spec: AgentSpec, backend: Backend, max_steps: int | None) -> None:
+def _init_worker(
+    spec: AgentSpec,
+    backend: Backend,
+    max_steps: int | None,
+    episode: Callable[..., Any] = run_episode,
+) -> None:
     try:
         agent = spec.build()
     except Exception as err:  # kept for the first episode to raise, back in the parent
         _WORKER.update(error=err)  # (an initializer's own exception only breaks the pool)
         return
-    _WORKER.update(agent=agent, backend=backend, max_steps=max_steps)
+    _WORKER.update(agent=agent, backend=backend, max_steps=max_steps, episode=episode)
     if "torch" in sys.modules:  # one core per worker: the pool is the parallelism
         sys.modules["torch"].set_num_threads(1)
 
 
-def _worker_episode(route: EvalRoute) -> EpisodeTrace:
+def _worker_episode(route: EvalRoute) -> Any:
     if "error" in _WORKER:
         raise _WORKER["error"]
-    return run_episode(
+    episode = _WORKER.get("episode", run_episode)
+    return episode(
         _WORKER["agent"], route, backend=_WORKER["backend"], max_steps=_WORKER["max_steps"]
     )
 
@@ -112,12 +118,18 @@ def evaluate_routes(
     max_steps: int | None = None,
     progress: bool = True,
     desc: str = "evaluate",
-) -> list[EpisodeTrace]:
+    episode: Callable[..., Any] = run_episode,
+) -> list[Any]:
     """Run every route, ``workers`` episodes at a time in separate processes.
 
     Each worker builds the agent once from ``spec`` (so a checkpoint loads once per
     core) and runs whole episodes; results come back in route order. ``workers=1``
     runs in this process.
+
+    ``episode`` is what runs one route: ``episode(agent, route, backend=…, max_steps=…)``
+    (default :func:`run_episode`, one :class:`EpisodeTrace` per route). It must pickle (a
+    module-level function or a ``functools.partial`` of one), and what it returns needs a
+    ``success`` for the bar, as :mod:`scppl.diagnose`'s results have.
 
     Raises:
         EvaluationError: a worker's episode (or its agent's build, e.g. a corrupt
@@ -128,10 +140,12 @@ def evaluate_routes(
 
     backend = backend or Backend()
     bar = tqdm(total=len(routes), desc=desc, unit="ep", disable=not progress, leave=False)
-    traces: dict[int, EpisodeTrace] = {}
+    traces: dict[int, Any] = {}
     try:
         if workers <= 1 or len(routes) <= 1:
-            _WORKER.update(agent=spec.build(), backend=backend, max_steps=max_steps)
+            _WORKER.update(
+                agent=spec.build(), backend=backend, max_steps=max_steps, episode=episode
+            )
             with single_threaded_torch():
                 for i, route in enumerate(routes):
                     traces[i] = _worker_episode(route)
@@ -139,7 +153,10 @@ def evaluate_routes(
         else:
             ctx = mp.get_context("spawn")
             with ProcessPoolExecutor(
-                min(workers, len(routes)), ctx, _init_worker, (spec, backend, max_steps)
+                min(workers, len(routes)),
+                ctx,
+                _init_worker,
+                (spec, backend, max_steps, episode),
             ) as pool:
                 futures = {pool.submit(_worker_episode, r): i for i, r in enumerate(routes)}
                 for fut in as_completed(futures):
@@ -178,8 +195,14 @@ def _one_scale(traces: Sequence[EpisodeTrace]) -> str | list[str]:
     return scales[0] if len(scales) == 1 else scales
 
 
-def write_results(out_dir: Path, spec: AgentSpec, traces: Sequence[EpisodeTrace]) -> dict:
-    """Write ``eval.json``, ``eval_episodes.csv`` and ``eval_cte.npz`` into ``out_dir``."""
+def write_results(
+    out_dir: Path, spec: AgentSpec, traces: Sequence[EpisodeTrace], expert: str = "path"
+) -> dict:
+    """Write ``eval.json``, ``eval_episodes.csv`` and ``eval_cte.npz`` into ``out_dir``.
+
+    ``expert`` names the backend's expert kind (:class:`Backend`'s ``expert``): the one
+    ``spec.kind == "expert"`` drove, and whose path is every episode's CTE reference.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = [t.row() for t in traces]
@@ -190,6 +213,7 @@ def write_results(out_dir: Path, spec: AgentSpec, traces: Sequence[EpisodeTrace]
         "num_episodes": len(rows),
         "routes": [t.route.name for t in traces],
         "route_scale": _one_scale(traces),
+        "expert": expert,
         "summary": metrics.mean_over_episodes([t.metrics for t in traces]),
         "training": {
             "method": train.get("method", spec.kind),
@@ -246,6 +270,8 @@ def evaluate_run(
         routes: route set (default: the held-out set of :func:`heldout_routes`).
         episodes: evaluate only the first N routes.
         workers: parallel worker processes.
+        backend: builds env and expert (default :class:`Backend`: the path expert);
+            ``Backend(expert="field")`` evaluates with the field expert.
         spec: evaluate this agent instead of the run's policy (e.g. the expert).
         out_dir: where to write (default ``run_dir``).
     """
@@ -265,7 +291,8 @@ def evaluate_run(
         progress=progress,
         desc=f"eval {Path(run_dir).name}",
     )
-    result = write_results(Path(out_dir or run_dir), spec, traces)
+    expert = getattr(backend, "expert", "path") if backend is not None else "path"
+    result = write_results(Path(out_dir or run_dir), spec, traces, expert)
     if log is not None:
         s = result["summary"]
         log(

@@ -158,6 +158,11 @@ class TrainConfig:
         return d
 
 
+EXPERT_ENTRY_POINTS = {"path": "scppl.expert:Expert", "field": "scppl.expert:FieldExpert"}
+"""``scppl train --expert KIND``: the ``expert_entry_point`` each expert kind names (``path``
+is the field's default, so a run without the flag, or with ``--expert path``, keeps its
+config and hash)."""
+
 RESUME_MUTABLE = frozenset(
     {"steps", "out", "checkpoint_every", "log_every", "progress", "tensorboard"}
 )
@@ -189,15 +194,44 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
             kw["type"] = base
         parser.add_argument(*flags, **kw)
     parser.add_argument(
+        "--expert",
+        choices=tuple(EXPERT_ENTRY_POINTS),
+        default=None,
+        help="the expert that labels and takes over: path (A* + pure pursuit, "
+        f"{EXPERT_ENTRY_POINTS['path']}) | field (cost-to-go field, "
+        f"{EXPERT_ENTRY_POINTS['field']}); sets --expert-entry-point (default: path)",
+    )
+    parser.add_argument(
         "--resume", action="store_true", help="continue the run in --out from its last checkpoint"
     )
 
 
 def config_from_args(ns: argparse.Namespace) -> TrainConfig:
-    """Build a :class:`TrainConfig` from arguments added by :func:`add_train_arguments`."""
+    """Build a :class:`TrainConfig` from arguments added by :func:`add_train_arguments`.
+
+    ``--expert KIND`` sets ``expert_entry_point`` to ``EXPERT_ENTRY_POINTS[KIND]``;
+    given beside an ``--expert-entry-point`` that names another expert, it is a ConfigError.
+    """
     names = [f.name for f in dataclasses.fields(TrainConfig)]
     values = {n: getattr(ns, n) for n in names if hasattr(ns, n)}
+    kind = getattr(ns, "expert", None)
+    if kind is not None:
+        if kind not in EXPERT_ENTRY_POINTS:
+            raise ConfigError(
+                f"--expert must be one of {sorted(EXPERT_ENTRY_POINTS)}, got {kind!r}"
+            )
+        entry = EXPERT_ENTRY_POINTS[kind]
+        given = values.get("expert_entry_point", entry)
+        if given not in (entry, _default("expert_entry_point")):
+            raise ConfigError(f"--expert {kind} ({entry}) contradicts --expert-entry-point {given}")
+        values["expert_entry_point"] = entry
     for key in ("train_terrain_seeds", "train_route_seeds"):
         if key in values:
             values[key] = tuple(values[key])
     return TrainConfig(**values)
+
+
+def _default(name: str) -> Any:
+    """:class:`TrainConfig`'s default for field ``name``."""
+    f = TrainConfig.__dataclass_fields__[name]
+    return f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
