@@ -224,3 +224,58 @@ def descend_field(
     """The cells ``(row, col)`` (N, 2) of the descent of ``field`` (made on ``costs`` with
     ``untraversable_cost``) from ``start``, at most ``max_steps`` moves, each to the neighbour
     that starts an optimal path; ends at the goal unless the steps run out."""
+
+class PursuitTrack:
+    """A ``scppl.expert.pursuit.Track`` and a ``PursuitConfig`` in Rust (crates/planning,
+    ``pursuit.rs``): the same pure pursuit bit for bit, from plain floats. The arrays are
+    converted and checked once, here (``ConfigError``: inconsistent lengths, a leg index
+    outside the vertices, a non-finite value, ``s`` decreasing, ``seg_len2 <= 0``, or a bad
+    config)."""
+
+    def __init__(
+        self,
+        xy: npt.NDArray[np.float64],
+        s: npt.NDArray[np.float64],
+        kappa: npt.NDArray[np.float64],
+        slope: npt.NDArray[np.float64],
+        crest: npt.NDArray[np.float64],
+        leg_starts: npt.NDArray[np.int64],
+        leg_ends: npt.NDArray[np.int64],
+        seg: npt.NDArray[np.float64],
+        seg_len2: npt.NDArray[np.float64],
+        config: Any,
+        action_low: tuple[float, float],
+        action_high: tuple[float, float],
+    ) -> None: ...
+    @property
+    def n_legs(self) -> int:
+        """Number of legs."""
+    def project(self, leg: int, x: float, y: float) -> tuple[float, float]:
+        """``(s, distance)`` of the nearest point to ``(x, y)`` on leg ``leg`` (``project``);
+        ``ConfigError`` for a leg outside the track."""
+    def point_at(self, s: float) -> tuple[float, float]:
+        """``(x, y)`` at arc length ``s`` (``np.interp`` of the vertices)."""
+    def aim(
+        self, leg: int, s_p: float, x: float, y: float, yaw: float, v_meas: float
+    ) -> tuple[float, float, float]:
+        """``(alpha, dx, dy)``: heading error (rad) from ``yaw`` at ``(x, y)`` to the lookahead
+        point of leg ``leg`` for arc length ``s_p`` and speed ``v_meas``, and the world offset
+        to it; ``ConfigError`` for a leg outside the track."""
+    def act(
+        self,
+        x: float,
+        y: float,
+        yaw: float,
+        roll: float,
+        pitch: float,
+        v_meas: float,
+        w_meas: float,
+        leg: int,
+        s_p: float | None = None,
+    ) -> tuple[float, float]:
+        """``(v, omega)`` of ``pursuit_action`` on leg ``leg`` in float64 (``(0, 0)`` outside the
+        legs); ``s_p``, if given, is the robot's ``project`` onto that leg."""
+    def limit(self, v: float, w: float, v_meas: float, w_meas: float) -> tuple[float, float]:
+        """``(v, omega)`` of ``_limit``: rate limits around the measured velocities, then the
+        yaw-rate and action bounds."""
+    def __len__(self) -> int: ...

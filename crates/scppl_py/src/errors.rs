@@ -1,10 +1,11 @@
 //! The one place where Rust errors and panics become Python exceptions: the simulator's
-//! (`SimError`), the batch's (`BatchError`) and the planner's (`PlanError`).
+//! (`SimError`), the batch's (`BatchError`), the planner's (`PlanError`) and pursuit's
+//! (`PursuitError`).
 //!
 //! The exception classes live in `scppl.errors` (so they can also derive from
 //! `ValueError`/`RuntimeError`); they are looked up once and cached.
 
-use planning::PlanError;
+use planning::{PlanError, PursuitError};
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
@@ -100,6 +101,13 @@ impl CoreError for SimError {
 impl CoreError for BatchError {
     fn into_py(self) -> PyErr {
         batch_to_py(self)
+    }
+}
+
+/// A bad pursuit track or config is a `ConfigError`.
+impl CoreError for PursuitError {
+    fn into_py(self) -> PyErr {
+        raise(Kind::Config, self.to_string())
     }
 }
 

@@ -10,6 +10,7 @@ mod convert;
 mod errors;
 mod field;
 mod planner;
+mod pursuit;
 mod sim;
 mod terrain;
 mod vec_sim;
@@ -22,6 +23,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<sim::PySim>()?;
     m.add_class::<sim::PySimSnapshot>()?;
     m.add_class::<vec_sim::PyVecSim>()?;
+    m.add_class::<pursuit::PyPursuitTrack>()?;
     m.add_function(wrap_pyfunction!(planner::plan_grid_path, m)?)?;
     m.add_function(wrap_pyfunction!(field::cost_to_go_field, m)?)?;
     m.add_function(wrap_pyfunction!(field::descend_field, m)?)?;

@@ -59,7 +59,7 @@ import numpy as np
 
 from scppl.errors import PlanningError
 from scppl.expert.expert import Expert, ExpertConfig, _segments, _slope_under
-from scppl.expert.pursuit import Track, _limit, project, pursuit_action
+from scppl.expert.pursuit import Track
 from scppl.planning.field import CostToGo, cost_to_go
 from scppl.planning.planner import (
     PlannerConfig,
@@ -231,20 +231,24 @@ class FieldExpert(Expert):
         (within ``join_radius`` of that leg, unless both the robot and its nearest point on
         the leg stand on untraversable cells), else the local descent of that goalpoint's
         field from the robot's cell and its leg 0. ``None`` once every goalpoint is reached."""
+        pos = state.position
+        return self._track_at(int(state.waypoint_index), float(pos[0]), float(pos[1]))
+
+    def _track_at(self, m: int, x: float, y: float) -> tuple[Track, int, float] | None:
+        """:meth:`track_at` for goalpoint ``m`` and the robot at ``(x, y)`` (native pursuit:
+        :meth:`~scppl.expert.pursuit.Track.native`)."""
         self.plan()
-        assert self._track is not None
-        m = int(state.waypoint_index)
-        if m < 0 or m >= len(self._track.leg_ends):
-            return None
-        p = np.asarray(state.position, dtype=np.float64)[:2]
         tr = self._track
-        s_p, d = project(tr, m, p)
+        assert tr is not None
+        if m < 0 or m >= len(tr.leg_ends):
+            return None
+        native = tr.native(self.config.pursuit)
+        s_p, d = native.project(m, x, y)
         if d <= self.field_config.join_radius:
-            q = (np.interp(s_p, tr.s, tr.xy[:, 0]), np.interp(s_p, tr.s, tr.xy[:, 1]))
-            if not (self._untraversable(p) and self._untraversable(q)):
+            if not (self._untraversable((x, y)) and self._untraversable(native.point_at(s_p))):
                 return tr, m, s_p
-        track = self._local_track(m, p)
-        return track, 0, project(track, 0, p)[0]
+        track = self._local_track(m, np.array([x, y]))
+        return track, 0, track.native(self.config.pursuit).project(0, x, y)[0]
 
     def _local_track(self, m: int, p: np.ndarray) -> Track:
         """Off track: the local descent of field ``m`` from ``p``'s cell (memoised)."""
@@ -306,7 +310,7 @@ class FieldExpert(Expert):
         step = np.linalg.norm(np.diff(pts, axis=0), axis=1) * 0.5 * (c[:-1] + c[1:])
         return np.concatenate([[0.0], np.cumsum(step)])
 
-    def _untraversable(self, xy: np.ndarray) -> bool:
+    def _untraversable(self, xy: np.ndarray | tuple[float, float]) -> bool:
         """Whether the cell nearest ``xy`` (clamped into the map) is untraversable."""
         cm = self.costmap
         rows, cols = cm.shape
@@ -325,23 +329,22 @@ class FieldExpert(Expert):
     def act(self, state: RobotState) -> np.ndarray:
         """``(v, ω)`` float32 (2,) inside the action bounds for ``state``: pursuit of the
         track :meth:`track_at` picks, or backing up by the module's rule; zeros once every
-        goalpoint is reached. A pure function of the state and the cached fields."""
-        picked = self.track_at(state)
+        goalpoint is reached. A pure function of the state and the cached fields.
+
+        The pursuit maths run in Rust (:meth:`~scppl.expert.pursuit.Track.native`), bit for
+        bit the Python functions' results; the state's floats are read once."""
+        pos, rpy = state.position, state.rpy
+        x, y = float(pos[0]), float(pos[1])
+        picked = self._track_at(int(state.waypoint_index), x, y)
         if picked is None:
             return np.zeros(2, dtype=np.float32)
         track, leg, s_p = picked
         cfg, fc = self.config.pursuit, self.field_config
-        p = np.asarray(state.position, dtype=np.float64)[:2]
-        yaw = float(state.rpy[2])
+        native = track.native(cfg)
+        yaw = float(rpy[2])
         v_meas = float(state.lin_vel_body[0])
         w_meas = float(state.ang_vel_body[2])
-        look = min(cfg.lookahead_min + cfg.lookahead_time * abs(v_meas), cfg.lookahead_max)
-        s_t = min(s_p + look, float(track.s[track.leg_ends[leg]]))
-        tx = float(np.interp(s_t, track.s, track.xy[:, 0])) - p[0]
-        ty = float(np.interp(s_t, track.s, track.xy[:, 1])) - p[1]
-        alpha = math.atan2(
-            -math.sin(yaw) * tx + math.cos(yaw) * ty, math.cos(yaw) * tx + math.sin(yaw) * ty
-        )
+        alpha, tx, ty = native.aim(leg, s_p, x, y, yaw, v_meas)
         a = abs(alpha)
         off = track is not self._track
         turning = a > math.radians(cfg.turn_in_place_deg)
@@ -351,7 +354,7 @@ class FieldExpert(Expert):
         )
         if reverse and tx * tx + ty * ty > 1e-8:
             w = min(max(cfg.turn_gain * alpha, -fc.reverse_omega), fc.reverse_omega)
-            return _limit(fc.reverse_speed, w, v_meas, w_meas, cfg)
-        if off:
-            state = dataclasses.replace(state, waypoint_index=0)
-        return pursuit_action(track, state, cfg, s_p)
+            return np.array(native.limit(fc.reverse_speed, w, v_meas, w_meas), dtype=np.float32)
+        # off track: leg 0 of the local track (pursuit reads it as waypoint 0)
+        v, w = native.act(x, y, yaw, float(rpy[0]), float(rpy[1]), v_meas, w_meas, leg, s_p)
+        return np.array((v, w), dtype=np.float32)

@@ -2,6 +2,12 @@
 
 Frames (docs/architecture.md): world ENU, z up; body x forward, y left; SI units. Everything
 here is a pure function of the robot state and the precomputed :class:`Track`.
+
+:func:`pursuit_action_native` and :func:`project_native` are the same functions in Rust
+(``planning::pursuit``, through :meth:`Track.native`): operation for operation the same
+maths, so the same results bit for bit (``tests/test_pursuit_native.py``), in a few
+microseconds instead of tens. The field expert acts with them; the path expert keeps the
+Python ones.
 """
 
 from __future__ import annotations
@@ -11,7 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from scppl import _native
 from scppl.types import ACTION_HIGH, ACTION_LOW, RobotState
+
+#: where a :class:`Track` keeps its native twin: ``(config, PursuitTrack)``
+_TWIN = "_native_twin"
 
 
 @dataclass(frozen=True)
@@ -123,6 +133,45 @@ class Track:
         slope = np.asarray(slope, dtype=np.float64)
         return cls(xy, s, kappa, slope, crest, starts, ends, d, np.where(len2 > 0, len2, 1.0))
 
+    def native(self, cfg: PursuitConfig) -> _native.PursuitTrack:
+        """This track and ``cfg`` in Rust (:class:`scppl._native.PursuitTrack`), built on
+        first use and kept for the last config asked for (one conversion per track; the
+        arrays are read then, so they must not be changed in place afterwards).
+
+        Raises:
+            ConfigError: inconsistent or non-finite arrays, or a non-finite ``cfg`` (or one
+                on which :func:`pursuit_action` would raise: a negative
+                ``max_lateral_accel`` or ``goal_decel``, a reference angle ≤ 0).
+        """
+        twin = self.__dict__.get(_TWIN)
+        if twin is None or not (twin[0] is cfg or twin[0] == cfg):
+            f64 = np.float64
+            twin = (
+                cfg,
+                _native.PursuitTrack(
+                    np.asarray(self.xy, dtype=f64),
+                    np.asarray(self.s, dtype=f64),
+                    np.asarray(self.kappa, dtype=f64),
+                    np.asarray(self.slope, dtype=f64),
+                    np.asarray(self.crest, dtype=f64),
+                    np.asarray(self.leg_starts, dtype=np.int64),
+                    np.asarray(self.leg_ends, dtype=np.int64),
+                    np.asarray(self.seg, dtype=f64),
+                    np.asarray(self.seg_len2, dtype=f64),
+                    cfg,
+                    (float(ACTION_LOW[0]), float(ACTION_LOW[1])),
+                    (float(ACTION_HIGH[0]), float(ACTION_HIGH[1])),
+                ),
+            )
+            object.__setattr__(self, _TWIN, twin)  # a cache, not a field
+        return twin[1]
+
+    def __getstate__(self) -> dict:
+        """Pickles the fields only; the native twin is rebuilt on first use."""
+        state = dict(self.__dict__)
+        state.pop(_TWIN, None)
+        return state
+
 
 def path_curvature(xy: np.ndarray, s: np.ndarray, window: float) -> np.ndarray:
     """Unsigned curvature at each vertex: heading change between the chords over
@@ -172,6 +221,37 @@ def project(track: Track, leg: int, p: np.ndarray) -> tuple[float, float]:
     i = int(np.argmin(d2))
     ds = t[i] * (track.s[lo + i + 1] - track.s[lo + i])
     return float(track.s[lo + i] + ds), math.sqrt(float(d2[i]))
+
+
+def project_native(track: Track, leg: int, p: np.ndarray) -> tuple[float, float]:
+    """:func:`project` in Rust (bit for bit); ``leg`` must be one of the track's legs
+    (no negative indices).
+
+    Raises:
+        ConfigError: ``leg`` is outside the track's legs.
+    """
+    twin = track.__dict__.get(_TWIN)
+    native = twin[1] if twin is not None else track.native(PursuitConfig())
+    return native.project(int(leg), float(p[0]), float(p[1]))
+
+
+def pursuit_action_native(
+    track: Track, state: RobotState, cfg: PursuitConfig, s_p: float | None = None
+) -> np.ndarray:
+    """:func:`pursuit_action` in Rust: the same float32 ``(v, ω)`` bit for bit."""
+    pos, rpy = state.position, state.rpy
+    v, w = track.native(cfg).act(
+        float(pos[0]),
+        float(pos[1]),
+        float(rpy[2]),
+        float(rpy[0]),
+        float(rpy[1]),
+        float(state.lin_vel_body[0]),
+        float(state.ang_vel_body[2]),
+        int(state.waypoint_index),
+        None if s_p is None else float(s_p),
+    )
+    return np.array((v, w), dtype=np.float32)
 
 
 def _window_max(values: np.ndarray, i0: int, i1: int) -> float:
