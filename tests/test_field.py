@@ -262,3 +262,43 @@ def test_the_same_inputs_give_the_same_field_bit_for_bit():
     start = _xy(cm, tuple(int(v) for v in free[0]))
     assert np.array_equal(a.descent(start), b.descent(start))
     assert _cells(cm, a.descent(start))[-1] == goal
+
+
+def test_per_cell_escape_costs_lead_out_the_mildest_way_not_the_shortest():
+    # A 3-cell-thick untraversable ring round a pocket; the goal outside, to the east.
+    # East of column 20 the ring is a wall (escape cost 10 U a cell), west a mild slope (U).
+    n = 41
+    cost = np.ones((n, n), np.float32)
+    rr, cc = np.mgrid[0:n, 0:n]
+    ring = (np.maximum(abs(rr - 20), abs(cc - 20)) >= 5) & (
+        np.maximum(abs(rr - 20), abs(cc - 20)) <= 7
+    )
+    cost[ring] = np.inf
+    escape = np.full((n, n), 10 * U, np.float32)
+    escape[:, :20] = U  # the western half of the ring is mild
+    cm = _costmap(cost)
+    goal = _xy(cm, (20, 38))
+    start = _xy(cm, (20, 24))  # inside the pocket, near its eastern wall
+    plain = cost_to_go(cm, goal)
+    graded = cost_to_go(cm, goal, escape=escape)
+    east = _cells(cm, plain.descent(start))
+    west = _cells(cm, graded.descent(start))
+    # plain: straight out east, across 3 wall cells; graded: across 3 mild cells only
+    crossed = [escape[r, c] for r, c in east if ring[r, c]]
+    assert len(crossed) == 3 and all(e == 10 * U for e in crossed)
+    crossed = [escape[r, c] for r, c in west if ring[r, c]]
+    assert len(crossed) == 3 and all(e == U for e in crossed)
+    assert len(west) > len(east) + 4  # the longer way round
+    assert west[-1] == graded.goal_cell
+    # the escape costs exactly replace the scalar on the ring: the field value at the
+    # start is the cost of its own descent, move by move
+    g = graded.grid
+    total = sum(
+        math.dist(a, b) * 0.5 * (float(g[a]) + float(g[b]))
+        for a, b in zip(west[:-1], west[1:], strict=True)
+    )
+    assert graded.field[_cells(cm, start[None])[0]] == pytest.approx(total, rel=1e-9)
+    with pytest.raises(ConfigError, match="escape"):
+        cost_to_go(cm, goal, escape=np.zeros((n, n), np.float32))
+    with pytest.raises(ConfigError, match="shape"):
+        cost_to_go(cm, goal, escape=escape[:-1])

@@ -60,7 +60,7 @@ import numpy as np
 from scppl.errors import PlanningError
 from scppl.expert.expert import Expert, ExpertConfig, _segments, _slope_under
 from scppl.expert.pursuit import Track
-from scppl.planning.field import CostToGo, cost_to_go
+from scppl.planning.field import DEFAULT_UNTRAVERSABLE_COST, CostToGo, cost_to_go
 from scppl.planning.planner import (
     PlannerConfig,
     _segment_costs,
@@ -100,6 +100,8 @@ class FieldConfig:
         reversing_speed: measured forward speed below ``-this`` counts as reversing (m/s).
         reverse_speed: commanded speed while backing up (m/s, < 0).
         reverse_omega: yaw-rate limit while backing up (rad/s).
+        escape_cap: the dearest untraversable cell costs the fields this many times the
+            mildest (see :meth:`FieldExpert.escape_costs`).
     """
 
     join_radius: float = 1.0
@@ -113,6 +115,7 @@ class FieldConfig:
     reversing_speed: float = 0.1
     reverse_speed: float = -0.4
     reverse_omega: float = 1.0
+    escape_cap: float = 10.0
 
 
 class FieldExpert(Expert):
@@ -157,10 +160,30 @@ class FieldExpert(Expert):
             cm = self.costmap
             snap = self.config.planner.snap_radius
             goals = np.asarray(self._route.goalpoints, dtype=np.float64).reshape(-1, 2)
+            escape = self.escape_costs()
             self._fields = [
-                cost_to_go(cm, g, goal_index=i, snap_radius=snap) for i, g in enumerate(goals)
+                cost_to_go(cm, g, goal_index=i, snap_radius=snap, escape=escape)
+                for i, g in enumerate(goals)
             ]
         return self._fields
+
+    def escape_costs(self) -> np.ndarray:
+        """float32 (rows, cols): what each untraversable cell costs the fields,
+        ``DEFAULT_UNTRAVERSABLE_COST × clip(severity, 1, escape_cap)`` with severity the
+        largest of slope, step and roughness over their untraversable limits. A descent out
+        of untraversable ground then takes its mildest way (a slope a little past the
+        critical one, a merely inflated margin) rather than over a wall's face; other
+        cells are ignored."""
+        cm, cc = self.costmap, self.config.costmap
+        severity = np.maximum.reduce(
+            [
+                cm.slope / math.radians(cc.critical_slope_deg),
+                cm.step / cc.max_step,
+                cm.roughness / cc.max_roughness,
+            ]
+        )
+        severity = np.clip(severity, 1.0, self.field_config.escape_cap)
+        return (DEFAULT_UNTRAVERSABLE_COST * severity).astype(np.float32)
 
     def plan(self) -> np.ndarray:
         """The reference path (N, 3) on the surface (m), computed once and cached: an
@@ -304,9 +327,14 @@ class FieldExpert(Expert):
 
     def _cum_cost(self, f: CostToGo, pts: np.ndarray) -> np.ndarray:
         """Cumulative cost (cost × m) along a polyline, untraversable cells at the
-        field's untraversable cost (so a descent out of them has a finite cost)."""
+        field's own costs for them (so a descent out of them has a finite cost)."""
         c = cost_at(self.costmap, pts)
-        c = np.where(np.isfinite(c), c, f.untraversable_cost)
+        bad = ~np.isfinite(c)
+        if bad.any():
+            grid = f.grid
+            rc = np.rint(world_to_cell(pts[bad], f.shape, f.cell_size)).astype(np.int64)
+            rc = np.clip(rc, 0, np.array(f.shape) - 1)
+            c[bad] = grid[rc[:, 0], rc[:, 1]] if grid is not None else f.untraversable_cost
         step = np.linalg.norm(np.diff(pts, axis=0), axis=1) * 0.5 * (c[:-1] + c[1:])
         return np.concatenate([[0.0], np.cumsum(step)])
 

@@ -48,7 +48,12 @@ class CostToGo:
         goal_xy: float64 (2,), the goalpoint as given, world ``(x, y)`` (m).
         goal_cell: ``(row, col)`` of the goal cell: the goalpoint's own cell, or the nearest
             traversable one within the snap radius.
-        untraversable_cost: the cost per untraversable cell it was computed with.
+        untraversable_cost: the cost per untraversable cell it was computed with (the
+            scalar; see ``escape`` for per-cell costs).
+        escape: float32 (rows, cols) or ``None``: per-cell costs of the untraversable
+            cells, when the field was computed with them (see :func:`cost_to_go`).
+        grid: float32 (rows, cols), read-only: the cost grid the field and its descents
+            use (the cost map's, untraversable cells at their ``escape`` costs if given).
     """
 
     field: np.ndarray
@@ -56,6 +61,8 @@ class CostToGo:
     goal_xy: np.ndarray
     goal_cell: tuple[int, int]
     untraversable_cost: float
+    escape: np.ndarray | None = None
+    grid: np.ndarray | None = None
 
     @property
     def cell_size(self) -> float:
@@ -90,7 +97,7 @@ class CostToGo:
         """
         rows, cols = self.shape
         steps = rows * cols if max_steps is None else int(max_steps)
-        cost = np.ascontiguousarray(self.costmap.cost, dtype=np.float32)  # no copy if so
+        cost = self.grid if self.grid is not None else _grid(self.costmap, self.escape)
         cells = _native.descend_field(
             cost, self.field, self.cell_of(xy), steps, self.untraversable_cost
         )
@@ -104,6 +111,7 @@ def cost_to_go(
     goal_index: int | None = None,
     snap_radius: float = PlannerConfig.snap_radius,
     untraversable_cost: float = DEFAULT_UNTRAVERSABLE_COST,
+    escape: np.ndarray | None = None,
 ) -> CostToGo:
     """The cost-to-go field of the goalpoint ``goal_xy`` (world ``(x, y)``, m) on ``costmap``.
 
@@ -118,6 +126,10 @@ def cost_to_go(
         goal_index: the goalpoint's index in its route, for the error (and its message).
         snap_radius: how far the goal may move to traversable ground (m).
         untraversable_cost: cost per untraversable cell, finite and > 0.
+        escape: optional (rows, cols) per-cell costs for the untraversable cells instead
+            of the scalar (finite and > 0 there; other cells are ignored), so that a
+            descent out of untraversable ground takes its mildest way, not merely its
+            shortest. The goal is still snapped to traversable ground as above.
 
     Raises:
         PlanningError: the goalpoint is off the map or on untraversable ground (no
@@ -133,7 +145,21 @@ def cost_to_go(
         raise ConfigError(f"the cost map must be at least 2x2, got shape {costmap.shape}")
     what = "goalpoint" if goal_index is None else f"goalpoint {goal_index}"
     cell = _snap(costmap, goal, what, snap_radius, goal_index=goal_index)
-    cost = np.ascontiguousarray(costmap.cost, dtype=np.float32)
+    if escape is not None:
+        escape = np.ascontiguousarray(escape, dtype=np.float32)
+        if escape.shape != costmap.shape:
+            raise ConfigError(
+                f"escape must have the cost map's shape {costmap.shape}, got {escape.shape}"
+            )
+        bad = ~np.isfinite(costmap.cost) & ~(np.isfinite(escape) & (escape > 0))
+        if bad.any():
+            raise ConfigError(
+                "escape must be finite and > 0 on every untraversable cell "
+                f"({int(bad.sum())} are not)"
+            )
+        escape.setflags(write=False)
+    cost = _grid(costmap, escape).view()  # a view: the cost map's own array stays writable
+    cost.setflags(write=False)
     try:
         field = _native.cost_to_go_field(cost, cell, float(untraversable_cost))
     except PlanningError as err:  # the binding's (its goal is number 0): name ours
@@ -148,4 +174,15 @@ def cost_to_go(
         goal_xy=goal,
         goal_cell=cell,
         untraversable_cost=float(untraversable_cost),
+        escape=escape,
+        grid=cost,
     )
+
+
+def _grid(costmap: CostMap, escape: np.ndarray | None) -> np.ndarray:
+    """The float32 cost grid the Rust field works on: the cost map's, with the
+    untraversable cells at their ``escape`` costs when given (then none is ``inf``)."""
+    cost = np.ascontiguousarray(costmap.cost, dtype=np.float32)  # no copy if so
+    if escape is None:
+        return cost
+    return np.where(np.isfinite(cost), cost, escape).astype(np.float32)
