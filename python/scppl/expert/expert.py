@@ -12,7 +12,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from scppl.expert.pursuit import PursuitConfig, Track, pursuit_action
+from scppl.expert.pursuit import PursuitConfig, Track, pursuit_action_native
 from scppl.planning.costmap import CostMap, CostmapConfig
 from scppl.planning.planner import PlannerConfig, cached_costmap, plan_path, surface_height
 from scppl.types import RobotState, Route
@@ -141,11 +141,12 @@ class Expert:
         """``(v, ω)`` float32 (2,) inside the action bounds for ``state``.
 
         Follows the leg to goalpoint ``state.waypoint_index``; a pure function of the
-        state and the cached plan (see :func:`~scppl.expert.pursuit.pursuit_action`).
+        state and the cached plan (see :func:`~scppl.expert.pursuit.pursuit_action`; it
+        runs as its Rust twin, which gives the same actions bit for bit).
         """
         self.plan()
         assert self._track is not None
-        return pursuit_action(self._track, state, self.config.pursuit)
+        return pursuit_action_native(self._track, state, self.config.pursuit)
 
     def cross_track_error(self, position_xyz: np.ndarray, *, on_surface: bool = True) -> float:
         """3-D distance (m) from a point to the planned path.
