@@ -93,8 +93,10 @@ def run_one(job: tuple[str, int, Any, bool]) -> dict[str, Any]:
     row: dict[str, Any] = {"kind": kind, "route": route.name, "perturbed": perturbed}
     try:
         trace = run_episode(ExpertAgent(), route, backend=backend, observer=rec)
-    except Exception as err:  # no plan from this start: a failure
-        row.update(success=0.0, route_completion=0.0, event=f"error: {type(err).__name__}")
+    except Exception as err:  # no plan from this start (run_episode warns why): a failure
+        # ExpertAgent has no expert to ask when the plan failed: an AttributeError
+        event = "no plan" if isinstance(err, AttributeError) else f"error: {err!r}"
+        row.update(success=0.0, route_completion=0.0, event=event)
         return row
     m = trace.metrics
     row.update({k: float(m[k]) for k in ("success", "route_completion", "mean_cte")})

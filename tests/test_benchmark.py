@@ -213,25 +213,26 @@ def test_the_route_cache_returns_the_searched_route_bit_for_bit(
     "results,route",
     [
         ("results/full/runs/expert-24492ebe6d", ("t1000-r0", 1000, 0, "study")),
-        ("results/benchmark/validation/expert", ("t2000-r0", 2000, 0, "blocked")),
+        ("results/benchmark/validation/expert-path", ("t2000-r0", 2000, 0, "blocked")),
     ],
 )
 def test_the_presets_drive_as_committed(results: str, route: tuple) -> None:
     """Each preset is kept bit for bit: the expert's episode on a route matches the
     committed evaluation to the last digit (the simulator and the expert are deterministic
     across CPUs, docs/architecture.md): `study` as in results/full, `blocked` as in
-    results/benchmark."""
+    results/benchmark. Both were made with the path expert, the default then."""
     import csv
     from pathlib import Path
 
     from scppl.heldout import EvalRoute
-    from scppl.rollout import ExpertAgent, run_episode
+    from scppl.rollout import Backend, ExpertAgent, run_episode
 
     name, terrain_seed, route_seed, scale = route
     committed = Path(__file__).resolve().parents[1] / results
     with open(committed / "eval_episodes.csv") as fh:
         row = next(r for r in csv.DictReader(fh) if r["route"] == name)
-    trace = run_episode(ExpertAgent(), EvalRoute(terrain_seed, route_seed, scale))
+    route = EvalRoute(terrain_seed, route_seed, scale)
+    trace = run_episode(ExpertAgent(), route, backend=Backend(expert="path"))
     assert len(trace.actions) == int(row["steps"]) and trace.final_event == row["final_event"]
     for metric in ("distance", "mean_cte", "max_pitch", "w_jitter"):
         assert trace.metrics[metric] == float(row[metric]), metric

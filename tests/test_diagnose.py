@@ -84,7 +84,7 @@ def test_the_expert_drives_on_from_the_restored_state_with_a_fresh_budget(policy
     """Replayed without any snapshot: the agent's first F − k actions, then the expert."""
     k = 50
     rec = next(r for r in diagnosis.recoveries if r.k == k)
-    backend = Backend()
+    backend = Backend(expert="path")
     env = backend.make_env(ROUTE, 10 * BUDGET)
     obs, _ = env.reset(seed=ROUTE.route_seed)
     for action in policy_trace.actions[: len(policy_trace.actions) - k]:

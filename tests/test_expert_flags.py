@@ -25,7 +25,9 @@ def captured(monkeypatch) -> dict:
     return seen
 
 
-@pytest.mark.parametrize("flag, kind", [([], "path"), (["--expert", "field"], "field")])
+@pytest.mark.parametrize(
+    "flag, kind", [([], "field"), (["--expert", "field"], "field"), (["--expert", "path"], "path")]
+)
 def test_evaluate_builds_its_backend_with_the_expert(tmp_path: Path, captured, flag, kind):
     argv = ["evaluate", "--policy", "expert", *flag, "--out", str(tmp_path)]
     assert cli.main(argv) == 0
@@ -60,19 +62,19 @@ def _train_config(*argv: str):
     return config_from_args(parser.parse_args(list(argv)))
 
 
-def test_train_expert_flag_sets_the_entry_point_and_keeps_the_default_hash():
+def test_train_expert_flag_sets_the_entry_point_and_the_hash():
     from scppl.study_runs import config_hash
     from scppl.train_config import TrainConfig
 
     default = _train_config()
-    assert default == TrainConfig() and default.expert_entry_point == "scppl.expert:Expert"
-    path = _train_config("--expert", "path")
-    assert path == default and config_hash([], path) == config_hash([], default)
+    assert default == TrainConfig() and default.expert_entry_point == "scppl.expert:FieldExpert"
     field = _train_config("--expert", "field")
-    assert field.expert_entry_point == "scppl.expert:FieldExpert"
-    assert config_hash([], field) != config_hash([], default)
-    same = _train_config("--expert", "field", "--expert-entry-point", "scppl.expert:FieldExpert")
-    assert same == field
+    assert field == default and config_hash([], field) == config_hash([], default)
+    path = _train_config("--expert", "path")
+    assert path.expert_entry_point == "scppl.expert:Expert"
+    assert config_hash([], path) != config_hash([], default)
+    same = _train_config("--expert", "path", "--expert-entry-point", "scppl.expert:Expert")
+    assert same == path
 
 
 def test_train_expert_flag_contradicting_the_entry_point_is_a_config_error():

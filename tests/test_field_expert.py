@@ -185,17 +185,17 @@ def test_act_on_predicted_states_is_bounded_and_pure():
             assert np.all(act >= ACTION_LOW) and np.all(act <= ACTION_HIGH)
 
 
-def test_selection_keeps_the_path_expert_by_default():
+def test_the_field_expert_is_the_default_and_the_path_expert_a_choice():
     env = scppl.TerrainNavEnv(
         heightfield=np.zeros((N, N), np.float32),
         cell_size=CELL,
         start_pose=(-5.0, 0.0, 0.0),
         goalpoints=[[5.0, 0.0]],
     )
-    assert ExpertConfig().kind == "path"
-    assert type(make_expert(env)) is Expert
-    assert type(make_expert(env, ExpertConfig(kind="field"))) is FieldExpert
-    assert type(Backend().make_expert(env)) is Expert
-    assert type(Backend(expert="field").make_expert(env)) is FieldExpert
+    assert ExpertConfig().kind == "field"
+    assert type(make_expert(env)) is FieldExpert
+    assert type(make_expert(env, ExpertConfig(kind="path"))) is Expert
+    assert type(Backend().make_expert(env)) is FieldExpert
+    assert type(Backend(expert="path").make_expert(env)) is Expert
     with pytest.raises(ValueError):
         Backend(expert="nope")

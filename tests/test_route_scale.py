@@ -3,6 +3,7 @@ run hashes of the long-route results that must not move."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 from pathlib import Path
@@ -14,7 +15,7 @@ from scppl import reproduce
 from scppl.config import EnvConfig
 from scppl.env import procedural_terrain
 from scppl.errors import ConfigError
-from scppl.heldout import long_heldout_routes, validation_routes
+from scppl.heldout import heldout_routes, long_heldout_routes, validation_routes
 from scppl.planning import plan_route
 from scppl.routes import ROUTE_SCALES, path_length, sample_route
 from scppl.sweep import covers
@@ -71,8 +72,13 @@ def test_long_route_runs_keep_their_run_directories() -> None:
     committed = {Path(p).parts[3] for p in tracked}
     committed = {d for d in committed if "-matched-" not in d}
     assert len(committed) >= 10
+    # They were made with the path expert, the default then: --expert path finds them.
     setting = reproduce.Setting(
-        out=ABLATION, seeds=3, study="ablation", routes=validation_routes(scale="long")
+        out=ABLATION,
+        seeds=3,
+        study="ablation",
+        routes=validation_routes(scale="long"),
+        expert="path",
     )
     built = {
         reproduce.build_config(spec, ABLATION / "runs")[1].name
@@ -80,6 +86,10 @@ def test_long_route_runs_keep_their_run_directories() -> None:
         if not row.label_matched
     }
     assert committed <= built, sorted(committed - built)
+    # ... and with today's default expert they are new runs.
+    field = dataclasses.replace(setting, expert="field")
+    spec = reproduce.ablation_specs(field)[0][0]
+    assert reproduce.build_config(spec, ABLATION / "runs")[1].name not in committed
     # ... and the same runs at the study's scale are new runs.
     study = reproduce.Setting(out=ABLATION, seeds=1, study="ablation", routes=validation_routes())
     spec = reproduce.ablation_specs(study)[0][0]
@@ -135,3 +145,33 @@ def test_the_expert_drives_the_study_scale_routes_of_20_held_out_terrains() -> N
         assert lo <= length <= hi, r.name
     traces = evaluate_routes(AgentSpec(kind="expert"), routes, workers=2, progress=False)
     assert sum(t.success for t in traces) >= 19, [t.route.name for t in traces if not t.success]
+
+
+def test_the_main_study_finds_its_committed_runs_under_the_path_expert() -> None:
+    # results/full was trained and evaluated with the path expert, the default then: with
+    # --expert path every committed run directory is found by its hash; with the field
+    # expert, today's default, none is (they would be new runs).
+    runs = ROOT / "results/full/runs"
+    committed = {
+        p.name
+        for p in runs.iterdir()
+        if p.is_dir() and not p.name.startswith(("expert-", "blind-"))
+    }
+    assert len(committed) >= 50
+
+    def built(expert: str) -> set[str]:
+        names: set[str] = set()
+        for study in (None, "horizon", "beta"):
+            setting = reproduce.Setting(
+                out=runs.parent,
+                study=study,
+                seeds=reproduce.default_seeds(study),
+                routes=heldout_routes(scale="study"),
+                expert=expert,
+            )
+            specs = reproduce.run_specs(setting)
+            names |= {reproduce.build_config(s, runs)[1].name for s in specs}
+        return names
+
+    assert committed <= built("path"), sorted(committed - built("path"))
+    assert not committed & built("field")

@@ -2,7 +2,8 @@
 
 A Rust simulator of a Clearpath Jackal on procedural terrain (``scppl._native``) with a
 gymnasium front (:class:`TerrainNavEnv`, registered as ``scppl/UnevenTerrain-v0``), an
-automated expert (:class:`Expert`), five interactive imitation learners and the study's
+automated expert (:class:`FieldExpert`, the default of :func:`make_expert`, and the
+path-following :class:`Expert`), five interactive imitation learners and the study's
 evaluation.
 """
 
@@ -35,6 +36,8 @@ if ENV_ID not in gym.registry:
 _LAZY = {
     "Expert": ("scppl.expert", "Expert"),
     "ExpertConfig": ("scppl.expert", "ExpertConfig"),
+    "FieldExpert": ("scppl.expert", "FieldExpert"),
+    "make_expert": ("scppl.expert", "make_expert"),
     "VecTerrainNavEnv": ("scppl.vector", "VecTerrainNavEnv"),
     "load_policy": ("scppl.checkpoint", "load_policy"),
 }
@@ -58,6 +61,7 @@ __all__ = [
     "EnvConfig",
     "Expert",
     "ExpertConfig",
+    "FieldExpert",
     "PlanningError",
     "RobotState",
     "Route",
@@ -68,4 +72,5 @@ __all__ = [
     "VecTerrainNavEnv",
     "__version__",
     "load_policy",
+    "make_expert",
 ]

@@ -23,9 +23,17 @@ from typing import Any
 import numpy as np
 
 from scppl.evaluate import EVAL_JSON, evaluate_run
+from scppl.expert.expert import DEFAULT_EXPERT
 from scppl.heldout import EvalRoute, heldout_routes, validation_routes
 from scppl.machine import cpu_model
-from scppl.rollout import BLIND_SPEEDS, AgentSpec, BlindAgent, ExpertAgent, run_episode
+from scppl.rollout import (
+    BLIND_SPEEDS,
+    AgentSpec,
+    Backend,
+    BlindAgent,
+    ExpertAgent,
+    run_episode,
+)
 from scppl.routes import DEFAULT_ROUTE_SCALE
 
 SPLITS = ("train", "validation", "heldout")
@@ -44,9 +52,14 @@ def split_routes(split: str, scale: str = DEFAULT_ROUTE_SCALE) -> list[EvalRoute
     raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
 
 
-def _agents() -> list[tuple[str, AgentSpec]]:
-    blind = [(f"blind-{v:g}", AgentSpec(kind="blind", speed=v)) for v in BLIND_SPEEDS]
-    return [("expert", AgentSpec(kind="expert")), *blind]
+def _agents() -> list[tuple[str, AgentSpec, str]]:
+    """``(directory name, agent, expert kind)``: both experts, then the blind rule at each
+    speed (its CTE reference is the default expert's path)."""
+    experts = [(f"expert-{k}", AgentSpec(kind="expert"), k) for k in ("path", "field")]
+    blind = [
+        (f"blind-{v:g}", AgentSpec(kind="blind", speed=v), DEFAULT_EXPERT) for v in BLIND_SPEEDS
+    ]
+    return [*experts, *blind]
 
 
 def measure(
@@ -64,13 +77,18 @@ def measure(
     for split in splits:
         routes = split_routes(split, scale)
         table[split] = {"routes": len(routes)}
-        for name, spec in _agents():
+        for name, spec, expert in _agents():
             run_dir = out / split / name
             if (run_dir / EVAL_JSON).exists():
                 ev = json.loads((run_dir / EVAL_JSON).read_text())
             else:
                 ev = evaluate_run(
-                    run_dir, routes=routes, workers=workers, spec=spec, progress=progress
+                    run_dir,
+                    routes=routes,
+                    workers=workers,
+                    spec=spec,
+                    progress=progress,
+                    backend=Backend(expert=expert),
                 )
             table[split][name] = _row(ev)
     chosen = _chosen_speed(table)
@@ -114,7 +132,8 @@ def _chosen_speed(table: dict[str, dict[str, Any]]) -> float | None:
 def markdown(result: dict[str, Any]) -> str:
     """``benchmark.md``: success (route completion) per split and agent."""
     speed = result["blind_speed"]
-    head = ["Split", "Routes", "Expert"] + [f"Blind {v:g} m/s" for v in BLIND_SPEEDS]
+    head = ["Split", "Routes", "Expert (path)", "Expert (field)"]
+    head += [f"Blind {v:g} m/s" for v in BLIND_SPEEDS]
     lines = [
         f"# The `{result['route_scale']}` benchmark: expert and blind rule",
         "",
@@ -128,13 +147,13 @@ def markdown(result: dict[str, Any]) -> str:
     ]
     for split, row in result["splits"].items():
         cells = [split, str(row["routes"])]
-        for name, _ in _agents():
+        for name, _, _ in _agents():
             r = row[name]
             cells.append(f"{r['success']:.2f} ({r['completion']:.2f})")
         lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "Final events:", ""]
     for split, row in result["splits"].items():
-        for name, _ in _agents():
+        for name, _, _ in _agents():
             ev = ", ".join(f"{k} {v}" for k, v in row[name]["events"].items())
             lines.append(f"- {split}, {name}: {ev}")
     lines += ["", f"Measured on {result['processor']} in {result['wall_time_s']:.0f} s.", ""]

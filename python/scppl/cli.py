@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from scppl.errors import CheckpointError, ConfigError, ScpplError
+from scppl.expert.expert import DEFAULT_EXPERT, EXPERT_KINDS
 
 if TYPE_CHECKING:
     from scppl.heldout import EvalRoute
@@ -318,11 +319,11 @@ def build_parser(with_train: bool = True) -> argparse.ArgumentParser:
     _add_route_arguments(p, "the held-out ones")
     p.add_argument(
         "--expert",
-        choices=("path", "field"),
-        default="path",
+        choices=EXPERT_KINDS,
+        default=DEFAULT_EXPERT,
         help="the expert that drives --policy expert; its planned path is also every "
-        "evaluation's cross-track-error reference: path (A* + pure pursuit) | field "
-        "(cost-to-go field) (default: path)",
+        "evaluation's cross-track-error reference: field (cost-to-go field) | path "
+        f"(A* + pure pursuit; the committed studies') (default: {DEFAULT_EXPERT})",
     )
     p.add_argument("--workers", type=int, default=2, help="parallel episode processes")
     p.add_argument("--max-steps", type=int, default=None, help="episode step limit")

@@ -46,6 +46,7 @@ import numpy as np
 from scppl import ablation
 from scppl.errors import ConfigError
 from scppl.evaluate import BLIND_SPEEDS, AgentSpec, Backend
+from scppl.expert.expert import DEFAULT_EXPERT, EXPERT_KINDS
 from scppl.heldout import (
     EvalRoute,
     check_selection_routes,
@@ -127,6 +128,8 @@ def reproduce(
         raise ConfigError(f"--cpus-per-run must be >= 1, got {setting.cpus_per_run}")
     if setting.address is not None:
         check_reachable(setting.address)  # before torch loads: a typo fails in seconds
+    if backend is None:
+        backend = Backend(expert=setting.expert)
     out = Path(setting.out)
     if setting.sweep_backend == "ray":
         out = out.resolve()  # a Ray worker's working directory is not ours
@@ -220,6 +223,7 @@ def reproduce(
         expert = blind = None
         if setting.expert_row:
             names = [r.name for r in setting.routes]
+            names += _expert_key(setting)
             expert_dir = (
                 out / "runs" / f"expert-{config_hash(names, route_scale=setting.route_scale)}"
             )
@@ -233,6 +237,12 @@ def reproduce(
     name = "results.json" if setting.study is None else f"results_{setting.study}.json"
     (out / name).write_text(json.dumps(result, indent=2, default=_json_default))
     return result
+
+
+def _expert_key(setting: Setting) -> list[str]:
+    """What the expert adds to an evaluation's cache key: nothing for ``path``, whose
+    evaluations the committed studies cached before ``field`` was the default."""
+    return [] if setting.expert == "path" else ["--expert", setting.expert]
 
 
 def blind_validation_routes(setting: Setting) -> list[EvalRoute]:
@@ -260,7 +270,8 @@ def blind_reference(
 
     def run_dir(speed: float, rs: list[EvalRoute]) -> Path:
         digest = config_hash(
-            [r.name for r in rs] + ["--blind-speed", repr(speed)], route_scale=scale
+            [r.name for r in rs] + ["--blind-speed", repr(speed)] + _expert_key(setting),
+            route_scale=scale,
         )
         return out / "runs" / f"blind-v{speed}-{digest}"
 
@@ -394,6 +405,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=1,
         help="torch threads of a run's updates; on Ray also the CPUs its task reserves (1)",
     )
+    parser.add_argument(
+        "--expert",
+        choices=EXPERT_KINDS,
+        default=DEFAULT_EXPERT,
+        help="the expert that labels, takes over, drives the expert row and draws every CTE "
+        "reference: field | path (the committed studies were made with path: "
+        f"--expert path finds their runs) (default: {DEFAULT_EXPERT})",
+    )
 
 
 def setting_from_args(ns: argparse.Namespace) -> Setting:
@@ -426,4 +445,5 @@ def setting_from_args(ns: argparse.Namespace) -> Setting:
         sweep_backend=ns.sweep_backend,
         address=ns.address,
         cpus_per_run=ns.cpus_per_run,
+        expert=getattr(ns, "expert", DEFAULT_EXPERT),
     )

@@ -37,6 +37,7 @@ import numpy as np
 
 from scppl import blocking, metrics
 from scppl.errors import ConfigError
+from scppl.expert.expert import DEFAULT_EXPERT, EXPERT_KINDS
 from scppl.heldout import EvalRoute
 from scppl.types import ACTION_HIGH, ACTION_LOW
 
@@ -223,14 +224,15 @@ def load_policy(run_dir: str | Path) -> Any:
 class Backend:
     """Builds the environment and the expert for a route (the real simulator by default).
 
-    ``Backend(expert="field")`` builds the cost-to-go field expert instead of the default
-    path expert (``"path"``; see :class:`~scppl.expert.ExpertConfig`'s ``kind``).
+    ``Backend()`` builds the default expert, the cost-to-go field expert;
+    ``Backend(expert="path")`` the path expert (see :class:`~scppl.expert.ExpertConfig`'s
+    ``kind``), with which the committed studies were made.
     Subclass it (at module level, so it pickles) to evaluate on another simulator.
     """
 
-    def __init__(self, expert: str = "path") -> None:
-        if expert not in ("path", "field"):
-            raise ValueError(f"unknown expert kind {expert!r}: expected 'path' or 'field'")
+    def __init__(self, expert: str = DEFAULT_EXPERT) -> None:
+        if expert not in EXPERT_KINDS:
+            raise ValueError(f"unknown expert kind {expert!r}: expected one of {EXPERT_KINDS}")
         self.expert = expert
 
     def make_env(self, route: EvalRoute, max_steps: int | None = None) -> Any:
@@ -245,9 +247,9 @@ class Backend:
         return scppl.TerrainNavEnv(**overrides)
 
     def make_expert(self, env: Any) -> Any:
-        """``scppl.Expert(env.unwrapped)`` (or the field expert, for ``expert="field"``)
-        with its plan computed."""
-        if getattr(self, "expert", "path") == "field":
+        """The field expert on ``env.unwrapped`` (``scppl.Expert``, the path expert, for
+        ``expert="path"``) with its plan computed."""
+        if getattr(self, "expert", DEFAULT_EXPERT) == "field":
             from scppl.expert import FieldExpert as cls
         else:
             import scppl

@@ -23,6 +23,7 @@ from scppl import ablation
 from scppl import config as env_config
 from scppl.algorithms.registry import REGISTRY, method_names
 from scppl.errors import ConfigError
+from scppl.expert.expert import DEFAULT_EXPERT
 from scppl.heldout import EvalRoute, check_training_config, heldout_routes
 from scppl.routes import LEGACY_ROUTE_SCALE
 from scppl.studies import BETAS, DEFAULT_BETA, DEFAULT_HORIZON, HORIZONS
@@ -65,6 +66,10 @@ class RunSpec:
     """Names the overrides in the run directory (``sc-ppl-s0-latch10``)."""
     route_scale: str | None = None
     """Scale of the training routes (the study's evaluation scale; None: the env default)."""
+    expert: str | None = None
+    """The expert that labels and takes over (``scppl train --expert``; None: the default).
+    Like the route scale it counts in the hash through the config, not the argv, so a run
+    made with ``path`` before ``field`` became the default keeps its hash."""
 
     @property
     def label(self) -> str:
@@ -102,6 +107,8 @@ class Setting:
     """Where the runs execute: ``processes`` (here) or ``ray`` (see :mod:`scppl.sweep`)."""
     address: str | None = None
     """Ray only: a running cluster (``None``: start a local Ray in-process)."""
+    expert: str = DEFAULT_EXPERT
+    """The expert of every run, the expert row and every CTE reference (``--expert``)."""
     cpus_per_run: int = 1
     """A run's torch threads and, on Ray, the CPUs its task reserves."""
     ray_cpus: int | None = None
@@ -128,6 +135,8 @@ def _argv(spec: RunSpec, *, scale: bool = True) -> list[str]:
     argv = ["--method", spec.method, "--steps", str(spec.steps), "--seed", str(spec.seed)]
     if scale and spec.route_scale is not None:
         argv += ["--route-scale", spec.route_scale]
+    if scale and spec.expert is not None:
+        argv += ["--expert", spec.expert]
     if spec.horizon is not None:
         argv += ["--L", str(spec.horizon)]
     if spec.beta is not None:
@@ -141,6 +150,7 @@ def _argv(spec: RunSpec, *, scale: bool = True) -> list[str]:
 def build_config(spec: RunSpec, runs_dir: Path) -> tuple[Any, Path, str]:
     """``(TrainConfig, run_dir, config_hash)`` for a run, built directly from the spec."""
     from scppl import train
+    from scppl.train_config import EXPERT_ENTRY_POINTS
 
     fields = {f.name for f in dataclasses.fields(train.TrainConfig)}
     values: dict[str, Any] = {"method": spec.method, "steps": spec.steps, "seed": spec.seed}
@@ -154,6 +164,8 @@ def build_config(spec: RunSpec, runs_dir: Path) -> tuple[Any, Path, str]:
         values[name] = value
     if spec.route_scale is not None:
         values["route_scale"] = spec.route_scale
+    if spec.expert is not None:
+        values["expert_entry_point"] = EXPERT_ENTRY_POINTS[spec.expert]
     config = train.TrainConfig(**values)
     digest = config_hash(_argv(spec, scale=False), config)
     run_dir = runs_dir / f"{spec.label}-{digest}"
@@ -212,6 +224,7 @@ def ablation_specs(setting: Setting) -> list[tuple[RunSpec, ablation.AblationRow
                 overrides=row.overrides,
                 tag="" if row.key == "centre" else row.key,
                 route_scale=setting.route_scale,
+                expert=setting.expert,
             ),
             row,
         )
@@ -228,7 +241,9 @@ def label_matched(
 ) -> RunSpec | None:
     """The label-matched BC run: as many expert steps as the SC-PPL centre's D_h at the same
     seed (read from its finished run), or ``None`` while that run has not finished."""
-    centre = RunSpec("sc-ppl", spec.seed, setting.steps, route_scale=setting.route_scale)
+    centre = RunSpec(
+        "sc-ppl", spec.seed, setting.steps, route_scale=setting.route_scale, expert=spec.expert
+    )
     _, centre_dir, _ = build(centre, Path(setting.out) / "runs")
     summary_path, config_path = centre_dir / "summary.json", centre_dir / "config.json"
     if not summary_path.exists():
@@ -244,9 +259,13 @@ def label_matched(
 
 
 def run_specs(setting: Setting) -> list[RunSpec]:
-    """The training runs a setting needs, in execution order."""
+    """The training runs a setting needs, in execution order, with its expert."""
     if setting.study == "ablation":
         return [spec for spec, _ in ablation_specs(setting)]
+    return [dataclasses.replace(s, expert=setting.expert) for s in _run_specs(setting)]
+
+
+def _run_specs(setting: Setting) -> list[RunSpec]:
     seeds = range(setting.seeds)
     # Both sweeps are of PPL and SC-PPL only; --methods lets two processes split one.
     sweeping = [m for m in ("ppl", "sc-ppl") if m in setting.methods]

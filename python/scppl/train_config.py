@@ -98,7 +98,9 @@ class TrainConfig:
     progress: bool = _f(True, "show the tqdm progress bar")
     tensorboard: bool = _f(False, "also log to TensorBoard (if installed)")
     env_entry_point: str = _f("scppl:TerrainNavEnv", "MODULE:CALLABLE building the env")
-    expert_entry_point: str = _f("scppl.expert:Expert", "MODULE:CALLABLE(env.unwrapped) → expert")
+    expert_entry_point: str = _f(
+        "scppl.expert:FieldExpert", "MODULE:CALLABLE(env.unwrapped) → expert"
+    )
     demos: str | None = _f(
         None,
         "Minari dataset (directory or id) whose demonstration steps go into D_h before "
@@ -158,10 +160,10 @@ class TrainConfig:
         return d
 
 
-EXPERT_ENTRY_POINTS = {"path": "scppl.expert:Expert", "field": "scppl.expert:FieldExpert"}
-"""``scppl train --expert KIND``: the ``expert_entry_point`` each expert kind names (``path``
-is the field's default, so a run without the flag, or with ``--expert path``, keeps its
-config and hash)."""
+EXPERT_ENTRY_POINTS = {"field": "scppl.expert:FieldExpert", "path": "scppl.expert:Expert"}
+"""``scppl train --expert KIND``: the ``expert_entry_point`` each expert kind names. ``field``
+is the default (:data:`scppl.expert.DEFAULT_EXPERT`); the runs committed before it was were
+made with ``path``, and ``--expert path`` gives them back their configs and hashes."""
 
 RESUME_MUTABLE = frozenset(
     {"steps", "out", "checkpoint_every", "log_every", "progress", "tensorboard"}
@@ -199,7 +201,7 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="the expert that labels and takes over: path (A* + pure pursuit, "
         f"{EXPERT_ENTRY_POINTS['path']}) | field (cost-to-go field, "
-        f"{EXPERT_ENTRY_POINTS['field']}); sets --expert-entry-point (default: path)",
+        f"{EXPERT_ENTRY_POINTS['field']}); sets --expert-entry-point (default: field)",
     )
     parser.add_argument(
         "--resume", action="store_true", help="continue the run in --out from its last checkpoint"

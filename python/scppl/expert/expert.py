@@ -17,6 +17,13 @@ from scppl.planning.costmap import CostMap, CostmapConfig
 from scppl.planning.planner import PlannerConfig, cached_costmap, plan_path, surface_height
 from scppl.types import RobotState, Route
 
+EXPERT_KINDS = ("field", "path")
+"""The experts there are, by :attr:`ExpertConfig.kind` (``--expert`` on the CLI)."""
+DEFAULT_EXPERT = "field"
+"""The expert every run, evaluation and study uses unless told otherwise. It was ``path``
+until the field expert won on recovery and perturbed starts; the committed studies were made
+with ``path`` and are reproduced with ``--expert path``."""
+
 
 @dataclass(frozen=True)
 class ExpertConfig:
@@ -26,16 +33,18 @@ class ExpertConfig:
         costmap: cost-map parameters.
         planner: A*, shortcutting and smoothing parameters.
         pursuit: controller parameters.
-        kind: which expert :func:`~scppl.expert.make_expert` builds: ``"path"`` (A* once
-            from the start, then pure pursuit of that path: :class:`Expert`, the default)
-            or ``"field"`` (pure pursuit of each goalpoint's cost-to-go descent from
-            wherever the robot is: :class:`~scppl.expert.field_expert.FieldExpert`).
+        kind: which expert :func:`~scppl.expert.make_expert` builds: ``"field"`` (the
+            default, :data:`DEFAULT_EXPERT`: each goalpoint's cost-to-go field, followed
+            from wherever the robot is: :class:`~scppl.expert.field_expert.FieldExpert`)
+            or ``"path"`` (A* once from the start, then pure pursuit of that path:
+            :class:`Expert`, the default until the field expert won the measurements of
+            docs/benchmarks.md).
     """
 
     costmap: CostmapConfig = field(default_factory=CostmapConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     pursuit: PursuitConfig = field(default_factory=PursuitConfig)
-    kind: Literal["path", "field"] = "path"
+    kind: Literal["path", "field"] = "field"
 
 
 class Expert:

@@ -49,9 +49,9 @@ def _default_env(**overrides: Any) -> Any:
 
 
 def _default_expert(sim: Any) -> Any:
-    from scppl.expert import Expert
+    from scppl.expert import make_expert
 
-    return Expert(sim)
+    return make_expert(sim)
 
 
 class TeleopSession:
