@@ -16,12 +16,14 @@ from scppl.errors import ConfigError
 from scppl.expert.pursuit import (
     PursuitConfig,
     Track,
+    native_act,
     project,
     project_native,
     pursuit_action,
     pursuit_action_native,
 )
 from scppl.types import RobotState
+from test_expert import state_at
 
 CFG = PursuitConfig()
 
@@ -45,33 +47,11 @@ def python64(track, state, cfg, s_p=None):
 
 
 def native64(track, state, cfg, s_p=None):
-    pos, rpy = state.position, state.rpy
-    return np.array(
-        track.native(cfg).act(
-            float(pos[0]),
-            float(pos[1]),
-            float(rpy[2]),
-            float(rpy[0]),
-            float(rpy[1]),
-            float(state.lin_vel_body[0]),
-            float(state.ang_vel_body[2]),
-            int(state.waypoint_index),
-            s_p,
-        )
-    )
+    return np.array(native_act(track, state, cfg, s_p))
 
 
 def state(x, y, yaw, v=0.0, w=0.0, roll=0.0, pitch=0.0, wp=0) -> RobotState:
-    return RobotState(
-        position=np.array([x, y, 0.3]),
-        quaternion=np.array([0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]),
-        rpy=np.array([roll, pitch, yaw]),
-        lin_vel_body=np.array([v, 0.0, 0.0]),
-        ang_vel_body=np.array([0.0, 0.0, w]),
-        wheel_speeds=np.zeros(4),
-        waypoint_index=wp,
-        step=0,
-    )
+    return state_at(x, y, yaw, wp=wp, v=v, w=w, z=0.3, roll=roll, pitch=pitch)
 
 
 def tracks() -> dict[str, Track]:

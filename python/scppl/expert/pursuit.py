@@ -239,8 +239,16 @@ def pursuit_action_native(
     track: Track, state: RobotState, cfg: PursuitConfig, s_p: float | None = None
 ) -> np.ndarray:
     """:func:`pursuit_action` in Rust: the same float32 ``(v, ω)`` bit for bit."""
+    return np.array(native_act(track, state, cfg, s_p), dtype=np.float32)
+
+
+def native_act(
+    track: Track, state: RobotState, cfg: PursuitConfig, s_p: float | None = None
+) -> tuple[float, float]:
+    """The Rust pursuit's ``(v, ω)`` in float64, before the float32 cast of
+    :func:`pursuit_action_native` (what the equivalence tests compare)."""
     pos, rpy = state.position, state.rpy
-    v, w = track.native(cfg).act(
+    return track.native(cfg).act(
         float(pos[0]),
         float(pos[1]),
         float(rpy[2]),
@@ -251,7 +259,6 @@ def pursuit_action_native(
         int(state.waypoint_index),
         None if s_p is None else float(s_p),
     )
-    return np.array((v, w), dtype=np.float32)
 
 
 def _window_max(values: np.ndarray, i0: int, i1: int) -> float:
