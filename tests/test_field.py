@@ -302,3 +302,22 @@ def test_per_cell_escape_costs_lead_out_the_mildest_way_not_the_shortest():
         cost_to_go(cm, goal, escape=np.zeros((n, n), np.float32))
     with pytest.raises(ConfigError, match="shape"):
         cost_to_go(cm, goal, escape=escape[:-1])
+
+
+def test_a_short_descent_is_the_same_walk_as_on_the_whole_grid():
+    # CostToGo.descent walks a window of max_steps + 1 cells round its start; every walk
+    # must equal the binding's walk over the whole grid, edges and blocked ground included.
+    rng = np.random.default_rng(7)
+    n = 61
+    cost = rng.uniform(1.0, 5.0, (n, n)).astype(np.float32)
+    cost[rng.uniform(size=(n, n)) < 0.15] = np.inf
+    cm = _costmap(cost)
+    ctg = cost_to_go(cm, _xy(cm, (30, 30)))
+    for _ in range(200):
+        rc = (int(rng.integers(n)), int(rng.integers(n)))
+        steps = int(rng.integers(0, 12))
+        whole = _native.descend_field(
+            np.ascontiguousarray(cm.cost), ctg.field, rc, steps, ctg.untraversable_cost
+        )
+        walked = _cells(cm, ctg.descent(_xy(cm, rc), steps))
+        assert walked == [tuple(map(int, c)) for c in whole], (rc, steps)

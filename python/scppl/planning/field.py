@@ -98,10 +98,22 @@ class CostToGo:
         rows, cols = self.shape
         steps = rows * cols if max_steps is None else int(max_steps)
         cost = self.grid if self.grid is not None else _grid(self.costmap, self.escape)
+        r, c = self.cell_of(xy)
+        # A walk of `steps` moves only reads cells within `steps + 1` of its start: on a
+        # window that size the walk is the same, and the binding checks far fewer cells.
+        k = steps + 1
+        r0, c0 = max(0, r - k), max(0, c - k)
+        window = (slice(r0, min(rows, r + k + 1)), slice(c0, min(cols, c + k + 1)))
+        if window[0].stop - r0 < rows or window[1].stop - c0 < cols:
+            cost = np.ascontiguousarray(cost[window])
+            values = np.ascontiguousarray(self.field[window])
+        else:
+            r0 = c0 = 0
+            values = self.field
         cells = _native.descend_field(
-            cost, self.field, self.cell_of(xy), steps, self.untraversable_cost
+            cost, values, (r - r0, c - c0), steps, self.untraversable_cost
         )
-        return cell_to_world(cells, self.shape, self.cell_size)
+        return cell_to_world(cells + (r0, c0), self.shape, self.cell_size)
 
 
 def cost_to_go(
