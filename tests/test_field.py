@@ -321,3 +321,15 @@ def test_a_short_descent_is_the_same_walk_as_on_the_whole_grid():
         )
         walked = _cells(cm, ctg.descent(_xy(cm, rc), steps))
         assert walked == [tuple(map(int, c)) for c in whole], (rc, steps)
+
+
+def test_cell_of_is_world_to_cell_rounded_and_clamped():
+    cm = _costmap(np.ones((41, 61), np.float32))
+    ctg = cost_to_go(cm, _xy(cm, (20, 30)))
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(-12.0, 12.0, (500, 2))
+    pts[:50] = np.round(pts[:50] / (0.5 * CELL)) * (0.5 * CELL)  # exact half-cell ties
+    want = np.rint(world_to_cell(pts, cm.shape, cm.cell_size))
+    want = np.clip(want, 0, np.array(cm.shape) - 1).astype(int)
+    got = np.array([ctg.cell_of(p) for p in pts])
+    assert np.array_equal(got, want)

@@ -30,7 +30,6 @@ from scppl.planning.planner import (
     _snap,
     cell_to_world,
     surface_height,
-    world_to_cell,
 )
 
 DEFAULT_UNTRAVERSABLE_COST: float = _native.DEFAULT_UNTRAVERSABLE_COST
@@ -84,8 +83,11 @@ class CostToGo:
     def cell_of(self, xy: np.ndarray) -> tuple[int, int]:
         """The cell whose centre is nearest the world point ``xy``, clamped into the grid."""
         rows, cols = self.shape
-        rc = np.rint(world_to_cell(xy, self.shape, self.cell_size)[0])
-        return int(np.clip(rc[0], 0, rows - 1)), int(np.clip(rc[1], 0, cols - 1))
+        # world_to_cell's formula on two floats (round() rounds half to even, as np.rint):
+        # it runs at every off-track expert.act, where NumPy's call overhead would dominate.
+        r = round(float(xy[1]) / self.cell_size + (rows - 1) / 2.0)
+        c = round(float(xy[0]) / self.cell_size + (cols - 1) / 2.0)
+        return min(max(r, 0), rows - 1), min(max(c, 0), cols - 1)
 
     def descent(self, xy: np.ndarray, max_steps: int | None = None) -> np.ndarray:
         """The field's descent from the world point ``xy`` (2,): the centres (N, 2), world
