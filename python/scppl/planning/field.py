@@ -85,8 +85,12 @@ class CostToGo:
         rows, cols = self.shape
         # world_to_cell's formula on two floats (round() rounds half to even, as np.rint):
         # it runs at every off-track expert.act, where NumPy's call overhead would dominate.
-        r = round(float(xy[1]) / self.cell_size + (rows - 1) / 2.0)
-        c = round(float(xy[0]) / self.cell_size + (cols - 1) / 2.0)
+        try:
+            x, y = float(xy[0]), float(xy[1])
+        except (TypeError, IndexError):  # (1, 2), which world_to_cell accepts too
+            x, y = (float(v) for v in np.ravel(xy)[:2])
+        r = round(y / self.cell_size + (rows - 1) / 2.0)
+        c = round(x / self.cell_size + (cols - 1) / 2.0)
         return min(max(r, 0), rows - 1), min(max(c, 0), cols - 1)
 
     def descent(self, xy: np.ndarray, max_steps: int | None = None) -> np.ndarray:
