@@ -73,8 +73,9 @@ class MultimodalEncoder(nn.Module):
 
     nhwc_training: bool = True
     """Run the camera CNN channels-last (NHWC) when autograd records: oneDNN's kernels for these
-    thin convolutions are ~20 % faster forward + backward that way (benches/train_step.py).
-    Inference (acting, evaluation) keeps NCHW, so its outputs do not depend on this switch."""
+    thin convolutions are ~20 % faster forward + backward that way
+    (`benches/policy_latency.py --layout-ab`). Inference (acting, evaluation) keeps NCHW, so
+    its outputs do not depend on this switch."""
 
     def __init__(self, cfg: PolicyConfig) -> None:
         super().__init__()
