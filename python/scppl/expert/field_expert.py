@@ -67,6 +67,7 @@ from scppl.planning.planner import (
     _smooth_legs,
     cell_to_world,
     cost_at,
+    nearest_cell,
     plan_path,
     resample,
     shortcut,
@@ -331,19 +332,16 @@ class FieldExpert(Expert):
         c = cost_at(self.costmap, pts)
         bad = ~np.isfinite(c)
         if bad.any():
-            grid = f.grid
             rc = np.rint(world_to_cell(pts[bad], f.shape, f.cell_size)).astype(np.int64)
             rc = np.clip(rc, 0, np.array(f.shape) - 1)
-            c[bad] = grid[rc[:, 0], rc[:, 1]] if grid is not None else f.untraversable_cost
+            c[bad] = f.grid[rc[:, 0], rc[:, 1]]
         step = np.linalg.norm(np.diff(pts, axis=0), axis=1) * 0.5 * (c[:-1] + c[1:])
         return np.concatenate([[0.0], np.cumsum(step)])
 
     def _untraversable(self, xy: np.ndarray | tuple[float, float]) -> bool:
         """Whether the cell nearest ``xy`` (clamped into the map) is untraversable."""
         cm = self.costmap
-        rows, cols = cm.shape
-        c = int(min(max(round(xy[0] / cm.cell_size + (cols - 1) / 2.0), 0), cols - 1))
-        r = int(min(max(round(xy[1] / cm.cell_size + (rows - 1) / 2.0), 0), rows - 1))
+        r, c = nearest_cell(float(xy[0]), float(xy[1]), cm.shape, cm.cell_size)
         return not math.isfinite(float(cm.cost[r, c]))
 
     def blocked(self, state: RobotState) -> bool:

@@ -29,6 +29,7 @@ from scppl.planning.planner import (
     PlannerConfig,
     _snap,
     cell_to_world,
+    nearest_cell,
     surface_height,
 )
 
@@ -52,7 +53,8 @@ class CostToGo:
         escape: float32 (rows, cols) or ``None``: per-cell costs of the untraversable
             cells, when the field was computed with them (see :func:`cost_to_go`).
         grid: float32 (rows, cols), read-only: the cost grid the field and its descents
-            use (the cost map's, untraversable cells at their ``escape`` costs if given).
+            use (the cost map's, untraversable cells at their ``escape`` costs if given);
+            derived from ``costmap`` and ``escape`` when not given.
     """
 
     field: np.ndarray
@@ -61,7 +63,13 @@ class CostToGo:
     goal_cell: tuple[int, int]
     untraversable_cost: float
     escape: np.ndarray | None = None
-    grid: np.ndarray | None = None
+    grid: np.ndarray = None  # type: ignore[assignment]  # set in __post_init__
+
+    def __post_init__(self) -> None:
+        grid = self.grid if self.grid is not None else _grid(self.costmap, self.escape)
+        grid = grid.view()  # read-only here; the cost map's own array stays writable
+        grid.setflags(write=False)
+        object.__setattr__(self, "grid", grid)
 
     @property
     def cell_size(self) -> float:
@@ -82,16 +90,11 @@ class CostToGo:
 
     def cell_of(self, xy: np.ndarray) -> tuple[int, int]:
         """The cell whose centre is nearest the world point ``xy``, clamped into the grid."""
-        rows, cols = self.shape
-        # world_to_cell's formula on two floats (round() rounds half to even, as np.rint):
-        # it runs at every off-track expert.act, where NumPy's call overhead would dominate.
         try:
             x, y = float(xy[0]), float(xy[1])
         except (TypeError, IndexError):  # (1, 2), which world_to_cell accepts too
             x, y = (float(v) for v in np.ravel(xy)[:2])
-        r = round(y / self.cell_size + (rows - 1) / 2.0)
-        c = round(x / self.cell_size + (cols - 1) / 2.0)
-        return min(max(r, 0), rows - 1), min(max(c, 0), cols - 1)
+        return nearest_cell(x, y, self.shape, self.cell_size)
 
     def descent(self, xy: np.ndarray, max_steps: int | None = None) -> np.ndarray:
         """The field's descent from the world point ``xy`` (2,): the centres (N, 2), world
@@ -103,7 +106,7 @@ class CostToGo:
         """
         rows, cols = self.shape
         steps = rows * cols if max_steps is None else int(max_steps)
-        cost = self.grid if self.grid is not None else _grid(self.costmap, self.escape)
+        cost = self.grid
         r, c = self.cell_of(xy)
         # A walk of `steps` moves only reads cells within `steps + 1` of its start: on a
         # window that size the walk is the same, and the binding checks far fewer cells.
@@ -176,8 +179,7 @@ def cost_to_go(
                 f"({int(bad.sum())} are not)"
             )
         escape.setflags(write=False)
-    cost = _grid(costmap, escape).view()  # a view: the cost map's own array stays writable
-    cost.setflags(write=False)
+    cost = _grid(costmap, escape)
     try:
         field = _native.cost_to_go_field(cost, cell, float(untraversable_cost))
     except PlanningError as err:  # the binding's (its goal is number 0): name ours

@@ -64,6 +64,16 @@ def world_to_cell(xy: np.ndarray, shape: tuple[int, int], cell_size: float) -> n
     )
 
 
+def nearest_cell(x: float, y: float, shape: tuple[int, int], cell_size: float) -> tuple[int, int]:
+    """``(row, col)`` of the cell whose centre is nearest the world point ``(x, y)``, clamped
+    into the grid: :func:`world_to_cell` rounded half to even (as ``np.rint``), in plain
+    arithmetic for the per-state callers, where NumPy's call overhead would dominate."""
+    rows, cols = shape
+    r = round(y / cell_size + (rows - 1) / 2.0)
+    c = round(x / cell_size + (cols - 1) / 2.0)
+    return min(max(r, 0), rows - 1), min(max(c, 0), cols - 1)
+
+
 def cell_to_world(rc: np.ndarray, shape: tuple[int, int], cell_size: float) -> np.ndarray:
     """World ``(x, y)`` of (fractional) cells ``rc`` (N, 2)."""
     rows, cols = shape
