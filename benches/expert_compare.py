@@ -74,25 +74,24 @@ def perturbation(i: int) -> tuple[float, float, float]:
 
 def run_one(job: tuple[str, int, Any, bool]) -> dict[str, Any]:
     """One episode; ``act_us`` holds the ``act`` time of each state (re-timed afterwards)."""
+    from scppl.episode import Observer
     from scppl.rollout import ExpertAgent, run_episode
 
     kind, i, route, perturbed = job
     backend = ExpertBackend(kind, perturbation(i) if perturbed else None)
     states: list[Any] = []
 
-    class Recorder:
-        def on_reset(self, env: Any, obs: Any, info: Any, expert: Any) -> None:
-            self.env, self.expert = env.unwrapped, expert
+    class Recorder(Observer):  # the state before each of the first 300 steps
+        def on_reset(self, ep: Any) -> None:
+            states.append(ep.sim.state())
 
-        def before_step(self, t: int, obs: Any, action: Any, env: Any) -> Any:
-            if len(states) < 300:
-                states.append(env.unwrapped.state())
-            return action
+        def on_step(self, ep: Any, step: Any) -> None:
+            if len(states) < 300 and not step.done:
+                states.append(ep.sim.state())
 
-    rec = Recorder()
     row: dict[str, Any] = {"kind": kind, "route": route.name, "perturbed": perturbed}
     try:
-        trace = run_episode(ExpertAgent(), route, backend=backend, observer=rec)
+        trace = run_episode(ExpertAgent(), route, backend=backend, observers=[Recorder()])
     except Exception as err:  # no plan from this start (run_episode warns why): a failure
         # ExpertAgent has no expert to ask when the plan failed: an AttributeError
         event = "no plan" if isinstance(err, AttributeError) else f"error: {err!r}"

@@ -8,7 +8,7 @@ count as imported too, and the checks follow the graph transitively: ``env`` imp
 ``routes`` that imported ``evaluate`` would be caught in ``env``.
 
 Lower layers, bottom up: the environment (``env``, ``vector``, ``routes`` with its
-``blocking`` criterion and ``walls``, ``config``),
+``blocking`` criterion and ``walls``, ``config``), then ``episode`` (the one episode loop),
 then the expert and the learners, then ``rollout`` (agents, episodes), then ``evaluate``
 and ``viz`` side by side, then ``reproduce`` and the CLI.
 """
@@ -35,9 +35,11 @@ ENVIRONMENT = [
     "scppl.config",
 ]
 ABOVE_ENVIRONMENT = [
+    "scppl.episode",
     "scppl.expert",
     "scppl.algorithms",
     "scppl.train_config",
+    "scppl.collection",
     "scppl.train",
     "scppl.rollout",
     "scppl.evaluate",
@@ -143,6 +145,27 @@ def test_viz_does_not_import_evaluate():
 @pytest.mark.parametrize("upper", ["scppl.evaluate", "scppl.viz", "scppl.reproduce"])
 def test_rollout_imports_nothing_that_consumes_episodes(upper: str):
     _assert_never_imports("scppl.rollout", upper)
+
+
+EPISODE_LOOP_USERS = ["scppl.train", "scppl.collection", "scppl.rollout", "scppl.teleop.session"]
+
+
+@pytest.mark.parametrize("upper", [*ABOVE_ENVIRONMENT[1:], "scppl.planning", "scppl.teleop"])
+def test_the_episode_loop_sits_below_everything_that_drives_it(upper: str):
+    _assert_never_imports("scppl.episode", upper)
+
+
+@pytest.mark.parametrize("user", EPISODE_LOOP_USERS)
+def test_training_evaluation_and_teleop_step_through_the_one_episode_loop(user: str):
+    assert "scppl.episode" in direct_imports(user)
+    source = MODULES[user].read_text()
+    assert "env.step(" not in source  # no episode loop of their own
+    assert "* 1_000_003" not in source  # the reset-seed rule is episode.episode_seed
+
+
+def test_surface_height_is_defined_once():
+    defining = [m for m, p in MODULES.items() if "def surface_height(" in p.read_text()]
+    assert defining == ["scppl.planning.planner"]
 
 
 def test_routes_plan_with_the_planning_layer_not_the_expert():

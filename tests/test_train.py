@@ -112,14 +112,14 @@ def test_killed_run_resumed_equals_straight_run(
     assert straight["completed"]
     # Crash (as a SIGKILL would) at step 250: only the step-200 checkpoint survives.
     broken = cfg(tmp_path, "resumed", method=method, steps=300, **extra)
-    real_train_step = Trainer.train_step
+    real_on_step = Trainer.on_step
 
-    def train_step(self):
+    def on_step(self, ep, step):  # the Trainer observes every step of its episode loop
         if self.step == 250:
             raise RuntimeError("simulated crash")
-        real_train_step(self)
+        real_on_step(self, ep, step)
 
-    monkeypatch.setattr(Trainer, "train_step", train_step)
+    monkeypatch.setattr(Trainer, "on_step", on_step)
     with pytest.raises(RuntimeError, match="simulated crash"):
         train(broken)
     monkeypatch.undo()
@@ -135,14 +135,14 @@ def test_sigint_checkpoints_and_resume_matches(tmp_path: Path, monkeypatch) -> N
     """Ctrl-C mid-episode stops at the step boundary; resume replays the episode exactly."""
     train(cfg(tmp_path, "straight", method="sc-ppl", steps=260))
     config = cfg(tmp_path, "interrupted", method="sc-ppl", steps=260)
-    real_train_step = Trainer.train_step
+    real_on_step = Trainer.on_step
 
-    def train_step(self):
-        real_train_step(self)
+    def on_step(self, ep, step):
+        real_on_step(self, ep, step)
         if self.step == 170:  # mid-episode (episodes last up to 120 steps)
             os.kill(os.getpid(), signal.SIGINT)
 
-    monkeypatch.setattr(Trainer, "train_step", train_step)
+    monkeypatch.setattr(Trainer, "on_step", on_step)
     summary = train(config)
     monkeypatch.undo()
     assert summary["interrupted"] and summary["total_steps"] == 170

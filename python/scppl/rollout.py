@@ -10,11 +10,14 @@ and :mod:`scppl.viz` (rerun recordings) — so that neither of those imports the
   :class:`AgentSpec`, a picklable recipe that rebuilds one in a worker process, and
   :func:`load_policy`;
 * :class:`Backend`, which builds the environment and the expert for a route;
-* :func:`run_episode`, one episode until success, failure or timeout, with optional
-  :class:`Observer` hooks, returning an :class:`EpisodeTrace` (poses, actions, events,
-  per-step cross-track error and the per-episode metrics of :mod:`scppl.metrics`);
-* :func:`surface_height` and :func:`footprint`: the robot dropped onto the terrain
-  surface, which is what the cross-track error compares with the expert's path;
+* :func:`run_episode`, one evaluation episode until success, failure or timeout: the
+  agent drives (:class:`AgentDriver`) through :func:`scppl.episode.run_episode`,
+  :class:`TraceRecorder` and any further :class:`~scppl.episode.Observer` s watch, and it
+  returns an :class:`EpisodeTrace` (poses, actions, events, per-step cross-track error
+  and the per-episode metrics of :mod:`scppl.metrics`);
+* :func:`footprint` (with :func:`~scppl.planning.planner.surface_height`, re-exported):
+  the robot dropped onto the terrain surface, which is what the cross-track error
+  compares with the expert's path;
 * :func:`single_threaded_torch`, for batch-1 inference.
 
 The reference path for the cross-track error is the expert's planned path
@@ -27,7 +30,7 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,16 +38,19 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from scppl import blocking, metrics
+from scppl import blocking, episode, metrics
+from scppl.episode import Driver, Episode, Observer, Step
 from scppl.errors import ConfigError
 from scppl.expert.expert import DEFAULT_EXPERT, EXPERT_KINDS
 from scppl.heldout import EvalRoute
+from scppl.planning.planner import surface_height
 from scppl.types import ACTION_HIGH, ACTION_LOW
 
 __all__ = [
     "BLIND_DEFAULT_SPEED",
     "BLIND_SPEEDS",
     "Agent",
+    "AgentDriver",
     "AgentSpec",
     "Backend",
     "BlindAgent",
@@ -53,6 +59,7 @@ __all__ = [
     "Observer",
     "PolicyAgent",
     "RandomAgent",
+    "TraceRecorder",
     "footprint",
     "load_policy",
     "run_episode",
@@ -263,30 +270,6 @@ class Backend:
         return expert
 
 
-def surface_height(heightfield: np.ndarray, cell_size: float, xy: np.ndarray) -> np.ndarray:
-    """Bilinear terrain height at world points.
-
-    Args:
-        heightfield: ``heights[row, col]`` in metres, row ↔ y, col ↔ x, origin at the
-            grid centre (cell ``(r, c)`` at ``x = (c - (cols-1)/2)·cell_size``,
-            ``y = (r - (rows-1)/2)·cell_size``).
-        cell_size: grid spacing in metres.
-        xy: shape (N, 2), world points; outside the grid the edge is extended.
-    """
-    h = np.asarray(heightfield, dtype=np.float64)
-    rows, cols = h.shape
-    xy = np.atleast_2d(np.asarray(xy, dtype=np.float64))
-    c = np.clip(xy[:, 0] / cell_size + (cols - 1) / 2.0, 0.0, cols - 1.0)
-    r = np.clip(xy[:, 1] / cell_size + (rows - 1) / 2.0, 0.0, rows - 1.0)
-    c0 = np.minimum(np.floor(c).astype(int), cols - 2 if cols > 1 else 0)
-    r0 = np.minimum(np.floor(r).astype(int), rows - 2 if rows > 1 else 0)
-    c1, r1 = np.minimum(c0 + 1, cols - 1), np.minimum(r0 + 1, rows - 1)
-    fc, fr = c - c0, r - r0
-    top = h[r0, c0] * (1 - fc) + h[r0, c1] * fc
-    bottom = h[r1, c0] * (1 - fc) + h[r1, c1] * fc
-    return top * (1 - fr) + bottom * fr
-
-
 def footprint(env: Any, positions: np.ndarray) -> np.ndarray:
     """The robot's positions dropped onto the terrain surface: ``(x, y, h(x, y))``."""
     u = env.unwrapped
@@ -342,71 +325,61 @@ class EpisodeTrace:
         }
 
 
-class Observer(Protocol):
-    """Optional hooks into :func:`run_episode` (recordings, monitors)."""
+class AgentDriver:
+    """An :class:`Agent` as the episode's driver: its action, clipped into the action box."""
 
-    def on_reset(self, env: Any, obs: dict, info: dict, expert: Any) -> None: ...
+    def __init__(self, agent: Agent) -> None:
+        self.agent = agent
 
-    def before_step(self, t: int, obs: dict, action: np.ndarray, env: Any) -> np.ndarray: ...
+    def reset(self, ep: Episode) -> None:
+        """``agent.reset(env, expert)``."""
+        self.agent.reset(ep.env, ep.expert)
 
-    def after_step(self, t: int, obs: dict, info: dict, action: np.ndarray) -> None: ...
+    def act(self, ep: Episode) -> np.ndarray:
+        """``clip(agent.act(obs))``, float32."""
+        return np.clip(self.agent.act(ep.obs), ACTION_LOW, ACTION_HIGH).astype(np.float32)
 
 
-def run_episode(
-    agent: Agent,
-    route: EvalRoute,
-    *,
-    backend: Backend | None = None,
-    max_steps: int | None = None,
-    observer: Any = None,
-) -> EpisodeTrace:
-    """Drive ``agent`` over one route until success, failure or timeout.
+class TraceRecorder(Observer):
+    """Builds the episode's expert (its path is the cross-track reference) and records the
+    pose, action and event of every step; :meth:`trace` turns them into an
+    :class:`EpisodeTrace`."""
 
-    Args:
-        agent: the driver (see :class:`Agent`).
-        route: which terrain and route.
-        backend: builds env and expert (default :class:`Backend`, the simulator).
-        max_steps: episode limit override (default: the env's own timeout).
-        observer: optional object with any of ``on_reset``, ``before_step`` (may
-            return a replacement action, e.g. an expert takeover) and ``after_step``.
-    """
-    backend = backend or Backend()
-    start = time.perf_counter()
-    env = backend.make_env(route, max_steps)
-    try:
-        obs, info = env.reset(seed=route.route_seed)
-        u = env.unwrapped
-        num_goals = len(u.route.goalpoints)
+    def __init__(self, route: EvalRoute, backend: Backend) -> None:
+        self.route, self.backend = route, backend
+        self.path: np.ndarray | None = None
+        self.positions: list[np.ndarray] = []
+        self.rpy: list[np.ndarray] = []
+        self.actions: list[np.ndarray] = []
+        self.events: list[str] = []
+        self.reached = 0
+
+    def make_expert(self, env: Any) -> Any:
+        """The backend's expert, or ``None`` (with a warning) where it cannot plan."""
         try:
-            expert = backend.make_expert(env)
-            path = np.asarray(expert.path, dtype=np.float64).reshape(-1, 3)
+            expert = self.backend.make_expert(env)
+            self.path = np.asarray(expert.path, dtype=np.float64).reshape(-1, 3)
         except (ImportError, ValueError, RuntimeError) as err:  # no plan: no CTE reference
-            print(f"warning: no expert path for {route.name}: {err}", file=sys.stderr)
-            expert, path = None, None
-        agent.reset(env, expert)
-        if observer is not None and hasattr(observer, "on_reset"):
-            observer.on_reset(env, obs, info, expert)
-        positions, rpy, actions, events = [], [], [], []
-        reached, done, t = 0, False, 0
-        while not done:
-            action = np.clip(agent.act(obs), ACTION_LOW, ACTION_HIGH).astype(np.float32)
-            if observer is not None and hasattr(observer, "before_step"):
-                action = np.asarray(observer.before_step(t, obs, action, env), np.float32)
-            obs, _, terminated, truncated, info = env.step(action)
-            pose = np.asarray(info["pose"], dtype=np.float64)
-            positions.append(pose[:3])
-            rpy.append(pose[3:6])
-            actions.append(action)
-            events.append(str(info["event"]))
-            reached = max(reached, int(info.get("waypoint_index", 0)))
-            if observer is not None and hasattr(observer, "after_step"):
-                observer.after_step(t, obs, info, action)
-            done = bool(terminated or truncated)
-            t += 1
+            print(f"warning: no expert path for {self.route.name}: {err}", file=sys.stderr)
+            expert, self.path = None, None
+        return expert
+
+    def on_step(self, ep: Episode, step: Step) -> None:
+        """Keep the pose, the action, the event and the goalpoints reached."""
+        pose = np.asarray(step.info["pose"], dtype=np.float64)
+        self.positions.append(pose[:3])
+        self.rpy.append(pose[3:6])
+        self.actions.append(step.action)
+        self.events.append(str(step.info["event"]))
+        self.reached = max(self.reached, int(step.info.get("waypoint_index", 0)))
+
+    def trace(self, env: Any) -> EpisodeTrace:
+        """The recorded episode with its cross-track error and metrics."""
+        num_goals = len(env.unwrapped.route.goalpoints)
+        events, path = self.events, self.path
         success = events[-1] == "success" if events else False
-        if success:
-            reached = num_goals
-        pos = np.asarray(positions).reshape(-1, 3)
+        reached = num_goals if success else self.reached
+        pos = np.asarray(self.positions).reshape(-1, 3)
         ground = footprint(env, pos)
         cte = (
             metrics.point_to_polyline_distance(ground, path)
@@ -414,10 +387,10 @@ def run_episode(
             else np.full(len(pos), np.nan)
         )
         trace = EpisodeTrace(
-            route=route,
+            route=self.route,
             positions=pos,
-            rpy=np.asarray(rpy).reshape(-1, 3),
-            actions=np.asarray(actions, dtype=np.float32).reshape(-1, 2),
+            rpy=np.asarray(self.rpy).reshape(-1, 3),
+            actions=np.asarray(self.actions, dtype=np.float32).reshape(-1, 2),
             events=events,
             cte=cte,
             goalpoints_reached=reached,
@@ -437,6 +410,41 @@ def run_episode(
         )
         if path is None:
             trace.metrics["mean_cte"] = float("nan")
+        return trace
+
+
+def run_episode(
+    agent: Agent,
+    route: EvalRoute,
+    *,
+    backend: Backend | None = None,
+    max_steps: int | None = None,
+    observers: Sequence[Observer] = (),
+    driver: Driver | None = None,
+) -> EpisodeTrace:
+    """Drive ``agent`` over one route until success, failure or timeout
+    (:func:`scppl.episode.run_episode`, reset with ``route.route_seed``).
+
+    Args:
+        agent: the driver (see :class:`Agent`).
+        route: which terrain and route.
+        backend: builds env and expert (default :class:`Backend`, the simulator).
+        max_steps: episode limit override (default: the env's own timeout).
+        observers: :class:`scppl.episode.Observer` s that see the episode after the
+            trace's own recorder (recordings, monitors).
+        driver: drives in ``agent``'s place (default ``AgentDriver(agent)``), e.g. one
+            that wraps it and hands a failing action over to the expert.
+    """
+    backend = backend or Backend()
+    start = time.perf_counter()
+    env = backend.make_env(route, max_steps)
+    try:
+        record = TraceRecorder(route, backend)
+        driver = driver or AgentDriver(agent)
+        everyone = [record, *observers]
+        ep = episode.start_episode(env, route.route_seed, record.make_expert, driver, everyone)
+        episode.run_episode(ep, driver, everyone)
+        trace = record.trace(env)
     finally:
         env.close()
     trace.wall_time_s = time.perf_counter() - start

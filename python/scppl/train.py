@@ -9,8 +9,12 @@ rebuilt by replaying its actions (the env is deterministic given its reset seed)
 resumed run ends bit-identical to one run straight through (CPU, same thread count).
 
 Episodes cycle through the product of ``train_terrain_seeds`` × ``train_route_seeds`` (terrain
-fastest); episode ``j`` resets with seed ``seed · 1_000_003 + j``. Evaluation must use other
-terrain seeds.
+fastest); episode ``j`` resets with seed ``episode_seed(seed, j)`` (``seed · 1_000_003 + j``).
+Evaluation must use other terrain seeds. Each episode runs through
+:func:`scppl.episode.run_episode`: a :class:`LearnerDriver` acts (the learner, or the expert
+where it takes over) and labels every step; the :class:`Trainer` observes (counters,
+episode log, updates every ``update_every`` steps), and so does :class:`Progress` (bar,
+``metrics.csv``, checkpoints).
 """
 
 from __future__ import annotations
@@ -31,8 +35,10 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from scppl import checkpoint
-from scppl.algorithms import Algorithm, StepContext, Stopwatch, registry
+from scppl import checkpoint, episode
+from scppl.algorithms import Algorithm, Stopwatch, registry
+from scppl.collection import LearnerDriver, Progress
+from scppl.episode import Episode, Observer, Step
 from scppl.errors import ConfigError
 from scppl.machine import machine_info
 from scppl.policy import parameter_count
@@ -92,8 +98,9 @@ def make_algorithm(config: TrainConfig, rng: np.random.Generator) -> Algorithm:
     return registry.build(config, rng)
 
 
-class Trainer:
-    """One run's mutable state; :func:`train` is the public entry point."""
+class Trainer(Observer):
+    """One run's mutable state, and the observer of its episodes; :func:`train` is the
+    public entry point."""
 
     def __init__(self, config: TrainConfig) -> None:
         self.config = config
@@ -111,9 +118,9 @@ class Trainer:
         self.pairs = [(t, r) for r in config.train_route_seeds for t in config.train_terrain_seeds]
         self.env: Any = None
         self.env_key: tuple[int, int] | None = None
-        self.expert: Any = None
-        self.obs: Any = None
+        self.ep: Episode | None = None
         self.sw = Stopwatch()
+        self.driver = LearnerDriver(self.algo, self.sw)
         self.stop_requested = False
         self.step = 0
         self.episode = 0
@@ -138,8 +145,9 @@ class Trainer:
         self.tb: Any = None
 
     # -- episodes --------------------------------------------------------------------------
-    def _open_episode(self) -> None:
-        """Build (or reuse) the env of the current episode, reset it and build its expert."""
+    def _open_episode(self, hooked: bool = True) -> None:
+        """Build (or reuse) the env of the current episode, reset it and build its expert;
+        ``hooked``: reset the driver and this observer too (not when resuming)."""
         key = self.pairs[self.episode % len(self.pairs)]
         if key != self.env_key:
             if self.env is not None:
@@ -152,15 +160,44 @@ class Trainer:
             if self.config.route_scale is not None:
                 overrides["route_scale"] = self.config.route_scale
             self.env, self.env_key = self.make_env(**overrides), key
-        self.obs, _ = self.env.reset(seed=self.config.seed * 1_000_003 + self.episode)
-        self.expert = self.make_expert(self.env.unwrapped)
+        self.ep = episode.start_episode(
+            self.env,
+            episode.episode_seed(self.config.seed, self.episode),
+            lambda env: self.make_expert(env.unwrapped),
+            self.driver if hooked else None,
+            [self] if hooked else [],
+            timer=self.sw,
+        )
 
-    def _start_episode(self) -> None:
-        with self.sw("sim"):
-            self._open_episode()
-        self.algo.reset_episode()
+    def on_reset(self, ep: Episode) -> None:
+        """A fresh episode: its counters start at 0."""
         self.episode_active, self.episode_actions = True, []
         self.c.update(ep_steps=0, ep_expert=0, prev_expert=False)
+
+    def on_step(self, ep: Episode, step: Step) -> None:
+        """Count the step (expert share, interventions), close the episode if it ended, and
+        update the learner when due."""
+        self.episode_actions.append(step.action)
+        expert = bool(step.decision.expert_in_control)
+        if expert and not self.c["prev_expert"] and self.algo.name != "bc":
+            self.c["interventions"] += 1
+        self.c["prev_expert"] = expert
+        self.c["expert_steps"] += expert
+        self.c["ep_expert"] += expert
+        self.c["ep_steps"] += 1
+        self.step += 1
+        if step.done:
+            self._end_episode(step.info)
+        if self.step % self.config.update_every == 0:
+            with self.sw("update"):
+                torch.set_num_threads(self.config.num_threads)
+                try:
+                    losses = self.algo.update()
+                finally:
+                    torch.set_num_threads(self.config.inference_threads)
+            if losses:
+                self.last_losses = losses
+                self.c["grad_updates"] += 1
 
     def _end_episode(self, info: dict[str, Any]) -> None:
         event = str(info.get("event", "timeout"))
@@ -184,41 +221,11 @@ class Trainer:
 
     # -- one environment step --------------------------------------------------------------
     def train_step(self) -> None:
-        """Act, record, step the env, and update when due."""
+        """One step of the episode loop (opening an episode first if none is open)."""
         if not self.episode_active:
-            self._start_episode()
-        sim = self.env.unwrapped
-        with self.sw("sim"):
-            state = sim.state()
-        with self.sw("expert"):
-            a_h = np.asarray(self.expert.act(state), np.float32)
-        ctx = StepContext(self.obs, state, a_h, sim, self.expert, self.sw)
-        decision = self.algo.act(ctx)
-        self.algo.record(ctx, decision)
-        action = np.asarray(decision.action, np.float32)
-        with self.sw("sim"):
-            self.obs, _, terminated, truncated, info = self.env.step(action)
-        self.episode_actions.append(action)
-        expert = bool(decision.expert_in_control)
-        if expert and not self.c["prev_expert"] and self.algo.name != "bc":
-            self.c["interventions"] += 1
-        self.c["prev_expert"] = expert
-        self.c["expert_steps"] += expert
-        self.c["ep_expert"] += expert
-        self.c["ep_steps"] += 1
-        self.step += 1
-        if terminated or truncated:
-            self._end_episode(info)
-        if self.step % self.config.update_every == 0:
-            with self.sw("update"):
-                torch.set_num_threads(self.config.num_threads)
-                try:
-                    losses = self.algo.update()
-                finally:
-                    torch.set_num_threads(self.config.inference_threads)
-            if losses:
-                self.last_losses = losses
-                self.c["grad_updates"] += 1
+            with self.sw("sim"):
+                self._open_episode()
+        episode.step_episode(self.ep, self.driver, [self])
 
     # -- checkpoints -----------------------------------------------------------------------
     def wall_time(self) -> float:
@@ -265,10 +272,9 @@ class Trainer:
         self.c = meta["counters"]
         if self.episode_active:
             with self.sw("sim"):
-                self._open_episode()
-                acts = tensors["trainer.episode_actions"].numpy()
-                for a in acts:
-                    self.obs = self.env.step(a)[0]
+                self._open_episode(hooked=False)
+            acts = tensors["trainer.episode_actions"].numpy()
+            episode.run_episode(self.ep, episode.Replay(acts), until=lambda: self.ep.t == len(acts))
             self.episode_actions = list(acts)
             pos = self.env.unwrapped.state().position.tolist()
             if pos != meta["episode_position"]:
@@ -406,26 +412,17 @@ class Trainer:
             dynamic_ncols=True,
             smoothing=0.05,
         )
+        observers = [self, Progress(self, bar)]
+
+        def stop() -> bool:
+            return self.step >= cfg.steps or self.stop_requested
+
         try:
-            while self.step < cfg.steps and not self.stop_requested:
-                self.train_step()
-                bar.update(1)
-                if self.step % cfg.log_every == 0:
-                    row = self.log_row()
-                    o = self.c["outcomes"]
-                    loss = " ".join(
-                        f"{k}={self.last_losses[k]:.4f}"
-                        for k in self.algo.loss_keys
-                        if k in self.last_losses
-                    )
-                    bar.set_postfix_str(
-                        f"expert={row['window_expert_share']:.0%} int={row['interventions']} "
-                        f"{loss} ep(S/R/St/T)={o['success']}/{o['rollover']}/{o['stuck']}/"
-                        f"{o['timeout']}",
-                        refresh=False,
-                    )
-                if self.step % cfg.checkpoint_every == 0:
-                    self.save()
+            while not stop():
+                if not self.episode_active:
+                    with self.sw("sim"):
+                        self._open_episode()
+                episode.run_episode(self.ep, self.driver, observers, until=stop)
         finally:
             bar.close()
 

@@ -32,10 +32,12 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
+from scppl.episode import Driver, Episode, Observer, Step
 from scppl.heldout import EvalRoute
 from scppl.metrics import CONTROL_DT
 from scppl.rollout import (
     Agent,
+    AgentDriver,
     Backend,
     EpisodeTrace,
     run_episode,
@@ -157,8 +159,9 @@ class PredictiveMonitor:
         return np.array(self.rule.last_positions[1:]).reshape(-1, 3), reason
 
 
-class Recorder:
-    """An :func:`scppl.rollout.run_episode` observer that logs everything to rerun.
+class Recorder(Observer):
+    """An :func:`scppl.rollout.run_episode` observer that logs everything to rerun; its
+    :meth:`monitored` driver runs the monitor on every action first.
 
     Args:
         path: output ``.rrd`` file.
@@ -210,9 +213,9 @@ class Recorder:
         )
         self.positions.append(pose[:3])
 
-    def on_reset(self, env: Any, obs: dict, info: dict, expert: Any) -> None:
+    def on_reset(self, ep: Episode) -> None:
         """Log the static scene and the initial pose."""
-        u, rec = env.unwrapped, self.rec
+        u, rec, obs, expert = ep.sim, self.rec, ep.obs, ep.expert
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         verts, tris, cols = terrain_mesh(
             u.heightfield, getattr(u, "surface", None), float(u.cell_size), self.mesh_side
@@ -269,8 +272,13 @@ class Recorder:
         pts = lidar_points(obs["lidar"])[:: self.lidar_stride]
         self.rec.log("world/robot/lidar", rr.Points3D(pts, radii=0.03, colors=[255, 60, 60]))
 
-    def before_step(self, t: int, obs: dict, action: np.ndarray, env: Any) -> np.ndarray:
+    def monitored(self, driver: Driver) -> Driver:
+        """``driver``, with :meth:`check` run on each of its actions."""
+        return _Monitored(driver, self)
+
+    def check(self, ep: Episode, action: np.ndarray) -> np.ndarray:
         """Run the monitor (if any) on the chosen action; may hand over to the expert."""
+        t, env = ep.t, ep.env
         self.intervened = False
         if self.monitor is None:
             return action
@@ -294,8 +302,9 @@ class Recorder:
             return np.asarray(self.expert.act(s), dtype=np.float32)
         return action
 
-    def after_step(self, t: int, obs: dict, info: dict, action: np.ndarray) -> None:
+    def on_step(self, ep: Episode, step: Step) -> None:
         """Log the new pose, sensors, commands and events at step ``t + 1``."""
+        t, obs, info, action = step.t, step.next_obs, step.info, step.action
         self._time(t + 1)
         pose = np.asarray(info["pose"], dtype=np.float64)
         self._pose(pose)
@@ -329,6 +338,19 @@ class Recorder:
         self.rec.disconnect()
 
 
+class _Monitored:
+    """A driver whose every action the recorder checks first (:meth:`Recorder.check`)."""
+
+    def __init__(self, inner: Driver, recorder: Recorder) -> None:
+        self.inner, self.recorder = inner, recorder
+
+    def reset(self, ep: Episode) -> None:
+        self.inner.reset(ep)
+
+    def act(self, ep: Episode) -> np.ndarray:
+        return self.recorder.check(ep, self.inner.act(ep))
+
+
 def record_episode(
     agent: Agent,
     route: EvalRoute,
@@ -358,8 +380,14 @@ def record_episode(
     )
     try:
         with single_threaded_torch():
+            driver = recorder.monitored(AgentDriver(agent))
             trace = run_episode(
-                agent, route, backend=backend, max_steps=max_steps, observer=recorder
+                agent,
+                route,
+                backend=backend,
+                max_steps=max_steps,
+                observers=[recorder],
+                driver=driver,
             )
         recorder.rec.log("events", rr.TextLog(f"episode end: {trace.final_event}", level="INFO"))
     finally:

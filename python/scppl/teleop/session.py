@@ -17,6 +17,11 @@ One control step (:meth:`TeleopSession.control_step`):
    come from the automated expert: a person cannot label states that never happen;
 5. draw the window, step the env, append the step to the Minari dataset.
 
+Steps 1 and 5's stepping go through :func:`scppl.episode.step_episode`, once per frame (the
+frame loop owns the clock, pause, reset and quit): the session is the episode's driver
+(:meth:`TeleopSession.act`, steps 2–5's drawing) and its observer (:meth:`~TeleopSession.on_step`:
+the dataset row, the counters). Episode ``j`` resets with ``episode_seed(seed, j)``.
+
 The learner trains between episodes, as many updates as ``scppl train`` would have run
 over those steps (one per ``update_every`` steps, ``grad_steps`` gradient steps each), so a
 gradient update never stalls the 10 Hz loop.
@@ -26,13 +31,16 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from scppl import episode
+from scppl.episode import Episode, Observer, Step
 from scppl.teleop.config import TeleopConfig
 from scppl.teleop.dataset import DriveRecorder
 from scppl.teleop.input import Command, InputSource
@@ -54,8 +62,9 @@ def _default_expert(sim: Any) -> Any:
     return make_expert(sim)
 
 
-class TeleopSession:
-    """A window, an env, the expert, the person's input and (supervise) a learner.
+class TeleopSession(Observer):
+    """A window, an env, the expert, the person's input and (supervise) a learner; the
+    driver and the observer of its episodes.
 
     Args:
         config: the session.
@@ -127,8 +136,10 @@ class TeleopSession:
                 + f" on terrain {config.terrain_seed}, route {config.route_seed}"
             ),
         )
-        self.obs: dict[str, np.ndarray] | None = None
-        self.expert: Any = None
+        self.ep: Episode | None = None
+        """The open episode (``None`` between episodes)."""
+        self.command = Command()
+        """This frame's input, which :meth:`act` drives by."""
         self.episode = 0
         self.t = 0
         """Control steps executed in all."""
@@ -180,15 +191,44 @@ class TeleopSession:
         learner = self.algo.learner
         self.novice = lambda obs: denormalize_action(learner.mean_action(obs))
 
+    @property
+    def obs(self) -> dict[str, np.ndarray] | None:
+        """The open episode's observation."""
+        return None if self.ep is None else self.ep.obs
+
+    @property
+    def expert(self) -> Any:
+        """The open episode's expert."""
+        return None if self.ep is None else self.ep.expert
+
     def _start_episode(self) -> None:
-        seed = self.config.seed * 1_000_003 + self.episode
-        self.obs, self.info = self.env.reset(seed=seed)
-        self.expert = self.make_expert(self.env.unwrapped)
-        self.ep_steps, self.prev_takeover = 0, False
+        self.ep = episode.start_episode(
+            self.env,
+            episode.episode_seed(self.config.seed, self.episode),
+            lambda env: self.make_expert(env.unwrapped),
+            self,
+            [self],
+            timer=self._timed,
+        )
+
+    def reset(self, ep: Episode) -> None:
+        """As the driver: the takeover rule and the learner start afresh."""
         self.rule.reset()
         if self.algo is not None:
             self.algo.reset_episode()
-        self.recorder.begin_episode(self.obs, seed)
+
+    def on_reset(self, ep: Episode) -> None:
+        """As the observer: the episode's counters and its dataset episode start."""
+        self.info, self.ep_steps, self.prev_takeover = ep.info, 0, False
+        self.recorder.begin_episode(ep.obs, ep.seed)
+
+    @contextmanager
+    def _timed(self, name: str) -> Iterator[None]:
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.latency_ms["step"].append((time.perf_counter() - t0) * 1e3)
 
     def _end_episode(self, info: dict[str, Any]) -> None:
         self.recorder.end_episode()
@@ -201,7 +241,7 @@ class TeleopSession:
             }
         )
         self.episode += 1
-        self.obs = None
+        self.ep = None
         self._train_between_episodes()
 
     def _train_between_episodes(self) -> None:
@@ -228,7 +268,7 @@ class TeleopSession:
         is over."""
         if self.quit or self.t >= self.config.steps or self.episode >= self.config.episodes:
             return False
-        if self.obs is None:
+        if self.ep is None:
             self._start_episode()
         cmd = self.source.read(self._events(), self.t)
         if cmd.quit:
@@ -242,12 +282,13 @@ class TeleopSession:
         if self.paused:
             self._draw(cmd, np.zeros(2, np.float32), None, self.last.get("rollout"), False)
             return True
-        self._act(cmd)
+        self.command = cmd
+        episode.step_episode(self.ep, self, [self])
         return True
 
-    def _act(self, cmd: Command) -> None:
-        sim, obs = self.env.unwrapped, self.obs
-        assert obs is not None
+    def act(self, ep: Episode) -> np.ndarray:
+        """As the driver: steps 2–4 and the drawing; the action to execute."""
+        cmd, sim, obs = self.command, ep.sim, ep.obs
         state = sim.state()
         a_expert = np.asarray(self.expert.act(state), np.float32)
         a_human = np.asarray(cmd.action, np.float32)
@@ -275,6 +316,7 @@ class TeleopSession:
             "command": cmd,
             "state": state,
             "expert_action": a_expert,
+            "human_action": a_human,
             "novice_action": a_novice,
             "executed": executed,
             "takeover": takeover,
@@ -282,26 +324,29 @@ class TeleopSession:
             "reason": reason,
         }
         self._draw(cmd, executed, a_novice, rollout, bool(reason))
-        t2 = time.perf_counter()
-        self.latency_ms["draw"].append((t2 - t1) * 1e3)
-        self.obs, _, terminated, truncated, info = self.env.step(executed)
-        self.latency_ms["step"].append((time.perf_counter() - t2) * 1e3)
-        self.last["info"] = self.info = info
+        self.latency_ms["draw"].append((time.perf_counter() - t1) * 1e3)
+        return executed
+
+    def on_step(self, ep: Episode, step: Step) -> None:
+        """As the observer: the dataset row and the counters; the episode closes when it
+        ended or the session's step budget is spent."""
+        last, info = self.last, step.info
+        last["info"] = self.info = info
         self.recorder.record_step(
-            self.obs,
-            executed,
-            takeover=takeover,
-            human_action=a_human,
-            novice_action=a_novice,
-            expert_action=a_expert,
-            rollout_fails=bool(reason),
-            terminated=terminated,
-            truncated=truncated,
+            step.next_obs,
+            step.action,
+            takeover=last["takeover"],
+            human_action=last["human_action"],
+            novice_action=last["novice_action"],
+            expert_action=last["expert_action"],
+            rollout_fails=bool(last["reason"]),
+            terminated=step.terminated,
+            truncated=step.truncated,
             info=info,
         )
         self.t += 1
         self.ep_steps += 1
-        if terminated or truncated or self.t >= self.config.steps:
+        if step.done or self.t >= self.config.steps:
             self._end_episode(info)
 
     def _record_learner(
@@ -406,7 +451,7 @@ class TeleopSession:
                 if self.config.realtime:
                     clock.tick(10)
         finally:
-            if self.obs is not None:
+            if self.ep is not None:
                 self.recorder.end_episode()
                 self._train_between_episodes()
             self.source.close()
