@@ -17,10 +17,11 @@ One control step (:meth:`TeleopSession.control_step`):
    come from the automated expert: a person cannot label states that never happen;
 5. draw the window, step the env, append the step to the Minari dataset.
 
-Steps 1 and 5's stepping go through :func:`scppl.episode.step_episode`, once per frame (the
+Each control step is one :func:`scppl.episode.step_episode`, called once per frame (the
 frame loop owns the clock, pause, reset and quit): the session is the episode's driver
-(:meth:`TeleopSession.act`, steps 2–5's drawing) and its observer (:meth:`~TeleopSession.on_step`:
-the dataset row, the counters). Episode ``j`` resets with ``episode_seed(seed, j)``.
+(:meth:`TeleopSession.act`: steps 2–4 and the drawing) and its observer
+(:meth:`TeleopSession.on_step`: the dataset row, the counters). Episode ``j`` resets with
+``episode_seed(seed, j)``.
 
 The learner trains between episodes, as many updates as ``scppl train`` would have run
 over those steps (one per ``update_every`` steps, ``grad_steps`` gradient steps each), so a
@@ -224,6 +225,7 @@ class TeleopSession(Observer):
 
     @contextmanager
     def _timed(self, name: str) -> Iterator[None]:
+        """The episode's timer: the latency of each env step."""
         t0 = time.perf_counter()
         try:
             yield
