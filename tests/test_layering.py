@@ -147,7 +147,13 @@ def test_rollout_imports_nothing_that_consumes_episodes(upper: str):
     _assert_never_imports("scppl.rollout", upper)
 
 
-EPISODE_LOOP_USERS = ["scppl.train", "scppl.collection", "scppl.rollout", "scppl.teleop.session"]
+EPISODE_LOOP_USERS = [
+    "scppl.train",
+    "scppl.collection",
+    "scppl.rollout",
+    "scppl.diagnose",
+    "scppl.teleop.session",
+]
 
 
 @pytest.mark.parametrize("upper", [*ABOVE_ENVIRONMENT[1:], "scppl.planning", "scppl.teleop"])

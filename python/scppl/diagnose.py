@@ -38,13 +38,13 @@ from typing import Any
 
 import numpy as np
 
-from scppl import metrics
+from scppl import episode, metrics
 from scppl.diagnose_report import DIAGNOSE_JSON, DIAGNOSE_MD, markdown, provenance, write
+from scppl.episode import Episode, Observer, Step
 from scppl.errors import ConfigError, PlanningError
 from scppl.evaluate import evaluate_routes
 from scppl.heldout import EvalRoute
-from scppl.rollout import Agent, AgentSpec, Backend, ExpertAgent
-from scppl.types import ACTION_HIGH, ACTION_LOW
+from scppl.rollout import Agent, AgentDriver, AgentSpec, Backend, ExpertAgent
 
 FAILURE_EVENTS = ("rollover", "stuck")
 """Final events that count as the policy's failure (a timeout is not diagnosed)."""
@@ -179,24 +179,43 @@ def _limited(event: str, steps: int, budget: int) -> str:
     return "timeout" if event == "running" and steps >= budget else event
 
 
+class _Drive(Observer):
+    """A drive's steps, its event under the budget rule, the highest goalpoint index seen."""
+
+    def __init__(self, budget: int, reached: int) -> None:
+        self.budget, self.steps, self.event, self.reached = budget, 0, "running", reached
+
+    def on_step(self, ep: Episode, step: Step) -> None:
+        self.steps += 1
+        self.event = _limited(str(step.info["event"]), self.steps, self.budget)
+        self.reached = max(self.reached, int(step.info.get("waypoint_index", 0)))
+
+
+class _Keeping:
+    """A driver that keeps the ``(snapshot, observation)`` before each of its steps."""
+
+    def __init__(self, inner: AgentDriver, keep: deque) -> None:
+        self.inner, self.keep = inner, keep
+
+    def reset(self, ep: Episode) -> None:
+        self.inner.reset(ep)
+
+    def act(self, ep: Episode) -> np.ndarray:
+        self.keep.append((ep.sim.snapshot(), ep.obs))
+        return self.inner.act(ep)
+
+
 def _drive(
     agent: Agent, env: Any, obs: dict, budget: int, keep: deque | None = None
 ) -> tuple[int, str, int]:
-    """Steps ``agent`` until a terminal event or ``budget`` steps; ``keep`` gets the
-    ``(snapshot, observation)`` before every step. Returns (steps, final event, the
-    highest goalpoint index seen)."""
-    u = env.unwrapped
-    steps, reached = 0, int(u.state().waypoint_index)
-    while True:
-        if keep is not None:
-            keep.append((u.snapshot(), obs))
-        action = np.clip(agent.act(obs), ACTION_LOW, ACTION_HIGH).astype(np.float32)
-        obs, _, terminated, truncated, info = env.step(action)
-        steps += 1
-        event = _limited(str(info["event"]), steps, budget)
-        reached = max(reached, int(info.get("waypoint_index", 0)))
-        if terminated or truncated or event == "timeout":
-            return steps, event, reached
+    """Steps ``agent`` (already reset) from where ``env`` stands until a terminal event or
+    ``budget`` steps; ``keep`` gets the ``(snapshot, observation)`` before every step.
+    Returns (steps, final event, the highest goalpoint index seen)."""
+    drive = _Drive(budget, int(env.unwrapped.state().waypoint_index))
+    driver = AgentDriver(agent) if keep is None else _Keeping(AgentDriver(agent), keep)
+    ep = Episode(env, None, obs, {})  # under way: reset (or restored) by the caller
+    episode.run_episode(ep, driver, [drive], until=lambda: drive.event == "timeout")
+    return drive.steps, drive.event, drive.reached
 
 
 def _position(env: Any) -> tuple[float, ...]:
