@@ -1,7 +1,8 @@
 """One episode loop: a driver chooses every step's action, observers record it.
 
-Training collection (:mod:`scppl.train`), evaluation (:mod:`scppl.rollout`) and
-teleoperation (:mod:`scppl.teleop.session`) all step their episodes here::
+Training collection (:mod:`scppl.train`), evaluation (:mod:`scppl.rollout`, and
+:mod:`scppl.diagnose`'s drives) and teleoperation (:mod:`scppl.teleop.session`) all step
+their episodes here::
 
     ep = start_episode(env, seed, make_expert, driver, observers)  # reset, expert, hooks
     run_episode(ep, driver, observers)  # step until the episode ends (or ``until()``)
@@ -16,8 +17,9 @@ teleoperation (:mod:`scppl.teleop.session`) all step their episodes here::
 
 :func:`step_episode` is one step of :func:`run_episode`, for loops that own the clock
 between steps (teleoperation's frames, ``Trainer.train_step``). Episode ``j`` of a run or
-session seeded ``seed`` resets with :func:`episode_seed`. Nothing here knows learners,
-metrics or windows: this module sits just above the environment.
+session seeded ``seed`` resets with :func:`episode_seed`; :class:`Replay` drives recorded
+actions again. Nothing here knows learners, metrics or windows: this module sits just
+above the environment.
 """
 
 from __future__ import annotations
