@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from scppl import ablation, heldout, reproduce
+from scppl import heldout, reproduce
+from scppl.studies import ablation
+from scppl.studies.registry import run_specs
+from scppl.studies.runs import Setting, build_config
 from test_cli import FakeTrainer, fake_build, fake_policies  # noqa: F401 - fixture
 from test_evaluate import FakeBackend
 
@@ -27,11 +31,11 @@ def test_training_configs_never_name_validation_or_heldout_seeds(tmp_path: Path)
     train = pytest.importorskip("scppl.train")
     with pytest.raises(ValueError, match="validation set: \\[2003\\]"):
         heldout.check_training_config({"train_terrain_seeds": (1, 2003)})
-    setting = reproduce.Setting(study="ablation", seeds=3, routes=heldout.validation_routes())
-    specs = reproduce.run_specs(setting)
+    setting = Setting(study="ablation", seeds=3, routes=heldout.validation_routes())
+    specs = run_specs(setting)
     assert len(specs) >= len(ablation.ROWS)
     for spec in specs:
-        config, _, _ = reproduce.build_config(spec, tmp_path)  # checks the split itself
+        config, _, _ = build_config(spec, tmp_path)  # checks the split itself
         assert isinstance(config, train.TrainConfig)
         seeds = heldout.training_terrain_seeds(config)
         assert seeds and seeds <= set(heldout.TRAINING_TERRAIN_SEEDS)
@@ -40,7 +44,7 @@ def test_training_configs_never_name_validation_or_heldout_seeds(tmp_path: Path)
 
 
 def test_ablation_is_chosen_on_validation_routes_only(tmp_path: Path) -> None:
-    ns = reproduce.argparse.Namespace(
+    ns = argparse.Namespace(
         quick=True,
         study="ablation",
         seeds=None,
@@ -63,7 +67,7 @@ def test_ablation_is_chosen_on_validation_routes_only(tmp_path: Path) -> None:
     assert setting.routes and all(
         r.terrain_seed in heldout.VALIDATION_TERRAIN_SEEDS for r in setting.routes
     )
-    held = reproduce.Setting(out=tmp_path, study="ablation", routes=heldout.heldout_routes()[:1])
+    held = Setting(out=tmp_path, study="ablation", routes=heldout.heldout_routes()[:1])
     with pytest.raises(ValueError, match="validation routes only"):
         reproduce.reproduce(held, train_fn=FakeTrainer(), backend=FakeBackend(), build=fake_build)
 
@@ -84,7 +88,7 @@ class _DhTrainer(FakeTrainer):
 @pytest.mark.usefixtures("fake_policies")
 def test_quick_ablation_writes_every_row_and_the_figure(tmp_path: Path) -> None:
     routes = heldout.validation_routes()[:2]
-    setting = reproduce.Setting(
+    setting = Setting(
         out=tmp_path / "abl",
         seeds=1,
         steps=50,
@@ -118,11 +122,11 @@ def test_quick_ablation_writes_every_row_and_the_figure(tmp_path: Path) -> None:
 def test_only_finished_tabulates_what_is_there_and_trains_nothing(tmp_path: Path) -> None:
     routes = heldout.validation_routes()[:1]
     kw = dict(out=tmp_path / "abl", seeds=1, steps=50, routes=routes, workers=1, max_steps=50)
-    some = reproduce.Setting(study="ablation", rows=["sc-ppl/centre", "bc/centre"], **kw)
+    some = Setting(study="ablation", rows=["sc-ppl/centre", "bc/centre"], **kw)
     trainer = _DhTrainer()
     reproduce.reproduce(some, train_fn=trainer, backend=FakeBackend(), build=fake_build)
     assert len(trainer.calls) == 2
-    every = reproduce.Setting(study="ablation", only_finished=True, **kw)
+    every = Setting(study="ablation", only_finished=True, **kw)
     result = reproduce.reproduce(every, train_fn=trainer, backend=FakeBackend(), build=fake_build)
     assert len(trainer.calls) == 2  # nothing new was trained
     assert [r["row"] for r in result["ablation"]] == ["sc-ppl/centre", "bc/centre"]

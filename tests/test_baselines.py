@@ -22,6 +22,7 @@ from scppl.algorithms.pvp import ProxyValuePropagation
 from scppl.algorithms.thrifty_dagger import Thresholds, ThriftyDAgger, switch_thresholds
 from scppl.policy import EnsemblePolicy, MultimodalPolicy, PolicyConfig
 from scppl.preprocess import normalize_action, stack, to_tensors
+from scppl.studies.runs import ALL_METHODS, METHODS, RunSpec, build_config
 from scppl.train import TrainConfig, Trainer, train
 
 BASELINES = ("hg-dagger", "thrifty-dagger", "pvp")
@@ -40,16 +41,16 @@ def test_baselines_are_registered_as_optional() -> None:
     for name in BASELINES:
         spec = registry.get(name)
         assert spec.optional and spec.human_in_the_loop
-    assert reproduce.METHODS == ("bc", "ensemble-dagger", "moe", "ppl", "sc-ppl")
-    assert reproduce.ALL_METHODS == (*reproduce.METHODS, *BASELINES)
-    assert not any(registry.get(m).optional for m in reproduce.METHODS)
+    assert METHODS == ("bc", "ensemble-dagger", "moe", "ppl", "sc-ppl")
+    assert ALL_METHODS == (*METHODS, *BASELINES)
+    assert not any(registry.get(m).optional for m in METHODS)
     parser = argparse.ArgumentParser()
     reproduce.add_arguments(parser)
-    assert parser.parse_args([]).methods == list(reproduce.METHODS)
+    assert parser.parse_args([]).methods == list(METHODS)
     ns = parser.parse_args(["--methods", *BASELINES])
     assert reproduce.setting_from_args(ns).methods == BASELINES
     for name in BASELINES:  # a run directory for each, through scppl train's own parser
-        config, run_dir, _ = reproduce.build_config(reproduce.RunSpec(name, 0, 100), Path("r"))
+        config, run_dir, _ = build_config(RunSpec(name, 0, 100), Path("r"))
         assert config.method == name and run_dir.name.startswith(f"{name}-s0-")
 
 

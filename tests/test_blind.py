@@ -18,6 +18,8 @@ from scppl import cli, evaluate, reproduce, rollout
 from scppl.errors import ConfigError
 from scppl.heldout import EvalRoute, is_heldout
 from scppl.rollout import BLIND_SPEEDS, AgentSpec, Backend, BlindAgent, ExpertAgent, run_episode
+from scppl.studies.references import blind_reference, blind_validation_routes
+from scppl.studies.runs import Setting
 from test_cli import ROUTES, FakeTrainer, fake_build, fake_policies  # noqa: F401 - fixture
 from test_evaluate import FakeBackend
 
@@ -202,7 +204,7 @@ def test_the_blind_row_is_chosen_on_validation_routes_and_tabulated(
         return a if self.speed == 1.0 else np.zeros(2, np.float32)
 
     monkeypatch.setattr(rollout.BlindAgent, "act", act)
-    setting = reproduce.Setting(
+    setting = Setting(
         out=tmp_path / "res",
         seeds=1,
         steps=50,
@@ -265,10 +267,8 @@ def test_the_best_validation_speed_wins_and_a_tie_goes_to_the_slower(
         return real(fast, obs) if self.speed in drives else np.zeros(2, np.float32)
 
     monkeypatch.setattr(rollout.BlindAgent, "act", act)
-    setting = reproduce.Setting(
-        out=tmp_path, routes=ROUTES[:1], workers=1, max_steps=200, quick=True
-    )
-    choice, row = reproduce.blind_reference(tmp_path, setting, FakeBackend())
+    setting = Setting(out=tmp_path, routes=ROUTES[:1], workers=1, max_steps=200, quick=True)
+    choice, row = blind_reference(tmp_path, setting, FakeBackend())
     assert choice["speed"] == row.speed == chosen
     assert {float(v): r["success"] for v, r in choice["validation"].items()} == {
         v: float(v in drives) for v in BLIND_SPEEDS
@@ -288,5 +288,5 @@ def test_no_blind_is_a_reproduce_option() -> None:
     ns = parser.parse_args(["reproduce", "--no-blind", "--quick"])
     setting = reproduce.setting_from_args(ns)
     assert not setting.blind_row
-    routes = reproduce.blind_validation_routes(setting)
+    routes = blind_validation_routes(setting)
     assert len(routes) == len(setting.routes) and not any(is_heldout(r) for r in routes)

@@ -18,8 +18,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scppl import cli, evaluate, reproduce, rollout, studies, study_runs
+from scppl import cli, evaluate, reproduce, rollout
+from scppl.errors import ConfigError
 from scppl.heldout import HELDOUT_TERRAIN_SEEDS, EvalRoute
+from scppl.studies import beta, horizon
+from scppl.studies.registry import run_specs
+from scppl.studies.runs import METHODS, RunSpec, Setting, _argv, build_config, config_hash
 from test_evaluate import FakeBackend
 
 REPO = Path(__file__).resolve().parents[1]
@@ -48,13 +52,13 @@ class GoalSeeker:
         return np.array([0.8, np.clip(self.gain * heading, -2, 2)], np.float32)
 
 
-def fake_build(spec: reproduce.RunSpec, runs_dir: Path):
+def fake_build(spec: RunSpec, runs_dir: Path):
     argv = ["--method", spec.method, "--seed", str(spec.seed), "--steps", str(spec.steps)]
     if spec.horizon:
         argv += ["--horizon", str(spec.horizon)]
     if spec.beta is not None:
         argv += ["--beta", str(spec.beta)]
-    digest = reproduce.config_hash(argv)
+    digest = config_hash(argv)
     run_dir = runs_dir / f"{spec.label}-{digest}"
     return {"spec": spec, "out": run_dir}, run_dir, digest
 
@@ -101,8 +105,8 @@ def fake_policies(monkeypatch):
     monkeypatch.setattr(rollout, "load_policy", load)
 
 
-def _setting(tmp_path: Path, **kw) -> reproduce.Setting:
-    return reproduce.Setting(
+def _setting(tmp_path: Path, **kw) -> Setting:
+    return Setting(
         out=tmp_path / "res", seeds=1, steps=50, routes=ROUTES, workers=1, max_steps=200, **kw
     )
 
@@ -116,7 +120,7 @@ def test_reproduce_smoke_with_stand_ins(tmp_path: Path, fake_policies):
         assert (out / name).stat().st_size > 0, name
     for seed in {r.terrain_seed for r in ROUTES}:
         assert (out / f"fig2_terrain_{seed}.png").exists()
-    for method in [*reproduce.METHODS, "expert", "blind"]:
+    for method in [*METHODS, "expert", "blind"]:
         assert (out / "recordings" / f"{method}.rrd").stat().st_size > 0, method
     table1 = (out / "table1.md").read_text()
     blind = f"Blind (no perception, {result['blind']['speed']:.1f} m/s)"
@@ -136,7 +140,7 @@ def test_reproduce_smoke_with_stand_ins(tmp_path: Path, fake_policies):
     # agent, per route, for both Table I metrics
     pairs = {(d["a"], d["b"], d["metric"]) for d in result["paired"]}
     assert len(pairs) == 20 and ("sc-ppl", "ppl", "success") in pairs
-    assert {a for a, b, _ in pairs if b == "blind"} == set(reproduce.METHODS)
+    assert {a for a, b, _ in pairs if b == "blind"} == set(METHODS)
     for d in result["paired"]:
         assert d["routes"] == len(ROUTES) and d["lo"] <= d["mean"] <= d["hi"]
     assert "Paired differences" in table1 and "| SC-PPL − PPL | Success rate |" in table1
@@ -163,7 +167,7 @@ def test_reproduce_smoke_with_stand_ins(tmp_path: Path, fake_policies):
 
 def test_interrupted_run_is_resumed(tmp_path: Path, fake_policies):
     setting = _setting(tmp_path, methods=("bc",), record=False, expert_row=False, blind_row=False)
-    _, run_dir, _ = fake_build(reproduce.RunSpec("bc", 0, 50), setting.out / "runs")
+    _, run_dir, _ = fake_build(RunSpec("bc", 0, 50), setting.out / "runs")
     run_dir.mkdir(parents=True)
     (run_dir / "checkpoint.partial").write_text("x")
     seen = []
@@ -184,7 +188,7 @@ def test_horizon_study_outputs(tmp_path: Path, fake_policies):
     for name in ["horizon.md", "horizon.csv", "fig_horizon.png"]:
         assert (out / name).exists()
     rows = {(r["method"], r["L"]): r for r in result["horizon"]}
-    assert set(rows) == {(m, h) for m in ("PPL", "SC-PPL") for h in studies.HORIZONS}
+    assert set(rows) == {(m, h) for m in ("PPL", "SC-PPL") for h in horizon.HORIZONS}
     assert rows[("SC-PPL", 8)]["label_error"][0] == 0.0
     assert rows[("SC-PPL", 8)]["seeds"] == 1  # the table says how many seeds each row has
     assert "| Seeds |" in (out / "horizon.md").read_text()
@@ -192,16 +196,16 @@ def test_horizon_study_outputs(tmp_path: Path, fake_policies):
     assert sorted(trainer.calls) == sorted(
         f"{m}-s0" + ("" if h == 2 else f"-L{h}")
         for m in ("ppl", "sc-ppl")
-        for h in studies.HORIZONS
+        for h in horizon.HORIZONS
     )
     # SC-PPL − PPL at every L, in success and completion, from the runs' own episodes.
     gaps = {(g["L"], g["metric"]): g for g in result["horizon_paired"]}
-    assert set(gaps) == {(h, m) for h in studies.HORIZONS for m in ("success", "route_completion")}
+    assert set(gaps) == {(h, m) for h in horizon.HORIZONS for m in ("success", "route_completion")}
     success = {
         label: json.loads((out / run["dir"] / "eval.json").read_text())["summary"]["success"]
         for label, run in result["runs"].items()
     }
-    for h in studies.HORIZONS:
+    for h in horizon.HORIZONS:
         suffix = "" if h == 2 else f"-L{h}"
         assert gaps[(h, "success")]["mean"] == pytest.approx(
             success[f"sc-ppl-s0{suffix}"] - success[f"ppl-s0{suffix}"]
@@ -217,7 +221,7 @@ def _episodes(successes: list[int]) -> list[dict]:
 
 
 def test_horizon_paired_gaps_by_hand() -> None:
-    spec = study_runs.RunSpec
+    spec = RunSpec
     routes = ["r0", "r1", "r2", "r3"]
     episodes = {
         # L = 4: SC-PPL succeeds on every route and PPL on none, in both seeds: +1 exactly.
@@ -231,7 +235,7 @@ def test_horizon_paired_gaps_by_hand() -> None:
         # L = 8: PPL alone, so no pair.
         spec("ppl", 0, 50, horizon=8): _episodes([1, 1, 1, 1]),
     }
-    gaps = {(h, d.metric): d for h, d in studies.horizon_paired(episodes, routes)}
+    gaps = {(h, d.metric): d for h, d in horizon.horizon_paired(episodes, routes)}
     assert set(gaps) == {(h, m) for h in (2, 4) for m in ("success", "route_completion")}
     four = gaps[(4, "success")]
     assert (four.mean, four.lo, four.hi) == (1.0, 1.0, 1.0)
@@ -249,7 +253,7 @@ def test_beta_study_outputs(tmp_path: Path, fake_policies):
     for name in ["beta.md", "beta.csv", "fig_beta.png", "results_beta.json"]:
         assert (out / name).stat().st_size > 0, name
     rows = {(r["method"], r["beta"]): r for r in result["beta"]}
-    assert set(rows) == {(m, b) for m in ("PPL", "SC-PPL") for b in studies.BETAS}
+    assert set(rows) == {(m, b) for m in ("PPL", "SC-PPL") for b in beta.BETAS}
     assert rows[("PPL", 10.0)]["pref_loss"][0] == pytest.approx(0.7 / 11)
     assert rows[("SC-PPL", 0.1)]["seeds"] == 1
     table = (out / "beta.md").read_text()
@@ -264,17 +268,15 @@ def test_beta_study_outputs(tmp_path: Path, fake_policies):
 
 def test_beta_specs_pass_beta_to_the_trainer(tmp_path: Path):
     pytest.importorskip("scppl.train")
-    config, run_dir, _ = reproduce.build_config(
-        reproduce.RunSpec("ppl", 0, 300, beta=10.0), tmp_path
-    )
+    config, run_dir, _ = build_config(RunSpec("ppl", 0, 300, beta=10.0), tmp_path)
     assert config.beta == 10.0 and run_dir.name.startswith("ppl-s0-b10-")
-    default, _, _ = reproduce.build_config(reproduce.RunSpec("ppl", 0, 300), tmp_path)
-    assert default.beta == studies.DEFAULT_BETA
+    default, _, _ = build_config(RunSpec("ppl", 0, 300), tmp_path)
+    assert default.beta == beta.DEFAULT_BETA
 
 
 def test_run_specs_and_hash_are_stable():
-    s = reproduce.Setting(seeds=3)
-    specs = reproduce.run_specs(s)
+    s = Setting(seeds=3)
+    specs = run_specs(s)
     # 5 methods × 3 seeds, and BC at 2.5K/5K/10K expert steps × 3 seeds for the label curve
     assert len(specs) == 24 and len(set(specs)) == 24
     curve = [sp for sp in specs if sp.tag]
@@ -284,8 +286,8 @@ def test_run_specs_and_hash_are_stable():
     for sp in curve:
         every = dict(sp.overrides)["update_every"]
         assert abs(sp.steps / every * 8 - 3200) / 3200 < 0.1
-    assert reproduce.config_hash(["a", "1"]) == reproduce.config_hash(["a", "1"])
-    assert reproduce.config_hash(["a", "1"]) != reproduce.config_hash(["a", "2"])
+    assert config_hash(["a", "1"]) == config_hash(["a", "1"])
+    assert config_hash(["a", "1"]) != config_hash(["a", "2"])
 
 
 def test_hash_follows_env_defaults(monkeypatch):
@@ -293,21 +295,21 @@ def test_hash_follows_env_defaults(monkeypatch):
 
     import scppl.config
 
-    before = reproduce.config_hash(["a"])
+    before = config_hash(["a"])
 
     @dataclasses.dataclass
     class Harder(scppl.config.EnvConfig):
         difficulty: float = 0.9
 
     monkeypatch.setattr(scppl.config, "EnvConfig", Harder)
-    assert reproduce.config_hash(["a"]) != before
+    assert config_hash(["a"]) != before
 
 
 def test_horizon_study_splits_by_method():
-    s = reproduce.Setting(seeds=3, study="horizon", methods=("sc-ppl",))
-    specs = reproduce.run_specs(s)
+    s = Setting(seeds=3, study="horizon", methods=("sc-ppl",))
+    specs = run_specs(s)
     assert {spec.method for spec in specs} == {"sc-ppl"}
-    assert len(specs) == 3 * len(studies.HORIZONS)
+    assert len(specs) == 3 * len(horizon.HORIZONS)
 
 
 def test_built_configs_equal_what_scppl_train_parses_from_their_argv(tmp_path: Path):
@@ -316,23 +318,23 @@ def test_built_configs_equal_what_scppl_train_parses_from_their_argv(tmp_path: P
 
     parser = argparse.ArgumentParser()
     train.add_train_arguments(parser)
-    s = reproduce.Setting(study="ablation", seeds=1)
-    specs = reproduce.run_specs(s) + [reproduce.RunSpec("ppl", 1, 300, horizon=4, beta=1.0)]
+    s = Setting(study="ablation", seeds=1)
+    specs = run_specs(s) + [RunSpec("ppl", 1, 300, horizon=4, beta=1.0)]
     for spec in specs:
-        config, run_dir, _ = reproduce.build_config(spec, tmp_path)
-        argv = study_runs._argv(spec) + ["--out", str(run_dir)]
+        config, run_dir, _ = build_config(spec, tmp_path)
+        argv = _argv(spec) + ["--out", str(run_dir)]
         assert config == train.config_from_args(parser.parse_args(argv)), spec.label
-    with pytest.raises(reproduce.ConfigError, match="no field 'gamma'"):
-        reproduce.build_config(reproduce.RunSpec("bc", 0, 10, overrides=(("gamma", 1),)), tmp_path)
+    with pytest.raises(ConfigError, match="no field 'gamma'"):
+        build_config(RunSpec("bc", 0, 10, overrides=(("gamma", 1),)), tmp_path)
 
 
 def test_build_config_checks_split_and_hash(tmp_path: Path):
     pytest.importorskip("scppl.train")
-    config, run_dir, digest = reproduce.build_config(reproduce.RunSpec("sc-ppl", 1, 300), tmp_path)
+    config, run_dir, digest = build_config(RunSpec("sc-ppl", 1, 300), tmp_path)
     assert run_dir.name == f"sc-ppl-s1-{digest}" and run_dir.parent == tmp_path
-    again = reproduce.build_config(reproduce.RunSpec("sc-ppl", 1, 300), tmp_path / "elsewhere")
+    again = build_config(RunSpec("sc-ppl", 1, 300), tmp_path / "elsewhere")
     assert again[2] == digest  # the output path is not part of the hash
-    assert reproduce.build_config(reproduce.RunSpec("sc-ppl", 2, 300), tmp_path)[2] != digest
+    assert build_config(RunSpec("sc-ppl", 2, 300), tmp_path)[2] != digest
 
 
 def test_cli_parses_every_subcommand():
@@ -435,7 +437,7 @@ def test_reproduce_quick_real(tmp_path: Path):
     subprocess.run(cmd, check=True, cwd=tmp_path, timeout=1200)
     for name in OUTPUTS:
         assert (out / name).exists(), name
-    for method in reproduce.METHODS:
+    for method in METHODS:
         assert (out / "recordings" / f"{method}.rrd").exists(), method
     assert list(out.glob("fig2_terrain_*.png"))
     paired_md = (out / "paired.md").read_text()

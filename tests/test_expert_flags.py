@@ -63,7 +63,7 @@ def _train_config(*argv: str):
 
 
 def test_train_expert_flag_sets_the_entry_point_and_the_hash():
-    from scppl.study_runs import config_hash
+    from scppl.studies.runs import config_hash
     from scppl.train_config import TrainConfig
 
     default = _train_config()

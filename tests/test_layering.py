@@ -10,7 +10,8 @@ count as imported too, and the checks follow the graph transitively: ``env`` imp
 Lower layers, bottom up: the environment (``env``, ``vector``, ``routes`` with its
 ``blocking`` criterion and ``walls``, ``config``),
 then the expert and the learners, then ``rollout`` (agents, episodes), then ``evaluate``
-and ``viz`` side by side, then ``reproduce`` and the CLI.
+and ``viz`` side by side, then the job runner (``jobs``), then the study layer
+(``scppl.studies``, floors of its own: :data:`STUDY_FLOORS`), then ``reproduce`` and the CLI.
 """
 
 from __future__ import annotations
@@ -42,8 +43,25 @@ ABOVE_ENVIRONMENT = [
     "scppl.rollout",
     "scppl.evaluate",
     "scppl.viz",
+    "scppl.jobs",
+    "scppl.studies",
     "scppl.reproduce",
 ]
+
+STUDY_FLOORS = [
+    ["scppl.studies.runs"],
+    ["scppl.studies.outputs"],
+    ["scppl.studies.study"],
+    ["scppl.studies.references", "scppl.studies.sweeps"],
+    ["scppl.studies.main", "scppl.studies.horizon", "scppl.studies.beta", "scppl.studies.ablation"],
+    ["scppl.studies.long_routes", "scppl.studies.baselines"],
+    ["scppl.studies.registry"],
+]
+"""The study layer bottom up: the shared machinery (run specs and directories, what a run
+directory holds, what a study is, the reference rows and sweeps), the studies, the main
+study's variants, the registry. Each module imports none of its own floor or above."""
+STUDY_CONSUMERS = {"scppl.reproduce", "scppl.cli"}
+"""The only modules outside ``scppl.studies`` that may import it."""
 
 
 def _module_files() -> dict[str, Path]:
@@ -127,7 +145,8 @@ def test_the_graph_is_read():
     assert MODULES.keys() >= {*ENVIRONMENT, *ABOVE_ENVIRONMENT, "scppl"}
     assert "scppl.rollout" in direct_imports("scppl.viz")
     assert {"scppl", "scppl.checkpoint"} <= direct_imports("scppl.rollout")  # in functions
-    assert "scppl.metrics" in direct_imports("scppl.ablation")  # ``from scppl import metrics``
+    # ``from scppl import metrics``
+    assert "scppl.metrics" in direct_imports("scppl.studies.ablation")
 
 
 @pytest.mark.parametrize("upper", ABOVE_ENVIRONMENT)
@@ -176,3 +195,32 @@ def test_the_demonstration_reader_needs_no_window_code():
     imported = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
     imported |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
     assert "minari" in imported and not any(m.startswith("pygame") for m in imported)
+
+
+def test_every_study_module_has_a_floor():
+    studies = {m for m in MODULES if m.startswith("scppl.studies.")}
+    assert studies == {m for floor in STUDY_FLOORS for m in floor}
+
+
+def test_nothing_below_the_study_layer_imports_it():
+    for module in MODULES:
+        if _within(module, "scppl.studies") or module in STUDY_CONSUMERS:
+            continue
+        _assert_never_imports(module, "scppl.studies")
+
+
+def test_the_studies_package_imports_nothing():
+    # Importing one study module runs scppl/studies/__init__.py: it must not import them all.
+    assert direct_imports("scppl.studies") == frozenset()
+
+
+@pytest.mark.parametrize("level", range(len(STUDY_FLOORS)))
+def test_the_study_layer_imports_one_way(level: int):
+    for module in STUDY_FLOORS[level]:
+        for upper in [m for floor in STUDY_FLOORS[level:] for m in floor if m != module]:
+            _assert_never_imports(module, upper)
+
+
+def test_the_job_runner_knows_no_study():
+    _assert_never_imports("scppl.jobs", "scppl.reproduce")
+    _assert_never_imports("scppl.jobs", "scppl.studies")

@@ -11,14 +11,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scppl import reproduce
 from scppl.config import EnvConfig
 from scppl.env import procedural_terrain
 from scppl.errors import ConfigError
 from scppl.heldout import heldout_routes, long_heldout_routes, validation_routes
+from scppl.jobs import covers
 from scppl.planning import plan_route
 from scppl.routes import ROUTE_SCALES, path_length, sample_route
-from scppl.sweep import covers
+from scppl.studies.ablation import ablation_specs
+from scppl.studies.registry import default_seeds, run_specs
+from scppl.studies.runs import Setting, build_config
 
 ROOT = Path(__file__).resolve().parents[1]
 ABLATION = ROOT / "results" / "ablation"
@@ -73,7 +75,7 @@ def test_long_route_runs_keep_their_run_directories() -> None:
     committed = {d for d in committed if "-matched-" not in d}
     assert len(committed) >= 10
     # They were made with the path expert, the default then: --expert path finds them.
-    setting = reproduce.Setting(
+    setting = Setting(
         out=ABLATION,
         seeds=3,
         study="ablation",
@@ -81,24 +83,24 @@ def test_long_route_runs_keep_their_run_directories() -> None:
         expert="path",
     )
     built = {
-        reproduce.build_config(spec, ABLATION / "runs")[1].name
-        for spec, row in reproduce.ablation_specs(setting)
+        build_config(spec, ABLATION / "runs")[1].name
+        for spec, row in ablation_specs(setting)
         if not row.label_matched
     }
     assert committed <= built, sorted(committed - built)
     # ... and with today's default expert they are new runs.
     field = dataclasses.replace(setting, expert="field")
-    spec = reproduce.ablation_specs(field)[0][0]
-    assert reproduce.build_config(spec, ABLATION / "runs")[1].name not in committed
+    spec = ablation_specs(field)[0][0]
+    assert build_config(spec, ABLATION / "runs")[1].name not in committed
     # ... and the same runs at the study's scale are new runs.
-    study = reproduce.Setting(out=ABLATION, seeds=1, study="ablation", routes=validation_routes())
-    spec = reproduce.ablation_specs(study)[0][0]
-    assert reproduce.build_config(spec, ABLATION / "runs")[1].name not in committed
+    study = Setting(out=ABLATION, seeds=1, study="ablation", routes=validation_routes())
+    spec = ablation_specs(study)[0][0]
+    assert build_config(spec, ABLATION / "runs")[1].name not in committed
 
 
 def test_evaluations_without_a_scale_count_as_long_routes() -> None:
-    long = reproduce.Setting(routes=long_heldout_routes())
-    study = reproduce.Setting()
+    long = Setting(routes=long_heldout_routes())
+    study = Setting()
     assert len(long.routes) == 50 and len(study.routes) == 100
     old = {"routes": [r.name for r in long.routes]}  # an eval.json from before route scales
     assert covers(old, long.routes)
@@ -162,15 +164,15 @@ def test_the_main_study_finds_its_committed_runs_under_the_path_expert() -> None
     def built(expert: str) -> set[str]:
         names: set[str] = set()
         for study in (None, "horizon", "beta"):
-            setting = reproduce.Setting(
+            setting = Setting(
                 out=runs.parent,
                 study=study,
-                seeds=reproduce.default_seeds(study),
+                seeds=default_seeds(study),
                 routes=heldout_routes(scale="study"),
                 expert=expert,
             )
-            specs = reproduce.run_specs(setting)
-            names |= {reproduce.build_config(s, runs)[1].name for s in specs}
+            specs = run_specs(setting)
+            names |= {build_config(s, runs)[1].name for s in specs}
         return names
 
     assert committed <= built("path"), sorted(committed - built("path"))

@@ -345,7 +345,7 @@ def test_a_dataset_id_is_never_overwritten(tmp_path):
 
 # -- the run hash -------------------------------------------------------------------------
 def test_demos_unset_leaves_run_hashes_as_they_were():
-    from scppl import reproduce
+    from scppl.studies.runs import config_hash
     from scppl.train import TrainConfig
 
     kept = [f for f in dataclasses.fields(TrainConfig) if f.name != "demos"]
@@ -354,9 +354,9 @@ def test_demos_unset_leaves_run_hashes_as_they_were():
                     default_factory=f.default_factory)) for f in kept]
     )  # fmt: skip
     argv = ["--method", "ppl"]
-    before = reproduce.config_hash(argv, Legacy(method="ppl"))
-    assert reproduce.config_hash(argv, TrainConfig(method="ppl")) == before
-    assert reproduce.config_hash(argv, TrainConfig(method="ppl", demos="d")) != before
+    before = config_hash(argv, Legacy(method="ppl"))
+    assert config_hash(argv, TrainConfig(method="ppl")) == before
+    assert config_hash(argv, TrainConfig(method="ppl", demos="d")) != before
 
 
 def test_a_slid_forecast_draws_the_positions_a_full_prediction_gives(tmp_path):

@@ -17,15 +17,20 @@ Layout under ``--out`` (default ``results/``)::
     horizon_paired.md/.csv                SC-PPL − PPL per L, paired bootstrap intervals
     beta.md/.csv fig_beta.png             with --study beta (results_beta.json)
     ablation.md/.csv fig_ablation.png     with --study ablation, on validation routes
-                                          (results_ablation.json; see scppl.ablation)
+                                          (results_ablation.json; see scppl.studies.ablation)
     results.json                          everything above as data, plus the setting
+                                          (results_<study>.json with --study)
 
 A run directory's name ends in a hash of its training configuration, so a rerun
 finds finished runs and does only what is missing (an interrupted run resumes;
 evaluation is redone only when the route set changed). Each run is one unit of work of
-:mod:`scppl.sweep`, run in this process (``--backend processes``, the default) or as Ray
+:mod:`scppl.jobs`, run in this process (``--backend processes``, the default) or as Ray
 tasks (``--backend ray``, locally or on a cluster with ``--address``): both use the same
 run directories, so a study stopped on one resumes on either.
+
+Every study is the same loop here: :func:`reproduce` looks the study up in
+:data:`scppl.studies.registry.STUDIES`, checks the setting, plans its runs, runs the
+missing ones through :mod:`scppl.jobs`, and lets the study write its outputs.
 """
 
 from __future__ import annotations
@@ -37,43 +42,15 @@ import json
 import platform
 import subprocess
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from scppl import ablation
 from scppl.errors import ConfigError
-from scppl.evaluate import BLIND_SPEEDS, AgentSpec, Backend
+from scppl.evaluate import Backend
 from scppl.expert.expert import DEFAULT_EXPERT, EXPERT_KINDS
-from scppl.heldout import (
-    EvalRoute,
-    check_selection_routes,
-    heldout_routes,
-    long_heldout_routes,
-    validation_routes,
-)
-from scppl.machine import cpu_model
-from scppl.routes import DEFAULT_ROUTE_SCALE, ROUTE_SCALES
-from scppl.studies import (
-    beta_outputs,
-    horizon_outputs,
-)
-from scppl.study_outputs import BlindRow, episodes_of, main_outputs, per_seed
-from scppl.study_runs import (
-    ALL_METHODS,
-    METHODS,
-    RunSpec,
-    Setting,
-    ablation_specs,
-    build_config,
-    config_hash,
-    default_seeds,
-    label_matched,
-    run_specs,
-)
-from scppl.sweep import (
+from scppl.jobs import (
     BACKENDS,
     Cluster,
     TrainFn,
@@ -81,12 +58,16 @@ from scppl.sweep import (
     UnitResult,
     check_reachable,
     default_train,
-    ensure_evaluated,
     is_finished,
     run_units,
 )
+from scppl.machine import cpu_model
+from scppl.routes import ROUTE_SCALES
+from scppl.studies import ablation
+from scppl.studies.registry import OPTIONS, STUDIES, study_of
+from scppl.studies.runs import ALL_METHODS, METHODS, Build, RunSpec, Setting, build_config
+from scppl.studies.study import Finished, PlannedRun
 
-STUDIES = ("horizon", "beta", "ablation", "long-routes")
 QUICK_STEPS = 300
 QUICK_ROUTES = 2
 
@@ -101,10 +82,7 @@ def _git_commit() -> str:
 
 
 def _build_threaded(
-    build: Callable[[RunSpec, Path], tuple[Any, Path, str]],
-    threads: int,
-    spec: RunSpec,
-    runs_dir: Path,
+    build: Build, threads: int, spec: RunSpec, runs_dir: Path
 ) -> tuple[Any, Path, str]:
     """``build`` of the spec with ``threads`` torch threads for its gradient updates: a
     field of the run's config, so of its hash (a thread count can change the floats)."""
@@ -119,7 +97,7 @@ def reproduce(
     *,
     train_fn: TrainFn = default_train,
     backend: Backend | None = None,
-    build: Callable[[RunSpec, Path], tuple[Any, Path, str]] = build_config,
+    build: Build = build_config,
 ) -> dict:
     """Train, evaluate and tabulate everything ``setting`` asks for; returns ``results.json``."""
     if setting.address is not None and setting.sweep_backend != "ray":
@@ -135,31 +113,73 @@ def reproduce(
         out = out.resolve()  # a Ray worker's working directory is not ours
     (out / "runs").mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    if setting.study == "ablation":
-        check_selection_routes(setting.routes)  # choices are never made on held-out routes
-        planned = ablation_specs(setting)
-    else:
-        planned = [(spec, None) for spec in run_specs(setting)]
+    study = study_of(setting.study)
+    study.check(setting)
+    planned = study.plan(setting)
     if setting.cpus_per_run != 1:
         build = functools.partial(_build_threaded, build, setting.cpus_per_run)
+    ran = _run(planned, setting, out, build, train_fn, backend)
+    finished = Finished(out, setting, backend, runs={})
+    for i in sorted(ran):  # plan order, whichever order the runs finished in
+        spec, run_dir, outcome = ran[i]
+        if outcome is None:
+            continue
+        row = study.run_row(run_dir, outcome.evaluation, outcome.summary)
+        finished.runs[spec] = (run_dir, row)
+        if planned[i].group is not None:
+            finished.groups.setdefault(planned[i].group, []).append((run_dir, row))
+    result: dict[str, Any] = {
+        "setting": {
+            "seeds": setting.seeds,
+            "steps": setting.steps,
+            "quick": setting.quick,
+            "study": setting.study,
+            "routes": [r.name for r in setting.routes],
+            "route_scale": setting.route_scale,
+            "git_commit": _git_commit(),
+            "machine": platform.platform(),
+            "processor": cpu_model(),
+        },
+        "runs": {
+            s.label: {"dir": str(d.relative_to(out)), **row}
+            for s, (d, row) in finished.runs.items()
+        },
+    }
+    result.update(study.outputs(finished))
+    result["setting"]["wall_time_s"] = round(time.perf_counter() - start, 1)
+    (out / study.results_name).write_text(json.dumps(result, indent=2, default=_json_default))
+    return result
+
+
+def _run(
+    planned: list[PlannedRun],
+    setting: Setting,
+    out: Path,
+    build: Build,
+    train_fn: TrainFn,
+    backend: Backend,
+) -> dict[int, tuple[RunSpec, Path, UnitResult | None]]:
+    """Every planned run, trained and evaluated where it is not yet (``--only-finished``:
+    none is): plan index → (its final spec, its run directory, its outcome or ``None``)."""
     cluster = Cluster(setting.address, setting.cpus_per_run, setting.ray_cpus)
-    ran: dict[int, tuple[RunSpec, Path, UnitResult | None]] = {}  # plan index → its run
-    # The label-matched BC rows read their SC-PPL centre's finished run: they wait for a
-    # second wave when the first had to train it.
+    ran: dict[int, tuple[RunSpec, Path, UnitResult | None]] = {}
+    # A run that reads another's result (PlannedRun.resolve) waits for a second wave when
+    # the first had to train that one.
     for wave in ("first", "second"):
         if len(ran) == len(planned):
             break
         units: dict[int, tuple[RunSpec, Unit]] = {}
-        for i, (spec, row) in enumerate(planned):
+        for i, p in enumerate(planned):
             if i in ran:
                 continue
-            if row is not None and row.label_matched:
-                matched = label_matched(spec, setting, build)
-                if matched is None:
+            spec = p.spec
+            if p.resolve is not None:
+                resolved = p.resolve(spec, setting, build)
+                if resolved is None:
                     if wave == "second":
-                        print(f"{spec.label}: skipped until sc-ppl-s{spec.seed} has finished")
+                        print(f"{spec.label}: skipped until {p.waits_for} has finished")
                     continue
-                spec = matched
+                spec = resolved
             config, run_dir, _ = build(spec, out / "runs")
             if setting.only_finished and not is_finished(run_dir, setting.routes):
                 if wave == "first":
@@ -179,141 +199,7 @@ def reproduce(
         )
         for (i, (spec, unit)), outcome in zip(units.items(), results, strict=True):
             ran[i] = (spec, unit.run_dir, outcome)
-    done: dict[RunSpec, tuple[Path, dict]] = {}
-    ablation_runs: dict[Any, list[tuple[Path, dict]]] = {}  # ablation row → its seeds' runs
-    for i in sorted(ran):  # plan order, whichever order the runs finished in
-        spec, run_dir, outcome = ran[i]
-        if outcome is None:
-            continue
-        done[spec] = (run_dir, per_seed(run_dir, outcome.evaluation, outcome.summary))
-        row = planned[i][1]
-        if row is not None:
-            done[spec][1].update(ablation.per_seed_extras(outcome.summary))
-            ablation_runs.setdefault(row, []).append(done[spec])
-    result: dict[str, Any] = {
-        "setting": {
-            "seeds": setting.seeds,
-            "steps": setting.steps,
-            "quick": setting.quick,
-            "study": setting.study,
-            "routes": [r.name for r in setting.routes],
-            "route_scale": setting.route_scale,
-            "git_commit": _git_commit(),
-            "machine": platform.platform(),
-            "processor": cpu_model(),
-        },
-        "runs": {s.label: {"dir": str(d.relative_to(out)), **row} for s, (d, row) in done.items()},
-    }
-    if setting.study == "horizon":
-        episodes = {s: episodes_of(d) for s, (d, _) in done.items()}
-        routes = [r.name for r in setting.routes]
-        result["horizon"], gaps = horizon_outputs(out, done, episodes, routes)
-        result["horizon_paired"] = [{"L": h, **dataclasses.asdict(d)} for h, d in gaps]
-    elif setting.study == "beta":
-        result["beta"] = beta_outputs(out, done)
-    elif setting.study == "ablation":
-        diffs = ablation.paired_to_reference(
-            {row: [episodes_of(d) for d, _ in runs] for row, runs in ablation_runs.items()},
-            [r.name for r in setting.routes],
-        )
-        rows = {row: [r for _, r in runs] for row, runs in ablation_runs.items()}
-        result["ablation"] = ablation.table_rows(rows, diffs)
-        ablation.write_outputs(out, result["ablation"], len(setting.routes))
-    else:
-        expert = blind = None
-        if setting.expert_row:
-            names = [r.name for r in setting.routes]
-            names += _expert_key(setting)
-            expert_dir = (
-                out / "runs" / f"expert-{config_hash(names, route_scale=setting.route_scale)}"
-            )
-            spec = AgentSpec(kind="expert")
-            expert = (expert_dir, ensure_evaluated(expert_dir, setting.evaluation, backend, spec))
-        if setting.blind_row:
-            result["blind"], blind = blind_reference(out, setting, backend)
-        outputs = main_outputs(out, setting, done, backend, expert, blind)
-        result["aggregate"], result["paired"], result["cost"] = outputs
-    result["setting"]["wall_time_s"] = round(time.perf_counter() - start, 1)
-    name = "results.json" if setting.study is None else f"results_{setting.study}.json"
-    (out / name).write_text(json.dumps(result, indent=2, default=_json_default))
-    return result
-
-
-def _expert_key(setting: Setting) -> list[str]:
-    """What the expert adds to an evaluation's cache key: nothing for ``path``, whose
-    evaluations the committed studies cached before ``field`` was the default."""
-    return [] if setting.expert == "path" else ["--expert", setting.expert]
-
-
-def blind_validation_routes(setting: Setting) -> list[EvalRoute]:
-    """Where the blind agent's speed is chosen: the validation routes at the study's scale
-    (``--quick``: only as many as the study has routes, so it stays quick)."""
-    routes = validation_routes(scale=setting.route_scale)
-    if setting.quick:
-        routes = routes[: max(1, len(setting.routes))]
-    check_selection_routes(routes)  # never a held-out route
-    return routes
-
-
-def blind_reference(
-    out: Path, setting: Setting, backend: Backend | None
-) -> tuple[dict[str, Any], BlindRow]:
-    """The blind reference row: :class:`~scppl.rollout.BlindAgent` at each of
-    :data:`~scppl.rollout.BLIND_SPEEDS` on the validation routes, the best one (success,
-    then route completion, then the lower speed) on the study's routes.
-
-    Every evaluation is cached in ``runs/blind-v<speed>-<hash of its routes>/``. Returns
-    the choice for ``results.json`` and the row.
-    """
-    routes = blind_validation_routes(setting)
-    scale = setting.route_scale
-
-    def run_dir(speed: float, rs: list[EvalRoute]) -> Path:
-        digest = config_hash(
-            [r.name for r in rs] + ["--blind-speed", repr(speed)] + _expert_key(setting),
-            route_scale=scale,
-        )
-        return out / "runs" / f"blind-v{speed}-{digest}"
-
-    evaluation = dataclasses.replace(setting.evaluation, routes=routes)
-    validation: dict[float, dict[str, Any]] = {}
-    for speed in BLIND_SPEEDS:
-        d, spec = run_dir(speed, routes), AgentSpec("blind", speed=speed)
-        summary = ensure_evaluated(d, evaluation, backend, spec)["summary"]
-        validation[speed] = {
-            "success": summary.get("success"),
-            "route_completion": summary.get("route_completion"),
-            "dir": str(d.relative_to(out)),
-        }
-
-    def score(speed: float) -> tuple[float, float, float]:  # rates in [0, 1]: NaN never wins
-        success, completion = (
-            float(np.nan_to_num(_num(validation[speed][k]), nan=-1.0))
-            for k in ("success", "route_completion")
-        )
-        return success, completion, -speed
-
-    speed = max(BLIND_SPEEDS, key=score)
-    chosen = run_dir(speed, list(setting.routes))
-    ev = ensure_evaluated(chosen, setting.evaluation, backend, AgentSpec("blind", speed=speed))
-    choice = {
-        "speed": speed,
-        "dir": str(chosen.relative_to(out)),
-        "validation_routes": [r.name for r in routes],
-        "validation": {str(v): row for v, row in validation.items()},
-    }
-    print(
-        f"blind: {speed} m/s chosen on {len(routes)} validation routes ("
-        + ", ".join(f"{v} m/s {_num(r['success']):.2f}" for v, r in validation.items())
-        + f"); success {_num(ev['summary'].get('success')):.2f} on the study's routes"
-    )
-    success = {v: _num(row["success"]) for v, row in validation.items()}
-    return choice, BlindRow(chosen, ev, speed, success, len(routes))
-
-
-def _num(value: Any) -> float:
-    """A summary value as a float (NaN for a missing one)."""
-    return float("nan") if value is None else float(value)
+    return ran
 
 
 def _json_default(obj: Any) -> Any:
@@ -339,10 +225,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("results"), help="output directory")
     parser.add_argument(
         "--study",
-        choices=STUDIES,
+        choices=OPTIONS,
         default=None,
-        help="horizon: sweep L ∈ {1,2,4,8}; beta: sweep β ∈ {0.1,1,10} (PPL and SC-PPL); "
-        "ablation: one factor at a time around the defaults, on the validation routes",
+        help="; ".join(f"{s.option}: {s.summary}" for s in STUDIES.values() if s.option)
+        + " (default: the main study)",
     )
     parser.add_argument("--methods", nargs="+", choices=ALL_METHODS, default=list(METHODS))
     parser.add_argument(
@@ -417,19 +303,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def setting_from_args(ns: argparse.Namespace) -> Setting:
     """A :class:`Setting` from parsed ``scppl reproduce`` options (``--quick`` defaults)."""
-    if ns.study == "ablation":
-        # Begun on long routes; finished on them so its rows stay comparable.
-        pool = validation_routes(scale="long")
-    elif ns.study == "long-routes":
-        pool = long_heldout_routes()
-    else:
-        pool = heldout_routes(scale=getattr(ns, "route_scale", None) or DEFAULT_ROUTE_SCALE)
+    study = study_of(ns.study)
+    pool = study.routes(getattr(ns, "route_scale", None))
     routes = pool[:QUICK_ROUTES] if ns.quick else pool
     if ns.routes is not None:
         routes = pool[: ns.routes]
     return Setting(
         out=ns.out,
-        seeds=ns.seeds or (1 if ns.quick else default_seeds(ns.study)),
+        seeds=ns.seeds or (1 if ns.quick else study.seeds),
         steps=ns.steps or (QUICK_STEPS if ns.quick else 20_000),
         quick=ns.quick,
         study=ns.study,

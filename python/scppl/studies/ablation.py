@@ -1,5 +1,7 @@
 """``scppl reproduce --study ablation``: one factor at a time around the chosen configuration.
 
+Writes ``ablation.md/.csv`` and ``fig_ablation.png`` (``results_ablation.json``).
+
 Every row trains on the training routes and is scored on the **validation** routes
 (:func:`scppl.heldout.validation_routes`); the held-out routes are never read here, so the
 choices this study supports can be evaluated on them once, afterwards. The centre is the
@@ -16,6 +18,8 @@ interval excludes 0.
 
 from __future__ import annotations
 
+import dataclasses
+import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,9 +28,13 @@ from typing import Any
 import numpy as np
 
 from scppl import figures, metrics, paired, tables
+from scppl.heldout import EvalRoute, check_selection_routes, validation_routes
+from scppl.studies.outputs import episodes_of, per_seed
+from scppl.studies.runs import SWEEP_SEEDS, Build, RunSpec, Setting, matched_overrides
+from scppl.studies.study import Finished, PlannedRun, Study
 
-CENTER_SEEDS = 3
-"""Seeds of the chosen configuration (SC-PPL's centre row)."""
+CENTER_SEEDS = SWEEP_SEEDS
+"""Seeds of the chosen configuration (SC-PPL's centre row): 3."""
 ROW_SEEDS = 2
 """Seeds of every other row."""
 
@@ -124,15 +132,6 @@ ROWS: tuple[AblationRow, ...] = (
 def row_label(row: AblationRow) -> str:
     """``sc-ppl/latch10``-style name of a row."""
     return f"{row.method}/{row.key}"
-
-
-def matched_overrides(
-    dh_size: int, centre_steps: int, update_every: int
-) -> tuple[tuple[str, Any], ...]:
-    """BC's ``steps`` = the SC-PPL centre's D_h size, at the centre's gradient-step count."""
-    steps = max(int(dh_size), 1)
-    every = max(1, round(update_every * steps / centre_steps))
-    return (("steps", steps), ("update_every", every))
 
 
 COLUMNS = {
@@ -268,3 +267,101 @@ def write_outputs(out: Path, rows: list[dict[str, Any]], routes: int) -> None:
         ],
     )
     figures.ablation_bars(rows, out / "fig_ablation.png")
+
+
+def routes(scale: str | None) -> list[EvalRoute]:
+    """The validation routes at the long scale, whatever ``--route-scale`` says: the study
+    began on long routes and finished on them, so its rows stay comparable."""
+    return validation_routes(scale="long")
+
+
+def check(setting: Setting) -> None:
+    """Choices are never made on held-out routes."""
+    check_selection_routes(setting.routes)
+
+
+def ablation_specs(setting: Setting) -> list[tuple[RunSpec, AblationRow]]:
+    """The ablation's runs, seed-major, each with its row (``--methods`` filters rows)."""
+    return [
+        (
+            RunSpec(
+                row.method,
+                seed,
+                setting.steps,
+                overrides=row.overrides,
+                tag="" if row.key == "centre" else row.key,
+                route_scale=setting.route_scale,
+                expert=setting.expert,
+            ),
+            row,
+        )
+        for seed in range(setting.seeds)
+        for row in ROWS
+        if seed < min(row.seeds, setting.seeds)
+        and row.method in setting.methods
+        and (setting.rows is None or row_label(row) in setting.rows)
+    ]
+
+
+def plan(setting: Setting) -> list[PlannedRun]:
+    """:func:`ablation_specs`, each run grouped under its row; the label-matched BC waits
+    for the SC-PPL centre at its seed (:func:`label_matched`)."""
+    return [
+        PlannedRun(spec, row, label_matched, f"sc-ppl-s{spec.seed}")
+        if row.label_matched
+        else PlannedRun(spec, row)
+        for spec, row in ablation_specs(setting)
+    ]
+
+
+def label_matched(spec: RunSpec, setting: Setting, build: Build) -> RunSpec | None:
+    """The label-matched BC run: as many expert steps as the SC-PPL centre's D_h at the same
+    seed (read from its finished run), or ``None`` while that run has not finished."""
+    centre = RunSpec(
+        "sc-ppl", spec.seed, setting.steps, route_scale=setting.route_scale, expert=spec.expert
+    )
+    _, centre_dir, _ = build(centre, Path(setting.out) / "runs")
+    summary_path, config_path = centre_dir / "summary.json", centre_dir / "config.json"
+    if not summary_path.exists():
+        return None
+    dh = per_seed_extras(json.loads(summary_path.read_text()))["dh_labels"]
+    every = (
+        json.loads(config_path.read_text()).get("update_every", 50) if config_path.exists() else 50
+    )
+    if np.isnan(dh):
+        return None
+    over = matched_overrides(int(dh), setting.steps, int(every))
+    return dataclasses.replace(spec, overrides=over)
+
+
+def run_row(run_dir: Path, evaluation: dict, summary: dict) -> dict[str, Any]:
+    """:func:`~scppl.studies.outputs.per_seed` with :func:`per_seed_extras`."""
+    row = per_seed(run_dir, evaluation, summary)
+    row.update(per_seed_extras(summary))
+    return row
+
+
+def outputs(finished: Finished) -> dict[str, Any]:
+    """``results_ablation.json``'s ``ablation`` rows, with their paired gaps."""
+    groups = finished.groups
+    diffs = paired_to_reference(
+        {row: [episodes_of(d) for d, _ in runs] for row, runs in groups.items()},
+        finished.route_names,
+    )
+    rows = table_rows({row: [r for _, r in runs] for row, runs in groups.items()}, diffs)
+    write_outputs(finished.out, rows, len(finished.setting.routes))
+    return {"ablation": rows}
+
+
+STUDY = Study(
+    name="ablation",
+    option="ablation",
+    summary="one factor at a time around the defaults, on the validation routes",
+    seeds=SWEEP_SEEDS,
+    plan=plan,
+    outputs=outputs,
+    files=("ablation.md", "ablation.csv", "fig_ablation.png"),
+    routes=routes,
+    check=check,
+    run_row=run_row,
+)

@@ -1,4 +1,4 @@
-"""``scppl reproduce --backend ray`` (:mod:`scppl.sweep`) against the processes backend.
+"""``scppl reproduce --backend ray`` (:mod:`scppl.jobs`) against the processes backend.
 
 The study here is the smallest ``reproduce`` allows, not ``--quick`` (five methods at 300
 steps: minutes per backend on two cores): ``--steps 60 --seeds 1|3 --routes 1
@@ -24,9 +24,10 @@ from pathlib import Path
 
 import pytest
 
-from scppl import reproduce, sweep
+from scppl import jobs, reproduce
 from scppl.errors import ConfigError
 from scppl.heldout import heldout_routes
+from scppl.studies.runs import RunSpec, Setting, build_config
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = {"steps": 60, "seeds": 1, "routes": heldout_routes()[:1], "max_steps": 60}
@@ -48,9 +49,7 @@ def local_ray():
     ray = pytest.importorskip("ray")
     pytest.importorskip("scppl.train")
     ray._private.ray_constants.ENABLE_RAY_CLUSTER = False  # were Ray imported before
-    ray.init(
-        num_cpus=2, include_dashboard=False, object_store_memory=sweep.LOCAL_OBJECT_STORE_BYTES
-    )
+    ray.init(num_cpus=2, include_dashboard=False, object_store_memory=jobs.LOCAL_OBJECT_STORE_BYTES)
     try:
         address = ray.get_runtime_context().gcs_address
         assert address.startswith("127.0.0.1:"), address
@@ -64,10 +63,10 @@ def local_ray():
                 os.environ[key] = value
 
 
-def _setting(out: Path, **kw) -> reproduce.Setting:
+def _setting(out: Path, **kw) -> Setting:
     values = {**TINY, "methods": ("bc", "sc-ppl"), "record": False, "expert_row": False, **kw}
     values.setdefault("blind_row", False)
-    return reproduce.Setting(out=out, workers=2, **values)
+    return Setting(out=out, workers=2, **values)
 
 
 def _results_without_wall_time(out: Path) -> dict:
@@ -202,10 +201,10 @@ def test_an_open_port_that_is_no_ray_cluster_fails_within_the_join_timeout(monke
     thread.start()
     address = f"127.0.0.1:{server.getsockname()[1]}"
     try:
-        sweep.check_reachable(address)  # it does accept connections
+        jobs.check_reachable(address)  # it does accept connections
         start = time.monotonic()
         with pytest.raises(ConfigError, match=f"--address {address}: no Ray cluster answered"):
-            sweep.check_joinable(address, timeout_s=10)
+            jobs.check_joinable(address, timeout_s=10)
         assert time.monotonic() - start < 30
     finally:
         stop.set()
@@ -216,17 +215,17 @@ def test_an_open_port_that_is_no_ray_cluster_fails_within_the_join_timeout(monke
 @pytest.mark.parametrize("address", ["localhost", "host:port", "ray://:6379", "h:70000"])
 def test_malformed_addresses_are_refused(address: str):
     with pytest.raises(ConfigError, match="--address must be HOST:PORT"):
-        sweep.parse_address(address)
+        jobs.parse_address(address)
 
 
 def test_address_needs_the_ray_backend(tmp_path: Path):
-    setting = reproduce.Setting(out=tmp_path, address="127.0.0.1:6379")
+    setting = Setting(out=tmp_path, address="127.0.0.1:6379")
     with pytest.raises(ConfigError, match="--address 127.0.0.1:6379 needs --backend ray"):
         reproduce.reproduce(setting)
     with pytest.raises(ConfigError, match="--cpus-per-run must be >= 1, got 0"):
-        reproduce.reproduce(reproduce.Setting(out=tmp_path, cpus_per_run=0))
+        reproduce.reproduce(Setting(out=tmp_path, cpus_per_run=0))
     with pytest.raises(ConfigError, match="--cpus-per-run must be >= 1, got 0"):
-        sweep.run_units([], sweep.Evaluation(routes=[]), cluster=sweep.Cluster(cpus_per_run=0))
+        jobs.run_units([], jobs.Evaluation(routes=[]), cluster=jobs.Cluster(cpus_per_run=0))
 
 
 def test_more_cpus_per_run_train_with_as_many_threads_under_their_own_hash(tmp_path: Path):
@@ -234,13 +233,13 @@ def test_more_cpus_per_run_train_with_as_many_threads_under_their_own_hash(tmp_p
     built = []
 
     def build(spec, runs_dir):
-        built.append(reproduce.build_config(spec, runs_dir))
+        built.append(build_config(spec, runs_dir))
         return built[-1]
 
-    spec = reproduce.RunSpec("bc", 0, 60)
+    spec = RunSpec("bc", 0, 60)
     reproduce._build_threaded(build, 2, spec, tmp_path)
     config, run_dir, digest = built[-1]
-    one_config, one_dir, one_digest = reproduce.build_config(spec, tmp_path)
+    one_config, one_dir, one_digest = build_config(spec, tmp_path)
     assert config.num_threads == 2 and one_config.num_threads == 1
     assert digest != one_digest and run_dir.name.startswith("bc-s0-")
 
@@ -248,10 +247,10 @@ def test_more_cpus_per_run_train_with_as_many_threads_under_their_own_hash(tmp_p
 def test_the_ray_backend_without_ray_says_how_to_install_it(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # what an install without the extra has
     with pytest.raises(ConfigError, match=r"--backend ray needs Ray: pip install 'scppl\[ray\]'"):
-        sweep.run_units([], sweep.Evaluation(routes=[]), sweep_backend="ray")
+        jobs.run_units([], jobs.Evaluation(routes=[]), sweep_backend="ray")
 
 
-def test_only_the_sweep_module_imports_ray():
+def test_only_the_job_runner_imports_ray():
     importers = []
     for path in (REPO / "python" / "scppl").rglob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
@@ -264,8 +263,8 @@ def test_only_the_sweep_module_imports_ray():
             )
             if any(n == "ray" or n.startswith("ray.") for n in names):
                 importers.append(path.name)
-    assert importers == ["sweep.py"]
-    code = "import sys, scppl, scppl.reproduce, scppl.cli, scppl.sweep; print('ray' in sys.modules)"
+    assert importers == ["jobs.py"]
+    code = "import sys, scppl, scppl.reproduce, scppl.cli, scppl.jobs; print('ray' in sys.modules)"
     proc = subprocess.run(
         [sys.executable, "-c", code], env=_env(), capture_output=True, text=True, check=True
     )

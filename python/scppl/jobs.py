@@ -1,8 +1,9 @@
-"""A study's units of work, and the two backends that run them: local processes or Ray.
+"""The job runner: a study's units of work, and the two backends that run them (local
+processes or Ray).
 
 One unit is one (method, seed, study variant) run: training, then its held-out (or
 validation) evaluation, in the run directory named by the config hash
-(:func:`scppl.reproduce.build_config`). That directory is the cache: a unit whose
+(:func:`scppl.studies.runs.build_config`). That directory is the cache: a unit whose
 ``summary.json`` exists is not trained again, one whose ``eval.json`` covers the same routes
 is not evaluated again, and a run directory without a summary resumes from its last
 checkpoint. So a sweep killed halfway, on either backend, picks up where it stopped when

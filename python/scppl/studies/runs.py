@@ -1,10 +1,10 @@
-"""The runs a study consists of: what each trains, and the directory it lives in.
+"""What a study's runs are made of, whichever study: the setting, the run specs, their
+configs and the run directories they live in.
 
-:class:`Setting` is what ``scppl reproduce`` was asked for; :func:`run_specs` turns it into
-:class:`RunSpec` s (one training run each: the main study's methods × seeds and BC's
-label-efficiency curve, a sweep, or the ablation's rows), and :func:`build_config` gives a
-spec its :class:`~scppl.train.TrainConfig` and run directory, named by
-:func:`config_hash`, so a rerun finds the runs that already finished.
+:class:`Setting` is what ``scppl reproduce`` was asked for; each study
+(:data:`scppl.studies.registry.STUDIES`) turns it into :class:`RunSpec` s (one training run
+each), and :func:`build_config` gives a spec its :class:`~scppl.train.TrainConfig` and run
+directory, named by :func:`config_hash`, so a rerun finds the runs that already finished.
 """
 
 from __future__ import annotations
@@ -17,35 +17,28 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from scppl import ablation
 from scppl import config as env_config
 from scppl.algorithms.registry import REGISTRY, method_names
 from scppl.errors import ConfigError
 from scppl.expert.expert import DEFAULT_EXPERT
 from scppl.heldout import EvalRoute, check_training_config, heldout_routes
+from scppl.jobs import Evaluation
 from scppl.routes import LEGACY_ROUTE_SCALE
-from scppl.studies import BETAS, DEFAULT_BETA, DEFAULT_HORIZON, HORIZONS
-from scppl.sweep import Evaluation
 
 METHODS = tuple(m.name for m in REGISTRY.values() if not m.optional)
 """The study's training methods, as ``scppl train --method`` names them (the registry's
 non-optional ones: what ``scppl reproduce`` runs by default)."""
 ALL_METHODS = method_names()
 """Every registered method, the optional baselines included (``--methods`` choices)."""
-CURVE_TAG = "n"
-"""Run-directory tag of BC's label-efficiency runs (``bc-s0-n2500``)."""
 MAIN_SEEDS = 5
-"""Training seeds of the main held-out study: five, so paired intervals can decide its gaps."""
+"""Training seeds of the main held-out study: five, so paired intervals can decide its gaps
+(:class:`Setting`'s default; each study says its own in :mod:`scppl.studies.registry`)."""
 SWEEP_SEEDS = 3
-"""Training seeds of the horizon and β sweeps and of the long-route study."""
+"""Training seeds of the horizon and β sweeps, the ablation's centre and the long-route study."""
 
-
-def default_seeds(study: str | None) -> int:
-    """``scppl reproduce``'s seeds when ``--seeds`` is not given (the ablation's rows cap
-    their own)."""
-    return MAIN_SEEDS if study is None else SWEEP_SEEDS
+Build = Callable[["RunSpec", Path], tuple[Any, Path, str]]
+"""How a spec becomes ``(TrainConfig, run_dir, config_hash)``: :func:`build_config`, or a
+test's stand-in."""
 
 
 @dataclass(frozen=True)
@@ -82,13 +75,14 @@ class RunSpec:
 
 @dataclass
 class Setting:
-    """What ``scppl reproduce`` does (see :func:`add_arguments`)."""
+    """What ``scppl reproduce`` does (see :func:`scppl.reproduce.add_arguments`)."""
 
     out: Path = Path("results")
     seeds: int = MAIN_SEEDS
     steps: int = 20_000
     quick: bool = False
     study: str | None = None
+    """The ``--study`` name (:data:`scppl.studies.registry.STUDIES`); ``None``: the main study."""
     methods: Sequence[str] = METHODS
     routes: list[EvalRoute] = field(default_factory=heldout_routes)
     workers: int = 2
@@ -104,7 +98,7 @@ class Setting:
     bc_curve: tuple[int, ...] = (2500, 5000, 10000)
     """Main study: BC also trained on these many expert steps (the label-efficiency curve)."""
     sweep_backend: str = "processes"
-    """Where the runs execute: ``processes`` (here) or ``ray`` (see :mod:`scppl.sweep`)."""
+    """Where the runs execute: ``processes`` (here) or ``ray`` (see :mod:`scppl.jobs`)."""
     address: str | None = None
     """Ray only: a running cluster (``None``: start a local Ray in-process)."""
     expert: str = DEFAULT_EXPERT
@@ -213,113 +207,11 @@ def config_hash(argv: Sequence[str], config: Any = None, route_scale: str | None
     return hashlib.sha256(blob.encode()).hexdigest()[:10]
 
 
-def ablation_specs(setting: Setting) -> list[tuple[RunSpec, ablation.AblationRow]]:
-    """The ablation's runs, seed-major, each with its row (``--methods`` filters rows)."""
-    return [
-        (
-            RunSpec(
-                row.method,
-                seed,
-                setting.steps,
-                overrides=row.overrides,
-                tag="" if row.key == "centre" else row.key,
-                route_scale=setting.route_scale,
-                expert=setting.expert,
-            ),
-            row,
-        )
-        for seed in range(setting.seeds)
-        for row in ablation.ROWS
-        if seed < min(row.seeds, setting.seeds)
-        and row.method in setting.methods
-        and (setting.rows is None or ablation.row_label(row) in setting.rows)
-    ]
-
-
-def label_matched(
-    spec: RunSpec, setting: Setting, build: Callable[[RunSpec, Path], tuple[Any, Path, str]]
-) -> RunSpec | None:
-    """The label-matched BC run: as many expert steps as the SC-PPL centre's D_h at the same
-    seed (read from its finished run), or ``None`` while that run has not finished."""
-    centre = RunSpec(
-        "sc-ppl", spec.seed, setting.steps, route_scale=setting.route_scale, expert=spec.expert
-    )
-    _, centre_dir, _ = build(centre, Path(setting.out) / "runs")
-    summary_path, config_path = centre_dir / "summary.json", centre_dir / "config.json"
-    if not summary_path.exists():
-        return None
-    dh = ablation.per_seed_extras(json.loads(summary_path.read_text()))["dh_labels"]
-    every = (
-        json.loads(config_path.read_text()).get("update_every", 50) if config_path.exists() else 50
-    )
-    if np.isnan(dh):
-        return None
-    over = ablation.matched_overrides(int(dh), setting.steps, int(every))
-    return dataclasses.replace(spec, overrides=over)
-
-
-def run_specs(setting: Setting) -> list[RunSpec]:
-    """The training runs a setting needs, in execution order, with its expert."""
-    if setting.study == "ablation":
-        return [spec for spec, _ in ablation_specs(setting)]
-    return [dataclasses.replace(s, expert=setting.expert) for s in _run_specs(setting)]
-
-
-def _run_specs(setting: Setting) -> list[RunSpec]:
-    seeds = range(setting.seeds)
-    # Both sweeps are of PPL and SC-PPL only; --methods lets two processes split one.
-    sweeping = [m for m in ("ppl", "sc-ppl") if m in setting.methods]
-    if setting.study == "horizon":
-        return [
-            RunSpec(
-                m,
-                s,
-                setting.steps,
-                None if h == DEFAULT_HORIZON else h,
-                route_scale=setting.route_scale,
-            )
-            for m in sweeping
-            for h in HORIZONS
-            for s in seeds
-        ]
-    if setting.study == "beta":
-        return [
-            RunSpec(
-                m,
-                s,
-                setting.steps,
-                beta=None if b == DEFAULT_BETA else b,
-                route_scale=setting.route_scale,
-            )
-            for m in sweeping
-            for b in BETAS
-            for s in seeds
-        ]
-    main = [
-        RunSpec(m, s, setting.steps, route_scale=setting.route_scale)
-        for m in setting.methods
-        for s in seeds
-    ]
-    return main + curve_specs(setting)
-
-
-def curve_specs(setting: Setting) -> list[RunSpec]:
-    """BC on fewer expert steps (:attr:`Setting.bc_curve`), at the main runs' gradient steps:
-    the label-efficiency curve the interactive methods are plotted against."""
-    if "bc" not in setting.methods:
-        return []
-    every = 50  # TrainConfig's update_every: scaled so each point takes as many grad steps
-    return [
-        RunSpec(
-            "bc",
-            s,
-            n,
-            # the label-matched BC's rule: as many gradient steps as a main run
-            overrides=ablation.matched_overrides(n, setting.steps, every)[1:],
-            tag=f"{CURVE_TAG}{n}",
-            route_scale=setting.route_scale,
-        )
-        for n in setting.bc_curve
-        if n < setting.steps
-        for s in range(setting.seeds)
-    ]
+def matched_overrides(
+    dh_size: int, centre_steps: int, update_every: int
+) -> tuple[tuple[str, Any], ...]:
+    """BC's ``steps`` = ``dh_size`` expert steps, at a ``centre_steps`` run's gradient-step
+    count (the ablation's label-matched BC and the main study's label-efficiency curve)."""
+    steps = max(int(dh_size), 1)
+    every = max(1, round(update_every * steps / centre_steps))
+    return (("steps", steps), ("update_every", every))
