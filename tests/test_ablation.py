@@ -100,7 +100,7 @@ def test_quick_ablation_writes_every_row_and_the_figure(tmp_path: Path) -> None:
     trainer = _DhTrainer()
     result = reproduce.reproduce(setting, train_fn=trainer, backend=FakeBackend(), build=fake_build)
     out = setting.out
-    for name in ("ablation.md", "ablation.csv", "fig_ablation.png", "results_ablation.json"):
+    for name in (*ablation.STUDY.files, ablation.STUDY.results_name):
         assert (out / name).stat().st_size > 0, name
     labels = [r["row"] for r in result["ablation"]]
     assert labels == [ablation.row_label(r) for r in ablation.ROWS]  # every row, in order

@@ -22,7 +22,7 @@ from scppl import cli, evaluate, reproduce, rollout
 from scppl.errors import ConfigError
 from scppl.heldout import HELDOUT_TERRAIN_SEEDS, EvalRoute
 from scppl.studies import beta, horizon
-from scppl.studies.registry import run_specs
+from scppl.studies.registry import STUDIES, run_specs
 from scppl.studies.runs import METHODS, RunSpec, Setting, _argv, build_config, config_hash
 from test_evaluate import FakeBackend
 
@@ -120,6 +120,8 @@ def test_reproduce_smoke_with_stand_ins(tmp_path: Path, fake_policies):
         assert (out / name).stat().st_size > 0, name
     for seed in {r.terrain_seed for r in ROUTES}:
         assert (out / f"fig2_terrain_{seed}.png").exists()
+    for pattern in STUDIES["main"].files:
+        assert list(out.glob(pattern)), pattern
     for method in [*METHODS, "expert", "blind"]:
         assert (out / "recordings" / f"{method}.rrd").stat().st_size > 0, method
     table1 = (out / "table1.md").read_text()
@@ -185,8 +187,8 @@ def test_horizon_study_outputs(tmp_path: Path, fake_policies):
     setting = _setting(tmp_path, study="horizon")
     result = reproduce.reproduce(setting, train_fn=trainer, backend=FakeBackend(), build=fake_build)
     out = setting.out
-    for name in ["horizon.md", "horizon.csv", "fig_horizon.png"]:
-        assert (out / name).exists()
+    for pattern in STUDIES["horizon"].files:
+        assert list(out.glob(pattern)), pattern
     rows = {(r["method"], r["L"]): r for r in result["horizon"]}
     assert set(rows) == {(m, h) for m in ("PPL", "SC-PPL") for h in horizon.HORIZONS}
     assert rows[("SC-PPL", 8)]["label_error"][0] == 0.0
@@ -250,6 +252,8 @@ def test_beta_study_outputs(tmp_path: Path, fake_policies):
     setting = _setting(tmp_path, study="beta")
     result = reproduce.reproduce(setting, train_fn=trainer, backend=FakeBackend(), build=fake_build)
     out = setting.out
+    for pattern in STUDIES["beta"].files:
+        assert list(out.glob(pattern)), pattern
     for name in ["beta.md", "beta.csv", "fig_beta.png", "results_beta.json"]:
         assert (out / name).stat().st_size > 0, name
     rows = {(r["method"], r["beta"]): r for r in result["beta"]}
