@@ -10,7 +10,6 @@ spec its :class:`~scppl.train.TrainConfig` and run directory, named by
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -25,7 +24,7 @@ from scppl.algorithms.registry import REGISTRY, method_names
 from scppl.errors import ConfigError
 from scppl.expert.expert import DEFAULT_EXPERT
 from scppl.heldout import EvalRoute, check_training_config, heldout_routes
-from scppl.routes import LEGACY_ROUTE_SCALE
+from scppl.run_hash import config_hash
 from scppl.studies import BETAS, DEFAULT_BETA, DEFAULT_HORIZON, HORIZONS
 from scppl.sweep import Evaluation
 
@@ -152,15 +151,12 @@ def build_config(spec: RunSpec, runs_dir: Path) -> tuple[Any, Path, str]:
     from scppl import train
     from scppl.train_config import EXPERT_ENTRY_POINTS
 
-    fields = {f.name for f in dataclasses.fields(train.TrainConfig)}
     values: dict[str, Any] = {"method": spec.method, "steps": spec.steps, "seed": spec.seed}
     if spec.horizon is not None:
         values["L"] = spec.horizon
     if spec.beta is not None:
         values["beta"] = float(spec.beta)
-    for name, value in spec.overrides:
-        if name not in fields:
-            raise ConfigError(f"TrainConfig has no field {name!r} (run {spec.label})")
+    for name, value in spec.overrides:  # one the method lacks: TrainConfig's ConfigError
         values[name] = value
     if spec.route_scale is not None:
         values["route_scale"] = spec.route_scale
@@ -172,45 +168,6 @@ def build_config(spec: RunSpec, runs_dir: Path) -> tuple[Any, Path, str]:
     config = dataclasses.replace(config, out=str(run_dir))
     check_training_config(config)
     return config, run_dir, digest
-
-
-HASH_IGNORED = frozenset({"out", "progress", "tensorboard"})
-"""TrainConfig fields that do not change what a run learns (left out of the hash)."""
-HASH_OMITTED_AT_DEFAULT: dict[str, Any] = {"demos": None}
-"""TrainConfig fields added after runs were hashed: left out while at this default, so the
-runs that predate them keep their hashes, and counted once set."""
-
-
-def config_hash(argv: Sequence[str], config: Any = None, route_scale: str | None = None) -> str:
-    """First 10 hex digits of the SHA-256 of the argv and the config's fields.
-
-    Every field counts except :data:`HASH_IGNORED`, and so do the defaults of
-    :class:`~scppl.config.EnvConfig`, so a changed default (or a new field) of either
-    makes a new run instead of reusing a stale one. The route scale counts as the scale the
-    run drives (its own, else the env default, else ``route_scale``), except at
-    :data:`LEGACY_ROUTE_SCALE`.
-    """
-    fields: Any = None
-    if dataclasses.is_dataclass(config) and not isinstance(config, type):
-        fields = {
-            k: v
-            for k, v in dataclasses.asdict(config).items()
-            if k not in HASH_IGNORED
-            and "@OUT@" not in str(v)
-            and not (k in HASH_OMITTED_AT_DEFAULT and v == HASH_OMITTED_AT_DEFAULT[k])
-        }
-    # The env's defaults shape every run too (a training config leaves most at None).
-    env_defaults = dataclasses.asdict(env_config.EnvConfig())
-    scale = (fields or {}).get("route_scale") or route_scale or env_defaults["route_scale"]
-    for d in (fields, env_defaults):
-        if d is not None:
-            d.pop("route_scale", None)
-            if scale != LEGACY_ROUTE_SCALE:
-                d["route_scale"] = scale
-    blob = json.dumps(
-        {"argv": list(argv), "config": fields, "env": env_defaults}, sort_keys=True, default=str
-    )
-    return hashlib.sha256(blob.encode()).hexdigest()[:10]
 
 
 def ablation_specs(setting: Setting) -> list[tuple[RunSpec, ablation.AblationRow]]:

@@ -1,8 +1,16 @@
 """What a training run depends on: :class:`TrainConfig`, and its ``scppl train`` options.
 
-One ``--flag`` per field, its help taken from the field's own text, so the config, the CLI
-and ``config.json`` never disagree. :mod:`scppl.train` runs a config; :mod:`scppl.study_runs`
-hashes one into a run directory.
+A config is three parts: the fields every run has (method, budget, schedule, seeds,
+devices, entry points), the environment overrides (:class:`EnvOverrides`) and the method's
+own config (``learner``: the :class:`~scppl.algorithms.registry.MethodConfig` its registry
+entry names, e.g. :class:`~scppl.algorithms.ppl.PPLConfig`). Construction stays flat:
+``TrainConfig(method="sc-ppl", L=4, beta=0.2, route_scale="blocked")`` routes each keyword
+to its part, and a keyword the method does not have is a ConfigError naming both; reading is
+flat too (``config.L``, ``config.route_scale``). ``config.json`` holds the flat fields of
+the three parts; :meth:`TrainConfig.from_dict` also reads the older files that held every
+method's fields. One ``--flag`` per field, its help taken from the field's own text, so the
+config, the CLI and ``config.json`` never disagree. :mod:`scppl.train` runs a config;
+:mod:`scppl.run_hash` hashes one into a run directory.
 """
 
 from __future__ import annotations
@@ -10,133 +18,142 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import typing
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from scppl.algorithms import objectives, registry
+from scppl.algorithms import registry
+from scppl.algorithms.registry import MethodConfig, option
 from scppl.errors import ConfigError
-from scppl.routes import ROUTE_SCALES
+from scppl.routes import LEGACY_ROUTE_SCALE, ROUTE_SCALES
 
 Method = str
 """A name in :data:`scppl.algorithms.registry.REGISTRY`."""
-
-
-def _f(default: Any, help: str, **kw: Any) -> Any:
-    if isinstance(default, tuple):
-        return field(default_factory=lambda: default, metadata={"help": help, **kw})
-    return field(default=default, metadata={"help": help, **kw})
+DEFAULT_METHOD = "sc-ppl"
 
 
 @dataclass
-class TrainConfig:
-    """Everything a training run depends on (stored in ``config.json`` and every checkpoint)."""
+class EnvOverrides:
+    """The environment settings a run may override (``None``: the env's default)."""
 
-    method: Method = _f(
-        "sc-ppl", "learner: " + " | ".join(registry.method_names()), choices=registry.method_names()
-    )
-    steps: int = _f(20000, "environment steps (the data budget, equal for all methods)")
-    seed: int = _f(0, "seed of weights, sampling, bootstrap and episode resets")
-    out: str | None = _f(None, "run directory (default runs/METHOD-seedSEED)")
-    L: int = _f(
-        2,
-        "PPL/SC-PPL preference horizon: predicted states per takeover step",
-        flags=("--L", "--pref-horizon"),
-    )
-    beta: float = _f(0.1, "PPL/SC-PPL preference temperature β")
-    pref_weight: float = _f(1.0, "PPL/SC-PPL weight λ of L_pref relative to L_BC")
-    batch_size: int = _f(64, "minibatch size (PPL/SC-PPL: this many from D_h and from D_pref)")
-    lr: float = _f(3e-4, "Adam learning rate")
-    update_every: int = _f(50, "environment steps between updates")
-    grad_steps: int = _f(8, "gradient steps per update")
-    checkpoint_every: int = _f(5000, "environment steps between checkpoints (also on exit)")
-    log_every: int = _f(100, "environment steps between metrics.csv rows")
-    ensemble_size: int = _f(3, "K: Ensemble DAgger members / MoE heads")
-    tau: float = _f(0.3, "Ensemble DAgger/MoE: max ‖novice − expert‖ (normalised actions)")
-    chi: float = _f(0.1, "Ensemble DAgger/MoE: max ensemble/head spread (normalised actions)")
-    pref_objective: str = _f(
-        "reference",
-        "PPL/SC-PPL preference objective: study | reference | dpo | ipo | slic",
-        choices=tuple(objectives.OBJECTIVES),
-    )
-    pref_bias: float = _f(0.5, "PPL/SC-PPL: bias b of the reference objective (b · log π(a⁻))")
-    pairs: Literal["study", "reference"] = _f(
-        "reference", "PPL/SC-PPL pairs: study (s̃_i, a⁺ ≻ a_n) | reference (s̃_k, a⁺ ≻ s̃_k+1, a_n)"
-    )
-    bc_weight: float = _f(1.0, "PPL/SC-PPL weight of L_BC (0: preference loss only)")
-    pair_ablation: Literal["none", "random-pos", "random-neg"] = _f(
-        "none", "PPL/SC-PPL ablation: replace a⁺ or a⁻ by a uniform random action"
-    )
-    takeover: Literal["lookahead", "reference"] = _f(
-        "reference",
-        "PPL/SC-PPL takeover: lookahead (predict every step, latch) | reference (decide every "
-        "--decide-every steps from a --predict-steps prediction, hold it)",
-    )
-    lookahead: int = _f(5, "PPL/SC-PPL lookahead takeover: H, control steps predicted ahead")
-    latch_steps: int = _f(5, "PPL/SC-PPL lookahead takeover: steps a takeover lasts")
-    predict_steps: int = _f(20, "PPL/SC-PPL reference takeover: control steps predicted ahead")
-    decide_every: int = _f(10, "PPL/SC-PPL reference takeover: steps between decisions")
-    max_tilt_deg: float = _f(30.0, "PPL/SC-PPL takeover: predicted |roll| or |pitch| limit (deg)")
-    corridor_m: float = _f(1.5, "PPL/SC-PPL takeover: predicted cross-track error limit (m)")
-    min_progress_mps: float = _f(
-        0.1, "PPL/SC-PPL takeover: least mean progress along the path over a prediction (m/s)"
-    )
-    train_terrain_seeds: tuple[int, ...] = _f(tuple(range(8)), "terrain seeds of training routes")
-    train_route_seeds: tuple[int, ...] = _f((0, 1, 2, 3), "route seeds of training routes")
-    difficulty: float | None = _f(None, "terrain difficulty override (None: env default)")
-    max_episode_steps: int | None = _f(None, "episode step limit override (None: env default)")
-    route_scale: str | None = _f(
+    difficulty: float | None = option(None, "terrain difficulty override (None: env default)")
+    max_episode_steps: int | None = option(None, "episode step limit override (None: env default)")
+    route_scale: str | None = option(
         None,
         "route preset of the training routes: blocked (walls across every leg, 45–55 m "
         "expert path) | study (the earlier default) | long (about 90 m) (None: env default)",
         choices=tuple(ROUTE_SCALES),
     )
-    lidar_encoder: Literal["conv", "mlp"] = _f("conv", "LiDAR encoder of the policy")
-    device: str = _f("cpu", "torch device (determinism is guaranteed on cpu)")
-    num_threads: int = _f(1, "torch intra-op threads for gradient updates (2+ only on idle cores)")
-    inference_threads: int = _f(1, "torch threads while acting (batch-1 nets run best on 1)")
-    progress: bool = _f(True, "show the tqdm progress bar")
-    tensorboard: bool = _f(False, "also log to TensorBoard (if installed)")
-    env_entry_point: str = _f("scppl:TerrainNavEnv", "MODULE:CALLABLE building the env")
-    expert_entry_point: str = _f(
-        "scppl.expert:FieldExpert", "MODULE:CALLABLE(env.unwrapped) → expert"
-    )
-    demos: str | None = _f(
-        None,
-        "Minari dataset (directory or id) whose demonstration steps go into D_h before "
-        "training (scppl teleop writes them; bc, hg-dagger, ppl, sc-ppl)",
-    )
 
-    def __post_init__(self) -> None:
-        if self.method not in registry.REGISTRY:
-            raise ConfigError(
-                f"method must be one of {registry.method_names()}, got {self.method!r}"
-            )
+    def validate(self) -> None:
+        """Raise ConfigError on an unknown route scale."""
         if self.route_scale is not None and self.route_scale not in ROUTE_SCALES:
             raise ConfigError(
                 f"route_scale must be one of {sorted(ROUTE_SCALES)} or None, "
                 f"got {self.route_scale!r}"
             )
-        if self.pref_objective not in objectives.OBJECTIVES:
-            raise ConfigError(
-                f"pref_objective must be one of {sorted(objectives.OBJECTIVES)}, "
-                f"got {self.pref_objective!r}"
+
+
+def _default_learner() -> MethodConfig:
+    return registry.get(DEFAULT_METHOD).config()
+
+
+@dataclass(init=False)
+class TrainConfig:
+    """Everything a training run depends on (stored in ``config.json`` and every checkpoint).
+
+    ``TrainConfig(method, **flat)``: each keyword goes to the common fields, to ``env`` or to
+    ``learner``; ``env=`` and ``learner=`` may also be given whole (``dataclasses.replace``
+    does), the flat keywords then override their fields.
+    """
+
+    method: Method = option(DEFAULT_METHOD, "learner (scppl train --method M --help: its options)")
+    steps: int = option(20000, "environment steps (the data budget, equal for all methods)")
+    seed: int = option(0, "seed of weights, sampling, bootstrap and episode resets")
+    out: str | None = option(None, "run directory (default runs/METHOD-seedSEED)")
+    batch_size: int = option(64, "minibatch size (PPL/SC-PPL: this many from D_h and from D_pref)")
+    lr: float = option(3e-4, "Adam learning rate")
+    update_every: int = option(50, "environment steps between updates")
+    grad_steps: int = option(8, "gradient steps per update")
+    checkpoint_every: int = option(5000, "environment steps between checkpoints (also on exit)")
+    log_every: int = option(100, "environment steps between metrics.csv rows")
+    train_terrain_seeds: tuple[int, ...] = option(
+        tuple(range(8)), "terrain seeds of training routes"
+    )
+    train_route_seeds: tuple[int, ...] = option((0, 1, 2, 3), "route seeds of training routes")
+    lidar_encoder: Literal["conv", "mlp"] = option("conv", "LiDAR encoder of the policy")
+    device: str = option("cpu", "torch device (determinism is guaranteed on cpu)")
+    num_threads: int = option(
+        1, "torch intra-op threads for gradient updates (2+ only on idle cores)"
+    )
+    inference_threads: int = option(1, "torch threads while acting (batch-1 nets run best on 1)")
+    progress: bool = option(True, "show the tqdm progress bar")
+    tensorboard: bool = option(False, "also log to TensorBoard (if installed)")
+    env_entry_point: str = option("scppl:TerrainNavEnv", "MODULE:CALLABLE building the env")
+    expert_entry_point: str = option(
+        "scppl.expert:FieldExpert", "MODULE:CALLABLE(env.unwrapped) → expert"
+    )
+    demos: str | None = option(
+        None,
+        "Minari dataset (directory or id) whose demonstration steps go into D_h before "
+        "training (scppl teleop writes them; the methods that keep a D_h)",
+    )
+    env: EnvOverrides = field(default_factory=EnvOverrides, metadata={"part": True})
+    learner: MethodConfig = field(default_factory=_default_learner, metadata={"part": True})
+
+    def __init__(
+        self,
+        method: Method = DEFAULT_METHOD,
+        *,
+        env: EnvOverrides | None = None,
+        learner: MethodConfig | None = None,
+        **values: Any,
+    ) -> None:
+        try:
+            spec = registry.get(method)
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
+        if learner is not None and type(learner) is not spec.config:
+            # another method's config (``replace(config, method=...)``): keep what both share
+            shared = {f.name for f in dataclasses.fields(spec.config)}
+            learner = spec.config(
+                **{k: v for k, v in dataclasses.asdict(learner).items() if k in shared}
             )
+        parts: dict[str, dict[str, Any]] = {"common": {}, "env": {}, "learner": {}}
+        names = {
+            "env": {f.name for f in dataclasses.fields(EnvOverrides)},
+            "learner": {f.name for f in dataclasses.fields(spec.config)},
+        }
+        for key, value in values.items():
+            part = next((p for p, ns in names.items() if key in ns), None)
+            if part is None and key not in COMMON_FIELDS:
+                raise ConfigError(
+                    f"TrainConfig for method {method!r} has no field {key!r} "
+                    f"(its own: {sorted(names['learner']) or 'none'})"
+                )
+            parts[part or "common"][key] = value
+        for f in dataclasses.fields(self):
+            if f.name in COMMON_FIELDS:
+                default = _field_default(f)
+                object.__setattr__(self, f.name, parts["common"].get(f.name, default))
+        object.__setattr__(self, "method", method)
+        object.__setattr__(self, "env", dataclasses.replace(env or EnvOverrides(), **parts["env"]))
+        object.__setattr__(
+            self, "learner", dataclasses.replace(learner or spec.config(), **parts["learner"])
+        )
+        self._validate()
+
+    def _validate(self) -> None:
         for name in (
             "steps",
-            "L",
             "batch_size",
             "update_every",
             "grad_steps",
             "checkpoint_every",
             "log_every",
-            "ensemble_size",
             "num_threads",
             "inference_threads",
-            "lookahead",
-            "latch_steps",
-            "predict_steps",
-            "decide_every",
         ):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -144,6 +161,25 @@ class TrainConfig:
             raise ConfigError("train_terrain_seeds and train_route_seeds must be non-empty")
         self.train_terrain_seeds = tuple(int(s) for s in self.train_terrain_seeds)
         self.train_route_seeds = tuple(int(s) for s in self.train_route_seeds)
+        self.env.validate()
+        self.learner.validate()
+
+    def __getattr__(self, name: str) -> Any:
+        # Only reached for names that are not common fields: the env's, then the method's.
+        parts = [self.__dict__[p] for p in ("env", "learner") if p in self.__dict__]
+        for part in parts:
+            if name in part.__dataclass_fields__:
+                return getattr(part, name)
+        method = self.__dict__.get("method")
+        raise AttributeError(f"TrainConfig for method {method!r} has no field {name!r}")
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        for part in ("env", "learner"):
+            obj = self.__dict__.get(part)
+            if obj is not None and name in obj.__dataclass_fields__:
+                setattr(obj, name, value)
+                return
+        object.__setattr__(self, name, value)
 
     @property
     def run_dir(self) -> Path:
@@ -151,13 +187,48 @@ class TrainConfig:
         return Path(self.out) if self.out else Path("runs") / f"{self.method}-seed{self.seed}"
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON data."""
-        d = dataclasses.asdict(self)
-        d["train_terrain_seeds"], d["train_route_seeds"] = (
-            list(d["train_terrain_seeds"]),
-            list(d["train_route_seeds"]),
-        )
+        """Plain JSON data: the common fields, the env overrides and the method's own, flat."""
+        d = {name: getattr(self, name) for name in COMMON_FIELDS}
+        d.update(dataclasses.asdict(self.env))
+        d.update(dataclasses.asdict(self.learner))
+        for k, v in d.items():
+            if isinstance(v, tuple):
+                d[k] = list(v)
         return d
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> TrainConfig:
+        """The config of a ``config.json`` (or a checkpoint's): today's flat files and the
+        older ones, which held every method's fields (those of other methods are dropped), and
+        the oldest, from before route scales, whose runs drove LEGACY_ROUTE_SCALE routes."""
+        method = data.get("method", DEFAULT_METHOD)
+        own = set(cls.field_names(method))
+        values = {k: v for k, v in data.items() if k in own and k != "method"}
+        values.setdefault("route_scale", LEGACY_ROUTE_SCALE)
+        for k, v in values.items():
+            if isinstance(v, list):
+                values[k] = tuple(v)
+        return cls(method, **values)
+
+    @staticmethod
+    def field_names(method: str) -> tuple[str, ...]:
+        """The flat field names of a config of ``method``: common, env, the method's."""
+        spec = registry.get(method)
+        return (
+            *COMMON_FIELDS,
+            *(f.name for f in dataclasses.fields(EnvOverrides)),
+            *(f.name for f in dataclasses.fields(spec.config)),
+        )
+
+
+COMMON_FIELDS: tuple[str, ...] = tuple(
+    f.name for f in dataclasses.fields(TrainConfig) if not f.metadata.get("part")
+)
+"""The fields every run has (not the env's nor the method's)."""
+
+
+def _field_default(f: dataclasses.Field) -> Any:
+    return f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
 
 
 EXPERT_ENTRY_POINTS = {"field": "scppl.expert:FieldExpert", "path": "scppl.expert:Expert"}
@@ -171,16 +242,25 @@ RESUME_MUTABLE = frozenset(
 """Config fields a resumed run may change; all others must match the checkpoint."""
 
 
-def add_train_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add one ``--flag`` per :class:`TrainConfig` field (help from its docs) and ``--resume``."""
-    hints = typing.get_type_hints(TrainConfig)
-    for f in dataclasses.fields(TrainConfig):
+def _add_fields(
+    parser: argparse.ArgumentParser | Any, cls: type, *, given_only: bool = False
+) -> None:
+    """One ``--flag`` per field of dataclass ``cls`` (help from its metadata). With
+    ``given_only`` the flag is hidden and sets its dest only when given."""
+    hints = typing.get_type_hints(cls)
+    taken = parser._option_string_actions if hasattr(parser, "_option_string_actions") else {}
+    for f in dataclasses.fields(cls):
+        if f.metadata.get("part") or f.name == "method" or not f.init:
+            continue
         flags = f.metadata.get("flags", ("--" + f.name.replace("_", "-"),))
-        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        if any(flag in taken for flag in flags):
+            continue  # a name another method shares (the union parser adds it once)
+        default = _field_default(f)
+        text = f"{f.metadata['help']} (default: {default})"
         kw: dict[str, Any] = {
             "dest": f.name,
-            "default": default,
-            "help": f"{f.metadata['help']} (default: {default})",
+            "default": argparse.SUPPRESS if given_only else default,
+            "help": argparse.SUPPRESS if given_only else text,
         }
         hint, args = hints[f.name], typing.get_args(hints[f.name])
         if "choices" in f.metadata:
@@ -195,6 +275,34 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
             base = next((a for a in args if a is not type(None)), hint) if args else hint
             kw["type"] = base
         parser.add_argument(*flags, **kw)
+
+
+def add_train_arguments(parser: argparse.ArgumentParser, method: str | None = None) -> None:
+    """Add ``--method``, one ``--flag`` per common and env field, the method's own options,
+    ``--expert``, ``--import`` and ``--resume``.
+
+    With ``method`` the options are that method's (``scppl train --method M --help``);
+    without, every registered method's options are accepted but not listed (each sets its
+    field only when given, and one the chosen method lacks is a ConfigError).
+    """
+    names = registry.method_names()
+    parser.add_argument(
+        "--method",
+        dest="method",
+        default=method or DEFAULT_METHOD,
+        choices=names,
+        help=f"learner: {' | '.join(names)} (default: {DEFAULT_METHOD}); "
+        "with --help, --method M lists M's own options",
+    )
+    _add_fields(parser, TrainConfig)
+    _add_fields(parser, EnvOverrides)
+    if method is not None:
+        group = parser.add_argument_group(f"options of --method {method}")
+        _add_fields(group, registry.get(method).config)
+    else:
+        for spec in registry.REGISTRY.values():
+            _add_fields(parser, spec.config, given_only=True)
+        parser.epilog = "Pass --method M (with --help) for the options of method M."
     parser.add_argument(
         "--expert",
         choices=tuple(EXPERT_ENTRY_POINTS),
@@ -202,6 +310,14 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
         help="the expert that labels and takes over: path (A* + pure pursuit, "
         f"{EXPERT_ENTRY_POINTS['path']}) | field (cost-to-go field, "
         f"{EXPERT_ENTRY_POINTS['field']}); sets --expert-entry-point (default: field)",
+    )
+    parser.add_argument(
+        "--import",
+        dest="imports",
+        action="append",
+        default=[],
+        metavar="MODULE",
+        help="import MODULE first (a module registering its own learner), repeatable",
     )
     parser.add_argument(
         "--resume", action="store_true", help="continue the run in --out from its last checkpoint"
@@ -214,8 +330,11 @@ def config_from_args(ns: argparse.Namespace) -> TrainConfig:
     ``--expert KIND`` sets ``expert_entry_point`` to ``EXPERT_ENTRY_POINTS[KIND]``;
     given beside an ``--expert-entry-point`` that names another expert, it is a ConfigError.
     """
-    names = [f.name for f in dataclasses.fields(TrainConfig)]
-    values = {n: getattr(ns, n) for n in names if hasattr(ns, n)}
+    method = getattr(ns, "method", DEFAULT_METHOD)
+    known = set(COMMON_FIELDS) | {f.name for f in dataclasses.fields(EnvOverrides)}
+    for spec in registry.REGISTRY.values():
+        known |= {f.name for f in dataclasses.fields(spec.config)}
+    values = {n: v for n, v in vars(ns).items() if n in known and n != "method"}
     kind = getattr(ns, "expert", None)
     if kind is not None:
         if kind not in EXPERT_ENTRY_POINTS:
@@ -227,13 +346,12 @@ def config_from_args(ns: argparse.Namespace) -> TrainConfig:
         if given not in (entry, _default("expert_entry_point")):
             raise ConfigError(f"--expert {kind} ({entry}) contradicts --expert-entry-point {given}")
         values["expert_entry_point"] = entry
-    for key in ("train_terrain_seeds", "train_route_seeds"):
-        if key in values:
-            values[key] = tuple(values[key])
-    return TrainConfig(**values)
+    for key, value in values.items():
+        if isinstance(value, list):
+            values[key] = tuple(value)
+    return TrainConfig(method, **values)
 
 
 def _default(name: str) -> Any:
-    """:class:`TrainConfig`'s default for field ``name``."""
-    f = TrainConfig.__dataclass_fields__[name]
-    return f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
+    """:class:`TrainConfig`'s default for common field ``name``."""
+    return _field_default(TrainConfig.__dataclass_fields__[name])

@@ -10,8 +10,10 @@ One training step, driven by :mod:`scppl.train`::
 
 plus ``reset_episode()`` at every episode start and ``state_dict()``/``load_state_dict()``
 (tensors + plain JSON data) for checkpoints. Shared parts: :func:`bc_loss`,
-:func:`preference_loss`, :class:`Learner` (module + Adam + flat state) and :func:`gate`
-(the Ensemble-DAgger / MoE interaction rule).
+:func:`preference_loss`, :class:`Learner` (module + Adam + flat state), :func:`gate`
+(the Ensemble-DAgger / MoE interaction rule), :func:`learner_kwargs` (the keywords every
+learner's constructor takes, from a training config) and :class:`DemoLearner` (a policy
+trained on a buffer of expert labels: its constructor, BC schedule, stats and state, once).
 """
 
 from __future__ import annotations
@@ -29,7 +31,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from scppl.policy import PolicyActor, log_prob
+from scppl.algorithms.registry import MethodConfig, option
+from scppl.buffers import DemoBuffer
+from scppl.policy import MultimodalPolicy, PolicyActor, PolicyConfig, log_prob
 from scppl.preprocess import Obs, denormalize_action, normalize_action, to_tensors
 from scppl.types import RobotState, Route
 
@@ -122,6 +126,17 @@ def gate(
     discrepancy = float(np.linalg.norm(mean - expert_action))
     spread = float(np.sqrt(weights @ ((heads - mean) ** 2).sum(axis=1)))
     return discrepancy <= tau and spread <= chi, discrepancy, spread
+
+
+@dataclass
+class GateOptions(MethodConfig):
+    """The Ensemble-DAgger / MoE rule's options (:func:`gate`)."""
+
+    POSITIVE: ClassVar[tuple[str, ...]] = ("ensemble_size",)
+
+    ensemble_size: int = option(3, "K: ensemble members / mixture heads")
+    tau: float = option(0.3, "max ‖novice − expert‖ (normalised actions)")
+    chi: float = option(0.1, "max ensemble/head spread (normalised actions)")
 
 
 def gated_act(learner: Learner, ctx: StepContext, tau: float, chi: float) -> Decision:
@@ -221,8 +236,23 @@ def bc_updates(
     return {"loss": mean, "bc_loss": mean}
 
 
+def learner_kwargs(config: Any, rng: np.random.Generator) -> dict[str, Any]:
+    """The keywords every learner's constructor takes, from a run's
+    :class:`~scppl.train_config.TrainConfig`: policy, capacity (the step budget), batch size,
+    gradient steps, learning rate, generator and device."""
+    return {
+        "policy_config": PolicyConfig(lidar_encoder=config.lidar_encoder),
+        "capacity": config.steps,
+        "batch_size": config.batch_size,
+        "grad_steps": config.grad_steps,
+        "lr": config.lr,
+        "rng": rng,
+        "device": torch.device(config.device),
+    }
+
+
 class Algorithm(ABC):
-    """Base class of the five learners (keyword-only constructors, explicit ``rng``)."""
+    """Base class of the learners (keyword-only constructors, explicit ``rng``)."""
 
     name: str
     """Method name as on the command line."""
@@ -266,3 +296,68 @@ class Algorithm(ABC):
     def actor(self) -> PolicyActor:
         """The current policy as a :class:`~scppl.policy.PolicyActor` (shares weights)."""
         return PolicyActor(self.policy, self.learner.device)
+
+
+class DemoLearner(Algorithm):
+    """A policy trained on a buffer of expert labels (BC, Ensemble DAgger, MoE, HG-DAgger,
+    PPL): :class:`Learner` + :class:`~scppl.buffers.DemoBuffer`, built from the common
+    keywords (:func:`learner_kwargs`), with BC updates, stats and state written once.
+
+    ``BUFFER = (attribute, name)``: where the buffer lives and what stats and checkpoints
+    call it (``D_h``: expert labels of takeover or demonstration steps; ``D_agg``: every
+    visited state). A subclass sets its own attributes first, then calls ``__init__``;
+    :meth:`make_module` and :meth:`make_buffer` choose the network and the buffer.
+    """
+
+    BUFFER: ClassVar[tuple[str, str]] = ("demos", "D_h")
+    loss_keys: ClassVar[tuple[str, ...]] = ("loss", "bc_loss")
+
+    def __init__(
+        self,
+        *,
+        policy_config: PolicyConfig,
+        capacity: int,
+        batch_size: int,
+        grad_steps: int,
+        lr: float,
+        rng: np.random.Generator,
+        device: torch.device,
+    ) -> None:
+        self.learner = Learner(self.make_module(policy_config), lr=lr, device=device)
+        setattr(self, self.BUFFER[0], self.make_buffer(capacity))
+        self.batch_size, self.grad_steps, self.rng = batch_size, grad_steps, rng
+
+    def make_module(self, policy_config: PolicyConfig) -> nn.Module:
+        """The policy network (a one-head :class:`~scppl.policy.MultimodalPolicy`)."""
+        return MultimodalPolicy(policy_config)
+
+    def make_buffer(self, capacity: int) -> DemoBuffer:
+        """The label buffer."""
+        return DemoBuffer(capacity)
+
+    @property
+    def labels(self) -> DemoBuffer:
+        """The label buffer (``BUFFER[0]``)."""
+        return getattr(self, self.BUFFER[0])
+
+    def update(self) -> dict[str, float]:
+        """``grad_steps`` BC steps on batches sampled uniformly from the buffer."""
+        return bc_updates(self.learner, self.labels, self.batch_size, self.grad_steps, self.rng)
+
+    def stats(self) -> dict[str, Any]:
+        """Buffer size; every stored state carries an expert label."""
+        return {
+            "buffer_sizes": {self.BUFFER[1]: len(self.labels)},
+            "expert_labelled_states": len(self.labels),
+        }
+
+    def state_dict(self) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
+        """Learner + the buffer."""
+        tensors, meta = self.learner.state_dict("learner.")
+        tensors.update(self.labels.state_dict(f"{self.BUFFER[1]}."))
+        return tensors, {"learner": meta}
+
+    def load_state_dict(self, tensors: Mapping[str, torch.Tensor], meta: Mapping[str, Any]) -> None:
+        """Inverse of :meth:`state_dict`."""
+        self.learner.load_state_dict(tensors, meta["learner"], "learner.")
+        self.labels.load_state_dict(tensors, f"{self.BUFFER[1]}.")

@@ -8,49 +8,51 @@ bootstrap resample (Poisson(1) multiplicities drawn when a state is stored).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Any, ClassVar
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
+from torch import nn
 
 from scppl.algorithms.base import (
     Algorithm,
     Decision,
-    Learner,
+    DemoLearner,
+    GateOptions,
     StepContext,
     batch_tensors,
     bc_loss,
     gated_act,
+    learner_kwargs,
 )
+from scppl.algorithms.registry import MethodSpec, register
 from scppl.buffers import DemoBuffer
 from scppl.policy import EnsemblePolicy, PolicyConfig
 
 
-class EnsembleDAgger(Algorithm):
+@dataclass
+class EnsembleDAggerConfig(GateOptions):
+    """Ensemble DAgger: K members (``ensemble_size``), τ and χ."""
+
+
+class EnsembleDAgger(DemoLearner):
     """K = ``members`` independent policies, gated by τ (discrepancy) and χ (spread)."""
 
     name = "ensemble-dagger"
-    loss_keys: ClassVar[tuple[str, ...]] = ("loss", "bc_loss")
+    BUFFER = ("data", "D_agg")
 
-    def __init__(
-        self,
-        *,
-        policy_config: PolicyConfig,
-        members: int,
-        tau: float,
-        chi: float,
-        capacity: int,
-        batch_size: int,
-        grad_steps: int,
-        lr: float,
-        rng: np.random.Generator,
-        device: torch.device,
-    ) -> None:
-        self.learner = Learner(EnsemblePolicy(policy_config, members), lr=lr, device=device)
-        self.data = DemoBuffer(capacity, bootstrap_members=members)
+    def __init__(self, *, members: int, tau: float, chi: float, **common: Any) -> None:
         self.members, self.tau, self.chi = members, tau, chi
-        self.batch_size, self.grad_steps, self.rng = batch_size, grad_steps, rng
+        super().__init__(**common)
+
+    def make_module(self, policy_config: PolicyConfig) -> nn.Module:
+        """K independent policies."""
+        return EnsemblePolicy(policy_config, self.members)
+
+    def make_buffer(self, capacity: int) -> DemoBuffer:
+        """D_agg with each member's bootstrap multiplicities."""
+        return DemoBuffer(capacity, bootstrap_members=self.members)
 
     def act(self, ctx: StepContext) -> Decision:
         """Novice (ensemble mean) iff within τ of the expert and spread ≤ χ."""
@@ -78,20 +80,22 @@ class EnsembleDAgger(Algorithm):
         mean = total / self.grad_steps
         return {"loss": mean, "bc_loss": mean}
 
-    def stats(self) -> dict[str, Any]:
-        """Buffer size; every stored state carries an expert label."""
-        return {
-            "buffer_sizes": {"D_agg": len(self.data)},
-            "expert_labelled_states": len(self.data),
-        }
 
-    def state_dict(self) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
-        """Learner + aggregated set (with bootstrap multiplicities)."""
-        tensors, meta = self.learner.state_dict("learner.")
-        tensors.update(self.data.state_dict("D_agg."))
-        return tensors, {"learner": meta}
+def build(config: Any, rng: np.random.Generator) -> Algorithm:
+    """Ensemble DAgger from a run's config."""
+    c = config.learner
+    return EnsembleDAgger(
+        members=c.ensemble_size, tau=c.tau, chi=c.chi, **learner_kwargs(config, rng)
+    )
 
-    def load_state_dict(self, tensors: Mapping[str, torch.Tensor], meta: Mapping[str, Any]) -> None:
-        """Inverse of :meth:`state_dict`."""
-        self.learner.load_state_dict(tensors, meta["learner"], "learner.")
-        self.data.load_state_dict(tensors, "D_agg.")
+
+register(
+    MethodSpec(
+        "ensemble-dagger",
+        "Ensemble DAgger",
+        "#4e79a7",
+        EnsembleDAggerConfig,
+        build,
+        human_in_the_loop=True,
+    )
+)

@@ -1,4 +1,8 @@
-"""The predictive takeover rules shared by PPL and SC-PPL (docs/architecture.md).
+"""The predictive takeover rules shared by HG-DAgger, PPL, SC-PPL and PVP (docs/architecture.md).
+
+:class:`TakeoverOptions` are the rule's ``scppl train`` options (a part of those learners'
+configs) and :class:`TakeoverGate` the component they drive with: the rule, the decision it
+gives and the reasons counted.
 
 The novice's policy is rolled forward closed-loop in the physics engine (``snapshot`` →
 ``step`` … → ``restore``, world unchanged afterwards). The expert takes over if any predicted
@@ -31,11 +35,12 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
-from scppl.algorithms.base import ExpertLike, Sim
+from scppl.algorithms.base import Decision, ExpertLike, Sim, StepContext
+from scppl.algorithms.registry import MethodConfig, option
 from scppl.metrics import CONTROL_DT
 from scppl.types import RobotState
 
@@ -279,3 +284,81 @@ class PredictiveTakeover:
 
 def _copy(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {k: np.array(v, copy=True) for k, v in obs.items()}
+
+
+@dataclass
+class TakeoverOptions(MethodConfig):
+    """The predictive takeover rule's options (part of the configs of the learners using it)."""
+
+    POSITIVE: ClassVar[tuple[str, ...]] = (
+        "lookahead",
+        "latch_steps",
+        "predict_steps",
+        "decide_every",
+    )
+
+    takeover: TakeoverRule = option(
+        "reference",
+        "takeover rule: lookahead (predict every step, latch) | reference (decide every "
+        "--decide-every steps from a --predict-steps prediction, hold it)",
+    )
+    lookahead: int = option(5, "lookahead takeover: H, control steps predicted ahead")
+    latch_steps: int = option(5, "lookahead takeover: steps a takeover lasts")
+    predict_steps: int = option(20, "reference takeover: control steps predicted ahead")
+    decide_every: int = option(10, "reference takeover: steps between decisions")
+    max_tilt_deg: float = option(30.0, "takeover: predicted |roll| or |pitch| limit (deg)")
+    corridor_m: float = option(1.5, "takeover: predicted cross-track error limit (m)")
+    min_progress_mps: float = option(
+        0.1, "takeover: least mean progress along the path over a prediction (m/s)"
+    )
+
+    def takeover_config(self) -> TakeoverConfig:
+        """The rule's settings."""
+        return TakeoverConfig(
+            rule=self.takeover,
+            lookahead=self.lookahead,
+            latch_steps=self.latch_steps,
+            predict_steps=self.predict_steps,
+            decide_every=self.decide_every,
+            max_tilt_deg=self.max_tilt_deg,
+            corridor_m=self.corridor_m,
+            min_progress_mps=self.min_progress_mps,
+        )
+
+
+class TakeoverGate(PredictiveTakeover):
+    """The rule as the learners drive with it: who drives this step, and the reasons counted
+    (HG-DAgger, PPL, SC-PPL, PVP)."""
+
+    def __init__(self, config: TakeoverConfig) -> None:
+        super().__init__(config)
+        self.reasons: dict[str, int] = {}
+
+    def hand_over(
+        self,
+        ctx: StepContext,
+        a_n: np.ndarray,
+        policy: Callable[[dict], np.ndarray],
+        version: int | None,
+    ) -> Decision:
+        """The novice's ``a_n`` unless the rule (or its latch) hands control to the expert."""
+        with ctx.timer("prediction"):
+            reason = self.decide(ctx.sim, ctx.expert, a_n, policy, version=version)
+        if not reason:
+            return Decision(action=a_n, expert_in_control=False, novice_action=a_n)
+        self.reasons[reason] = self.reasons.get(reason, 0) + 1
+        return Decision(ctx.expert_action, expert_in_control=True, novice_action=a_n, reason=reason)
+
+    def stats(self) -> dict[str, Any]:
+        """``takeover_reasons``, sorted."""
+        return {"takeover_reasons": dict(sorted(self.reasons.items()))}
+
+    def state(self) -> dict[str, Any]:
+        """Latch, hold and reason counters (checkpoint data)."""
+        return {"latch_left": self.latch_left, "hold_left": self.hold_left, "reasons": self.reasons}
+
+    def load_state(self, meta: Mapping[str, Any]) -> None:
+        """Inverse of :meth:`state`."""
+        self.latch_left = int(meta["latch_left"])
+        self.hold_left = int(meta.get("hold_left", 0))
+        self.reasons = {str(k): int(v) for k, v in meta["reasons"].items()}

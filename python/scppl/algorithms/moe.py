@@ -9,51 +9,45 @@ mixture's output.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
-from typing import Any, ClassVar
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
-import torch
+from torch import nn
 
 from scppl.algorithms.base import (
     Algorithm,
     Decision,
-    Learner,
+    DemoLearner,
+    GateOptions,
     StepContext,
-    bc_updates,
     gated_act,
+    learner_kwargs,
 )
-from scppl.buffers import DemoBuffer
+from scppl.algorithms.registry import MethodSpec, register
 from scppl.policy import MultimodalPolicy, PolicyConfig
 
 
-class MixtureOfExperts(Algorithm):
+@dataclass
+class MoEConfig(GateOptions):
+    """MoE: K heads (``ensemble_size``), τ and χ."""
+
+
+class MixtureOfExperts(DemoLearner):
     """One :class:`~scppl.policy.MultimodalPolicy` with ``heads`` heads and a gate."""
 
     name = "moe"
-    loss_keys: ClassVar[tuple[str, ...]] = ("loss", "bc_loss")
+    BUFFER = ("data", "D_agg")
 
-    def __init__(
-        self,
-        *,
-        policy_config: PolicyConfig,
-        heads: int,
-        tau: float,
-        chi: float,
-        capacity: int,
-        batch_size: int,
-        grad_steps: int,
-        lr: float,
-        rng: np.random.Generator,
-        device: torch.device,
-    ) -> None:
+    def __init__(self, *, heads: int, tau: float, chi: float, **common: Any) -> None:
         if heads < 2:
             raise ValueError(f"a mixture needs at least 2 heads, got {heads}")
-        cfg = dataclasses.replace(policy_config, num_heads=heads)
-        self.learner = Learner(MultimodalPolicy(cfg), lr=lr, device=device)
-        self.data = DemoBuffer(capacity)
-        self.tau, self.chi = tau, chi
-        self.batch_size, self.grad_steps, self.rng = batch_size, grad_steps, rng
+        self.num_heads, self.tau, self.chi = heads, tau, chi
+        super().__init__(**common)
+
+    def make_module(self, policy_config: PolicyConfig) -> nn.Module:
+        """One policy with K heads and a gate."""
+        return MultimodalPolicy(dataclasses.replace(policy_config, num_heads=self.num_heads))
 
     def act(self, ctx: StepContext) -> Decision:
         """Novice (mixture) iff within τ of the expert and head spread ≤ χ."""
@@ -63,24 +57,13 @@ class MixtureOfExperts(Algorithm):
         """The expert labels every visited state."""
         self.data.add_demo(ctx.obs, ctx.expert_action)
 
-    def update(self) -> dict[str, float]:
-        """``grad_steps`` BC steps on the mixture output."""
-        return bc_updates(self.learner, self.data, self.batch_size, self.grad_steps, self.rng)
 
-    def stats(self) -> dict[str, Any]:
-        """Buffer size; every stored state carries an expert label."""
-        return {
-            "buffer_sizes": {"D_agg": len(self.data)},
-            "expert_labelled_states": len(self.data),
-        }
+def build(config: Any, rng: np.random.Generator) -> Algorithm:
+    """MoE from a run's config."""
+    c = config.learner
+    return MixtureOfExperts(
+        heads=c.ensemble_size, tau=c.tau, chi=c.chi, **learner_kwargs(config, rng)
+    )
 
-    def state_dict(self) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
-        """Learner + aggregated set."""
-        tensors, meta = self.learner.state_dict("learner.")
-        tensors.update(self.data.state_dict("D_agg."))
-        return tensors, {"learner": meta}
 
-    def load_state_dict(self, tensors: Mapping[str, torch.Tensor], meta: Mapping[str, Any]) -> None:
-        """Inverse of :meth:`state_dict`."""
-        self.learner.load_state_dict(tensors, meta["learner"], "learner.")
-        self.data.load_state_dict(tensors, "D_agg.")
+register(MethodSpec("moe", "MoE", "#59a14f", MoEConfig, build, human_in_the_loop=True))

@@ -27,17 +27,27 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any, ClassVar, Literal
 
 import numpy as np
 import torch
 
 from scppl.algorithms import objectives
-from scppl.algorithms.base import Algorithm, Decision, Learner, StepContext, bc_loss
-from scppl.algorithms.intervention import PredictiveTakeover, TakeoverConfig
-from scppl.buffers import DemoBuffer, PreferenceBuffer
+from scppl.algorithms.base import (
+    Algorithm,
+    Decision,
+    DemoLearner,
+    StepContext,
+    bc_loss,
+    learner_kwargs,
+)
+from scppl.algorithms.intervention import TakeoverConfig, TakeoverGate, TakeoverOptions
+from scppl.algorithms.registry import MethodSpec, option, register
+from scppl.buffers import PreferenceBuffer
+from scppl.errors import ConfigError
 from scppl.metrics import CONTROL_DT
-from scppl.policy import MultimodalPolicy, PolicyConfig, log_prob
+from scppl.policy import log_prob
 from scppl.preprocess import (
     OBS_KEYS,
     denormalize_action,
@@ -56,7 +66,42 @@ METHOD_NAMES: dict[str, str] = {"broadcast": "ppl", "state_corrected": "sc-ppl"}
 """Method name of each label strategy."""
 
 
-class PredictivePreferenceLearning(Algorithm):
+@dataclass
+class PPLConfig(TakeoverOptions):
+    """PPL's and SC-PPL's hyper-parameters: the preference term's and the takeover rule's."""
+
+    POSITIVE: ClassVar[tuple[str, ...]] = ("L", *TakeoverOptions.POSITIVE)
+
+    L: int = option(
+        2, "preference horizon: predicted states per takeover step", flags=("--L", "--pref-horizon")
+    )
+    beta: float = option(0.1, "preference temperature β")
+    pref_weight: float = option(1.0, "weight λ of L_pref relative to L_BC")
+    pref_objective: str = option(
+        "reference",
+        "preference objective: study | reference | dpo | ipo | slic",
+        choices=tuple(objectives.OBJECTIVES),
+    )
+    pref_bias: float = option(0.5, "bias b of the reference objective (b · log π(a⁻))")
+    pairs: PairConstruction = option(
+        "reference", "pairs: study (s̃_i, a⁺ ≻ a_n) | reference (s̃_k, a⁺ ≻ s̃_k+1, a_n)"
+    )
+    bc_weight: float = option(1.0, "weight of L_BC (0: preference loss only)")
+    pair_ablation: PairAblation = option(
+        "none", "ablation: replace a⁺ or a⁻ by a uniform random action"
+    )
+
+    def validate(self) -> None:
+        """Also: a known preference objective."""
+        if self.pref_objective not in objectives.OBJECTIVES:
+            raise ConfigError(
+                f"pref_objective must be one of {sorted(objectives.OBJECTIVES)}, "
+                f"got {self.pref_objective!r}"
+            )
+        super().validate()
+
+
+class PredictivePreferenceLearning(DemoLearner):
     """Predictive takeover + BC on D_h + a preference objective on predicted states."""
 
     loss_keys: ClassVar[tuple[str, ...]] = (
@@ -73,23 +118,18 @@ class PredictivePreferenceLearning(Algorithm):
     def __init__(
         self,
         *,
-        policy_config: PolicyConfig,
         label_strategy: LabelStrategy,
         horizon: int,
         beta: float,
         takeover: TakeoverConfig,
         capacity: int,
-        batch_size: int,
-        grad_steps: int,
-        lr: float,
-        rng: np.random.Generator,
-        device: torch.device,
         pref_weight: float = 1.0,
         bc_weight: float = 1.0,
         objective: str = "study",
         bias: float = objectives.REFERENCE_BIAS,
         pairs: PairConstruction = "study",
         pair_ablation: PairAblation = "none",
+        **common: Any,
     ) -> None:
         if label_strategy not in METHOD_NAMES:
             raise ValueError(f"label_strategy must be one of {sorted(METHOD_NAMES)}")
@@ -104,13 +144,10 @@ class PredictivePreferenceLearning(Algorithm):
         self.pref_weight, self.bc_weight = pref_weight, bc_weight
         self.objective_name, self.objective = objective, objectives.get(objective)
         self.bias, self.pairs, self.pair_ablation = bias, pairs, pair_ablation
-        self.learner = Learner(MultimodalPolicy(policy_config), lr=lr, device=device)
+        super().__init__(capacity=capacity, **common)
         self.reference_policy: torch.nn.Module | None = None
-        self.takeover = PredictiveTakeover(takeover)
-        self.demos = DemoBuffer(capacity)
+        self.takeover = TakeoverGate(takeover)
         self.prefs = PreferenceBuffer(capacity * horizon, two_states=pairs == "reference")
-        self.batch_size, self.grad_steps, self.rng = batch_size, grad_steps, rng
-        self.reasons: dict[str, int] = {}
         # Novice jitter: |Δv|, |Δω| sums and counts, over the run and since the last update.
         self.jitter = {"run": [0.0, 0.0, 0], "window": [0.0, 0.0, 0]}
         self.prev_novice: np.ndarray | None = None
@@ -132,14 +169,7 @@ class PredictivePreferenceLearning(Algorithm):
             for acc in self.jitter.values():
                 acc[0], acc[1], acc[2] = acc[0] + dv, acc[1] + dw, acc[2] + 1
         self.prev_novice = np.asarray(a_n, np.float64)
-        with ctx.timer("prediction"):
-            reason = self.takeover.decide(
-                ctx.sim, ctx.expert, a_n, self._novice, version=self.learner.grad_steps
-            )
-        if not reason:
-            return Decision(action=a_n, expert_in_control=False, novice_action=a_n)
-        self.reasons[reason] = self.reasons.get(reason, 0) + 1
-        return Decision(ctx.expert_action, expert_in_control=True, novice_action=a_n, reason=reason)
+        return self.takeover.hand_over(ctx, a_n, self._novice, self.learner.grad_steps)
 
     def _random_action(self) -> np.ndarray:
         return self.rng.uniform(ACTION_LOW, ACTION_HIGH).astype(np.float32)
@@ -260,23 +290,20 @@ class PredictivePreferenceLearning(Algorithm):
             "pref_objective": self.objective_name,
             "pairs": self.pairs,
             "label_error_by_horizon": self.label_error_by_horizon(),
-            "takeover_reasons": dict(sorted(self.reasons.items())),
+            **self.takeover.stats(),
             **self._jitter("run"),
         }
 
     def state_dict(self) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
         """Learner, reference policy, D_h, D_pref, latch/hold, reason and jitter counters."""
-        tensors, meta = self.learner.state_dict("learner.")
-        tensors.update(self.demos.state_dict("D_h."))
+        tensors, meta = super().state_dict()
         tensors.update(self.prefs.state_dict("D_pref."))
         if self.reference_policy is not None:
             tensors.update({f"ref.{k}": v for k, v in self.reference_policy.state_dict().items()})
         prev = None if self.prev_novice is None else self.prev_novice.tolist()
         return tensors, {
-            "learner": meta,
-            "latch_left": self.takeover.latch_left,
-            "hold_left": self.takeover.hold_left,
-            "reasons": self.reasons,
+            **meta,
+            **self.takeover.state(),
             "jitter": self.jitter,
             "prev_novice": prev,
             "has_reference_policy": self.reference_policy is not None,
@@ -284,16 +311,13 @@ class PredictivePreferenceLearning(Algorithm):
 
     def load_state_dict(self, tensors: Mapping[str, torch.Tensor], meta: Mapping[str, Any]) -> None:
         """Inverse of :meth:`state_dict`."""
-        self.learner.load_state_dict(tensors, meta["learner"], "learner.")
-        self.demos.load_state_dict(tensors, "D_h.")
+        super().load_state_dict(tensors, meta)
         self.prefs.load_state_dict(tensors, "D_pref.")
         if meta.get("has_reference_policy"):
             self.reference_policy = copy.deepcopy(self.learner.module).eval()
             ref = {k[4:]: v for k, v in tensors.items() if k.startswith("ref.")}
             self.reference_policy.load_state_dict(ref, strict=True)
-        self.takeover.latch_left = int(meta["latch_left"])
-        self.takeover.hold_left = int(meta.get("hold_left", 0))
-        self.reasons = {str(k): int(v) for k, v in meta["reasons"].items()}
+        self.takeover.load_state(meta)
         self.jitter = {k: [float(v[0]), float(v[1]), int(v[2])] for k, v in meta["jitter"].items()}
         prev = meta.get("prev_novice")
         self.prev_novice = None if prev is None else np.asarray(prev, np.float64)
@@ -305,3 +329,42 @@ def _stack(a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray]) -> dict[str
 
 def _cat(parts: list[Mapping[str, np.ndarray]]) -> dict[str, np.ndarray]:
     return {k: np.concatenate([p[k] for p in parts]) for k in OBS_KEYS}
+
+
+def _builder(strategy: LabelStrategy) -> Any:
+    def build(config: Any, rng: np.random.Generator) -> Algorithm:
+        c = config.learner
+        return PredictivePreferenceLearning(
+            label_strategy=strategy,
+            horizon=c.L,
+            beta=c.beta,
+            takeover=c.takeover_config(),
+            pref_weight=c.pref_weight,
+            bc_weight=c.bc_weight,
+            objective=c.pref_objective,
+            bias=c.pref_bias,
+            pairs=c.pairs,
+            pair_ablation=c.pair_ablation,
+            **learner_kwargs(config, rng),
+        )
+
+    return build
+
+
+for _name, _display, _colour, _strategy in (
+    ("ppl", "PPL", "#f28e2b", "broadcast"),
+    ("sc-ppl", "SC-PPL", "#e15759", "state_corrected"),
+):
+    register(
+        MethodSpec(
+            _name,
+            _display,
+            _colour,
+            PPLConfig,
+            _builder(_strategy),  # type: ignore[arg-type]
+            human_in_the_loop=True,
+            supervisable=True,
+            predictive=True,
+            keeps_dh=True,
+        )
+    )

@@ -15,8 +15,8 @@ authors' code, ``pvp/pvp_td3``) fits
   (success, rollover, stuck), a timeout bootstraps from s′ (SB3's timeout handling); no
   target-policy noise (removed in the authors' code);
 - the deterministic actor μ — the shared :class:`~scppl.policy.MultimodalPolicy` mean — by
-  maximising Q_1(s, μ(s)) every :data:`POLICY_DELAY` critic steps, followed by a Polyak
-  update of the target networks (τ = :data:`TAU`).
+  maximising Q_1(s, μ(s)) every ``policy_delay`` critic steps, followed by a Polyak
+  update of the target networks (τ = ``polyak_tau``).
 
 Each batch is balanced (``use_balance_sample=True``): half from intervention steps, half
 from novice steps (all from one kind while the other has none).
@@ -33,9 +33,9 @@ each executed step (s′ at a timeout, terminated/truncated) is read by stepping
 once from a snapshot and restoring it; s′ of any other step is the next stored row.
 
 Hyper-parameters from the authors (``pvp/experiments/metadrive/train_pvp_metadrive.py`` and
-``pvp_td3.py``): γ = :data:`GAMMA`, τ = :data:`TAU`, proxy targets ±:data:`Q_BOUND`, critic
-widths :data:`CRITIC_HIDDEN`, reward discarded. The study's common budget replaces the
-authors' batch size 100, learning rate 1e-4 and one gradient step per environment step:
+``pvp_td3.py``, :class:`PVPConfig`): γ = ``gamma``, τ = ``polyak_tau``, proxy targets
+±``q_bound``, critic widths ``critic_hidden``, reward discarded. The study's common budget
+replaces the authors' batch size 100, learning rate 1e-4 and one gradient step per environment step:
 ``batch_size``, ``lr`` and ``grad_steps`` per ``update_every`` come from the run's config.
 The proxy loss is the paper's per-sample indicator form; the released code multiplies
 a batch-mean squared error by the intervention flag, which also pulls novice steps' Q to 0.
@@ -43,17 +43,18 @@ a batch-mean squared error by the intervention flag, which also pulls novice ste
 
 from __future__ import annotations
 
-import copy
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 import torch
 from torch import nn
 
-from scppl.algorithms.base import Algorithm, Decision, Learner, StepContext
-from scppl.algorithms.intervention import PredictiveTakeover, TakeoverConfig
-from scppl.algorithms.thrifty_dagger import TwinQ, peek_outcome, polyak_update
+from scppl.algorithms import critics
+from scppl.algorithms.base import Algorithm, Decision, Learner, StepContext, learner_kwargs
+from scppl.algorithms.intervention import TakeoverConfig, TakeoverGate, TakeoverOptions
+from scppl.algorithms.registry import MethodSpec, option, register
 from scppl.buffers import ArrayBuffer, ColumnSpec
 from scppl.policy import MultimodalPolicy, PolicyConfig
 from scppl.preprocess import (
@@ -66,27 +67,35 @@ from scppl.preprocess import (
     to_tensors,
 )
 
-GAMMA = 0.99
-"""Discount (authors' config: ``gamma=0.99``)."""
-TAU = 0.005
-"""Polyak rate of the target actor and critics (authors' config: ``tau=0.005``)."""
-Q_BOUND = 1.0
-"""Proxy values: +Q_BOUND for a_h, −Q_BOUND for a_n (authors' config: ``q_value_bound=1``)."""
-POLICY_DELAY = 2
-"""Critic steps per actor step and target update (TD3's default, which PVP-TD3 keeps)."""
-CRITIC_HIDDEN: tuple[int, ...] = (256, 256)
-"""Hidden widths of each critic head (authors' config: ``net_arch=[256, 256]``)."""
+
+@dataclass
+class PVPConfig(TakeoverOptions):
+    """PVP's hyper-parameters (the authors' defaults) and the takeover rule's options."""
+
+    POSITIVE: ClassVar[tuple[str, ...]] = ("policy_delay", *TakeoverOptions.POSITIVE)
+
+    gamma: float = option(0.99, "discount (authors' config: gamma=0.99)")
+    polyak_tau: float = option(
+        0.005, "Polyak rate τ of the target actor and critics (authors' config: tau=0.005)"
+    )
+    q_bound: float = option(
+        1.0, "proxy values: +q_bound for a_h, −q_bound for a_n (authors': q_value_bound=1)"
+    )
+    policy_delay: int = option(2, "critic steps per actor step and target update (TD3's)")
+    critic_hidden: tuple[int, ...] = option(
+        (256, 256), "hidden widths of each critic head (authors' config: net_arch=[256, 256])"
+    )
 
 
 class PVPNet(nn.Module):
     """The actor (a :class:`MultimodalPolicy`) and twin critic heads on its encoder."""
 
-    def __init__(self, cfg: PolicyConfig) -> None:
+    def __init__(self, cfg: PolicyConfig, critic_hidden: Sequence[int] = (256, 256)) -> None:
         super().__init__()
         if cfg.num_heads != 1:
             raise ValueError("PVP's actor has one head")
         self.policy = MultimodalPolicy(cfg)
-        self.critic = TwinQ(self.policy.encoder.out_features, CRITIC_HIDDEN, sigmoid=False)
+        self.critic = critics.TwinQ(self.policy.encoder.out_features, critic_hidden, sigmoid=False)
 
     def actor(self, features: torch.Tensor) -> torch.Tensor:
         """μ from encoder features (``MultimodalPolicy.forward`` with one head), (B, 2)."""
@@ -193,16 +202,17 @@ class ProxyValuePropagation(Algorithm):
         lr: float,
         rng: np.random.Generator,
         device: torch.device,
+        options: PVPConfig | None = None,
     ) -> None:
-        self.net = PVPNet(policy_config)
+        self.options = opts = options or PVPConfig()
+        self.net = PVPNet(policy_config, opts.critic_hidden)
         self.learner = Learner(self.net, lr=lr, device=device)
-        self.target = copy.deepcopy(self.net).requires_grad_(False)
-        self.takeover = PredictiveTakeover(takeover)
+        self.target = critics.target_copy(self.net)
+        self.takeover = TakeoverGate(takeover)
         self.data = PVPBuffer(capacity)
         self.batch_size, self.grad_steps, self.rng = batch_size, grad_steps, rng
         self.critic_steps = 0
         self.prev_expert = False
-        self.reasons: dict[str, int] = {}
 
     @property
     def policy(self) -> nn.Module:
@@ -223,19 +233,12 @@ class ProxyValuePropagation(Algorithm):
         """The novice's μ(s) unless the predictive rule (or its latch) hands over."""
         with ctx.timer("inference"):
             a_n = self._novice(ctx.obs)
-        with ctx.timer("prediction"):
-            reason = self.takeover.decide(
-                ctx.sim, ctx.expert, a_n, self._novice, version=self.learner.grad_steps
-            )
-        if not reason:
-            return Decision(action=a_n, expert_in_control=False, novice_action=a_n)
-        self.reasons[reason] = self.reasons.get(reason, 0) + 1
-        return Decision(ctx.expert_action, expert_in_control=True, novice_action=a_n, reason=reason)
+        return self.takeover.hand_over(ctx, a_n, self._novice, self.learner.grad_steps)
 
     def record(self, ctx: StepContext, decision: Decision) -> None:
         """Store (s, a_b, a_n, intervention, start, done) and s′ where the next row lacks it."""
         with ctx.timer("sim"):
-            obs2, terminated, truncated, _ = peek_outcome(ctx.sim, decision.action)
+            obs2, terminated, truncated, _ = critics.peek_outcome(ctx.sim, decision.action)
         expert = bool(decision.expert_in_control)
         a_n = decision.action if decision.novice_action is None else decision.novice_action
         self.data.add_step(
@@ -261,12 +264,13 @@ class ProxyValuePropagation(Algorithm):
         )
 
     def update(self) -> dict[str, float]:
-        """``grad_steps`` critic steps, an actor step + target update every POLICY_DELAY."""
+        """``grad_steps`` critic steps, an actor step + target update every ``policy_delay``."""
         rows = self.data.transition_rows()
         if len(rows) == 0:
             return {}
         dev, d = self.learner.device, self.data.data
         opt = self.learner.optimizer
+        gamma, bound = self.options.gamma, self.options.q_bound
         sums: dict[str, list[float]] = {}  # key → [total, count]
         for _ in range(self.grad_steps):
             idx = self._batch_rows(rows)
@@ -283,13 +287,13 @@ class ProxyValuePropagation(Algorithm):
             with torch.no_grad():
                 f2 = self.target.policy.encoder(obs2)
                 t1, t2 = self.target.critic(f2, self.target.actor(f2))
-                y = GAMMA * (1.0 - done) * torch.minimum(t1, t2)  # reward-free: r = 0
+                y = gamma * (1.0 - done) * torch.minimum(t1, t2)  # reward-free: r = 0
             f = self.net.policy.encoder(obs)
             q_b, q_n = self.net.critic(f, a_b), self.net.critic(f, a_n)
             keep = 1.0 - start  # no TD on the first step of an intervention
             td = sum(0.5 * ((keep * (q - y)) ** 2).mean() for q in q_b)
             proxy = sum(
-                (inter * ((qb - Q_BOUND) ** 2 + (qn + Q_BOUND) ** 2)).mean()
+                (inter * ((qb - bound) ** 2 + (qn + bound) ** 2)).mean()
                 for qb, qn in zip(q_b, q_n, strict=True)
             )
             critic_loss = td + proxy
@@ -302,7 +306,7 @@ class ProxyValuePropagation(Algorithm):
             if n_int > 0:
                 step["q_expert"] = float((q_b[0].detach() * inter).sum()) / n_int
                 step["q_novice"] = float((q_n[0].detach() * inter).sum()) / n_int
-            if self.critic_steps % POLICY_DELAY == 0:
+            if self.critic_steps % self.options.policy_delay == 0:
                 feats = f.detach()
                 self.net.critic.requires_grad_(False)
                 try:
@@ -312,7 +316,7 @@ class ProxyValuePropagation(Algorithm):
                     opt.step()  # the action head only
                 finally:
                     self.net.critic.requires_grad_(True)
-                polyak_update(self.target, self.net, 1.0 - TAU)
+                critics.polyak_update(self.target, self.net, 1.0 - self.options.polyak_tau)
                 step["actor_loss"] = actor_loss.item()
             for k, v in step.items():
                 acc = sums.setdefault(k, [0.0, 0.0])
@@ -327,32 +331,48 @@ class ProxyValuePropagation(Algorithm):
         return {
             "buffer_sizes": {"D_h": n_h, "D_n": n - n_h},
             "expert_labelled_states": n_h,
-            "takeover_reasons": dict(sorted(self.reasons.items())),
+            **self.takeover.stats(),
         }
 
     def state_dict(self) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
         """Learner (actor + critics + Adam), targets, transitions, latch/hold, counters."""
         tensors, meta = self.learner.state_dict("learner.")
-        tensors.update({f"target.{k}": v for k, v in self.target.state_dict().items()})
+        tensors.update(critics.target_tensors(self.target, "target."))
         tensors.update(self.data.state_dict("data."))
         return tensors, {
             "learner": meta,
-            "latch_left": self.takeover.latch_left,
-            "hold_left": self.takeover.hold_left,
+            **self.takeover.state(),
             "critic_steps": self.critic_steps,
             "prev_expert": self.prev_expert,
-            "reasons": self.reasons,
         }
 
     def load_state_dict(self, tensors: Mapping[str, torch.Tensor], meta: Mapping[str, Any]) -> None:
         """Inverse of :meth:`state_dict`."""
         self.learner.load_state_dict(tensors, meta["learner"], "learner.")
-        n = len("target.")
-        target = {k[n:]: v for k, v in tensors.items() if k.startswith("target.")}
-        self.target.load_state_dict(target, strict=True)
+        critics.load_target(self.target, tensors, "target.")
         self.data.load_state_dict(tensors, "data.")
-        self.takeover.latch_left = int(meta["latch_left"])
-        self.takeover.hold_left = int(meta["hold_left"])
+        self.takeover.load_state(meta)
         self.critic_steps = int(meta["critic_steps"])
         self.prev_expert = bool(meta["prev_expert"])
-        self.reasons = {str(k): int(v) for k, v in meta["reasons"].items()}
+
+
+def build(config: Any, rng: np.random.Generator) -> Algorithm:
+    """PVP from a run's config."""
+    c = config.learner
+    return ProxyValuePropagation(
+        takeover=c.takeover_config(), options=c, **learner_kwargs(config, rng)
+    )
+
+
+register(
+    MethodSpec(
+        "pvp",
+        "PVP",
+        "#9c755f",
+        PVPConfig,
+        build,
+        human_in_the_loop=True,
+        predictive=True,
+        optional=True,
+    )
+)

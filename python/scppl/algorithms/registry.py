@@ -1,27 +1,71 @@
-"""One registry of methods: name → how to build the learner from a training config.
+"""The registry of learners: :class:`MethodSpec`, :func:`register`, :func:`get`, :func:`build`.
 
-``scppl train``, ``scppl reproduce`` and the CLI read this table instead of keeping lists of
-their own, so a new method is one :func:`register` call. A builder receives the run's
-:class:`~scppl.train.TrainConfig` (read by attribute only: the algorithm classes never see
-it) and the run's numpy generator.
+A learner is one module, ``scppl/algorithms/<method>.py``, holding everything about it: its
+config dataclass (a :class:`MethodConfig`: its own hyper-parameters, each with help text),
+its :class:`~scppl.algorithms.base.Algorithm` class, and a :func:`register` call with its
+display name, colour and capabilities. ``scppl train``, ``scppl reproduce``, the teleop
+session, the tables and the figures read this table instead of keeping lists of names.
 
-Importing this module is cheap (no torch): builders import their algorithm when called, so
-the CLI and ``scppl reproduce`` can list methods without loading the learners.
+The built-in learners are the modules of :data:`BUILTIN_MODULES`, imported (torch and all)
+on the first read of :data:`REGISTRY`; importing this module alone is cheap. Another module
+adds a learner by calling :func:`register` when imported (``scppl train --import MODULE``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import dataclasses
+import importlib
+import sys
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 if TYPE_CHECKING:
     import numpy as np
 
     from scppl.algorithms.base import Algorithm
-    from scppl.algorithms.intervention import TakeoverConfig
 
 Builder = Callable[[Any, "np.random.Generator"], "Algorithm"]
+"""``(TrainConfig, rng) → Algorithm``: ``config.learner`` is the method's own config."""
+
+BUILTIN_MODULES: tuple[str, ...] = (
+    "scppl.algorithms.bc",
+    "scppl.algorithms.ensemble_dagger",
+    "scppl.algorithms.moe",
+    "scppl.algorithms.ppl",
+    "scppl.algorithms.hg_dagger",
+    "scppl.algorithms.thrifty_dagger",
+    "scppl.algorithms.pvp",
+)
+"""The modules that register the built-in learners, in the tables' order."""
+
+
+def option(default: Any, help: str, **metadata: Any) -> Any:
+    """A config field with its ``--flag`` help (``flags=`` / ``choices=`` optional)."""
+    if isinstance(default, tuple):
+        return dataclasses.field(
+            default_factory=lambda: default, metadata={"help": help, **metadata}
+        )
+    return dataclasses.field(default=default, metadata={"help": help, **metadata})
+
+
+@dataclass
+class MethodConfig:
+    """Base of a learner's own hyper-parameters (one ``scppl train --flag`` per field).
+
+    ``POSITIVE`` names the fields that must be ≥ 1. A subclass's ``validate`` may check more
+    and raises :class:`~scppl.errors.ConfigError`.
+    """
+
+    POSITIVE: ClassVar[tuple[str, ...]] = ()
+
+    def validate(self) -> None:
+        """Raise ConfigError on a bad value."""
+        from scppl.errors import ConfigError
+
+        for name in self.POSITIVE:
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
 
 
 @dataclass(frozen=True)
@@ -31,30 +75,72 @@ class MethodSpec:
     Attributes:
         name: as on the command line (``--method``).
         display: as in tables and figures.
+        colour: its colour in every figure.
+        config: its :class:`MethodConfig` subclass.
+        build: ``(TrainConfig, rng) → Algorithm``.
         human_in_the_loop: whether an expert supervises the novice while it drives.
-        build: ``(config, rng) → Algorithm``.
+        supervisable: a person can supervise it in ``scppl teleop --supervise``.
         predictive: uses the predictive takeover rule (PPL, SC-PPL, HG-DAgger, PVP).
+        keeps_dh: keeps a D_h of expert labels (``demos`` loads into it; its size is the
+            run's label count).
         optional: a baseline outside the study's five methods (``scppl reproduce`` runs it
             only when named in ``--methods``).
     """
 
     name: str
     display: str
-    human_in_the_loop: bool
+    colour: str
+    config: type[MethodConfig]
     build: Builder
+    human_in_the_loop: bool
+    supervisable: bool = False
     predictive: bool = False
+    keeps_dh: bool = False
     optional: bool = False
 
 
-REGISTRY: dict[str, MethodSpec] = {}
-"""Every method by name, in registration order (the tables' order)."""
+class _Registry(Mapping[str, MethodSpec]):
+    """Name → :class:`MethodSpec`; the built-in modules load on the first read."""
+
+    def __init__(self) -> None:
+        self._specs: dict[str, MethodSpec] = {}
+        self._loaded = False
+
+    def _load(self) -> dict[str, MethodSpec]:
+        if not self._loaded:
+            self._loaded = True
+            for module in BUILTIN_MODULES:
+                importlib.import_module(module)
+        order = {m: i for i, m in enumerate(BUILTIN_MODULES)}
+        # Built-ins in BUILTIN_MODULES order (whichever was imported first), then the others.
+        keyed = sorted(
+            enumerate(self._specs.values()),
+            key=lambda e: (order.get(e[1].build.__module__, len(order)), e[0]),
+        )
+        return {spec.name: spec for _, spec in keyed}
+
+    def add(self, spec: MethodSpec) -> None:
+        if spec.name in self._specs:
+            raise ValueError(f"method {spec.name!r} is already registered")
+        self._specs[spec.name] = spec
+
+    def __getitem__(self, name: str) -> MethodSpec:
+        return self._load()[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._load())
+
+    def __len__(self) -> int:
+        return len(self._load())
+
+
+REGISTRY: Mapping[str, MethodSpec] = _Registry()
+"""Every method by name, in the tables' order (built-ins first, then registered modules)."""
 
 
 def register(spec: MethodSpec) -> MethodSpec:
     """Add ``spec`` to :data:`REGISTRY` (a name may be registered once)."""
-    if spec.name in REGISTRY:
-        raise ValueError(f"method {spec.name!r} is already registered")
-    REGISTRY[spec.name] = spec
+    REGISTRY.add(spec)  # type: ignore[attr-defined]
     return spec
 
 
@@ -76,100 +162,8 @@ def build(config: Any, rng: np.random.Generator) -> Algorithm:
     return get(config.method).build(config, rng)
 
 
-def _common(config: Any, rng: np.random.Generator) -> dict[str, Any]:
-    import torch
-
-    from scppl.policy import PolicyConfig
-
-    return {
-        "policy_config": PolicyConfig(lidar_encoder=config.lidar_encoder),
-        "capacity": config.steps,
-        "batch_size": config.batch_size,
-        "grad_steps": config.grad_steps,
-        "lr": config.lr,
-        "rng": rng,
-        "device": torch.device(config.device),
-    }
-
-
-def takeover_config(config: Any) -> TakeoverConfig:
-    """The takeover rule's settings from a training config."""
-    from scppl.algorithms.intervention import TakeoverConfig
-
-    return TakeoverConfig(
-        rule=config.takeover,
-        lookahead=config.lookahead,
-        latch_steps=config.latch_steps,
-        predict_steps=config.predict_steps,
-        decide_every=config.decide_every,
-        max_tilt_deg=config.max_tilt_deg,
-        corridor_m=config.corridor_m,
-        min_progress_mps=config.min_progress_mps,
-    )
-
-
-def _preference(strategy: str) -> Builder:
-    def build_ppl(config: Any, rng: np.random.Generator) -> Algorithm:
-        from scppl.algorithms.ppl import PredictivePreferenceLearning
-
-        return PredictivePreferenceLearning(
-            label_strategy=strategy,  # type: ignore[arg-type]
-            horizon=config.L,
-            beta=config.beta,
-            takeover=takeover_config(config),
-            pref_weight=config.pref_weight,
-            bc_weight=config.bc_weight,
-            objective=config.pref_objective,
-            bias=config.pref_bias,
-            pairs=config.pairs,
-            pair_ablation=config.pair_ablation,
-            **_common(config, rng),
-        )
-
-    return build_ppl
-
-
-def _bc(c: Any, rng: np.random.Generator) -> Algorithm:
-    from scppl.algorithms.bc import BehaviorCloning
-
-    return BehaviorCloning(**_common(c, rng))
-
-
-def _ensemble_dagger(c: Any, rng: np.random.Generator) -> Algorithm:
-    from scppl.algorithms.ensemble_dagger import EnsembleDAgger
-
-    return EnsembleDAgger(members=c.ensemble_size, tau=c.tau, chi=c.chi, **_common(c, rng))
-
-
-def _moe(c: Any, rng: np.random.Generator) -> Algorithm:
-    from scppl.algorithms.moe import MixtureOfExperts
-
-    return MixtureOfExperts(heads=c.ensemble_size, tau=c.tau, chi=c.chi, **_common(c, rng))
-
-
-def _hg_dagger(c: Any, rng: np.random.Generator) -> Algorithm:
-    from scppl.algorithms.hg_dagger import HGDAgger
-
-    return HGDAgger(takeover=takeover_config(c), **_common(c, rng))
-
-
-def _thrifty_dagger(c: Any, rng: np.random.Generator) -> Algorithm:
-    from scppl.algorithms.thrifty_dagger import ThriftyDAgger
-
-    return ThriftyDAgger(members=c.ensemble_size, **_common(c, rng))
-
-
-def _pvp(c: Any, rng: np.random.Generator) -> Algorithm:
-    from scppl.algorithms.pvp import ProxyValuePropagation
-
-    return ProxyValuePropagation(takeover=takeover_config(c), **_common(c, rng))
-
-
-register(MethodSpec("bc", "BC", False, _bc))
-register(MethodSpec("ensemble-dagger", "Ensemble DAgger", True, _ensemble_dagger))
-register(MethodSpec("moe", "MoE", True, _moe))
-register(MethodSpec("ppl", "PPL", True, _preference("broadcast"), predictive=True))
-register(MethodSpec("sc-ppl", "SC-PPL", True, _preference("state_corrected"), predictive=True))
-register(MethodSpec("hg-dagger", "HG-DAgger", True, _hg_dagger, predictive=True, optional=True))
-register(MethodSpec("thrifty-dagger", "ThriftyDAgger", True, _thrifty_dagger, optional=True))
-register(MethodSpec("pvp", "PVP", True, _pvp, predictive=True, optional=True))
+def import_modules(modules: list[str] | tuple[str, ...]) -> None:
+    """Import each module (``scppl train --import``), so its :func:`register` calls run."""
+    for module in modules:
+        if module not in sys.modules:
+            importlib.import_module(module)

@@ -36,15 +36,15 @@ stored row.
 Thresholds, set online from the target context-switch rate α (see :func:`switch_thresholds`):
 every update re-estimates δ_h, β_h (the quantile level at which a (novelty, risk) stream
 asks for the expert at rate α) and β_r (the median risk) from the last
-:data:`THRESHOLD_WINDOW` novice-driven states, as the authors do after every episode, and δ_r
+``threshold_window`` novice-driven states, as the authors do after every episode, and δ_r
 (the mean ‖a_n − a_h‖² on a batch of D_h, the authors' switch-back estimate on the training
-data). Until :data:`MIN_STREAM` novice states exist, δ_h is the (1 − α) quantile of novelty
+data). Until ``min_stream`` novice states exist, δ_h is the (1 − α) quantile of novelty
 on that D_h batch and the risk thresholds are the authors' a-priori values. Before the first
 update there are no thresholds: nothing is familiar yet, so the expert drives (reason
 ``untrained``) — the authors start from an offline BC policy, which the study's common
 20K-step budget (no offline data for any method) does not provide.
 
-**Budget**: α = :data:`TARGET_RATE` = 0.01 switches to the expert per novice-driven step, the
+**Budget**: α = ``target_rate`` = 0.01 switches to the expert per novice-driven step, the
 authors' default (``target_rate=0.01``). It is the method's own operating point, fixed before
 any run: matching another method's intervention count instead would tune ThriftyDAgger on
 this study's results. At 20K steps it allows at most about 200 novice-initiated
@@ -60,10 +60,9 @@ iteration and fits Q for 12 500 steps after it), one Q step per BC step, the run
 
 from __future__ import annotations
 
-import copy
 from collections import deque
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any, ClassVar
 
 import numpy as np
@@ -71,8 +70,11 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from scppl.algorithms.base import Algorithm, Decision, Learner, Sim, StepContext, bc_loss
+from scppl.algorithms import critics
+from scppl.algorithms.base import Algorithm, Decision, Learner, StepContext, bc_loss, learner_kwargs
+from scppl.algorithms.registry import MethodConfig, MethodSpec, option, register
 from scppl.buffers import ArrayBuffer, ColumnSpec
+from scppl.errors import ConfigError
 from scppl.policy import EnsemblePolicy, PolicyConfig
 from scppl.preprocess import (
     OBS_DTYPES,
@@ -84,27 +86,38 @@ from scppl.preprocess import (
     to_tensors,
 )
 
-TARGET_RATE = 0.01
-"""α: target rate of switches to the expert per novice-driven step (code: ``target_rate``)."""
-GAMMA = 0.9999
-"""Discount of the risk critic's TD target (code: ``thrifty(gamma=0.9999)``)."""
-POLYAK = 0.995
-"""Target heads ← POLYAK · target + (1 − POLYAK) · online (code: ``update_q``) …"""
-TARGET_EVERY = 2
-"""… on every second Q step (code: ``if timer % 2 == 0``)."""
-POS_FRACTION = 0.1
-"""Share of successful (r = 1) transitions in a Q batch (code: ``pos_fraction=0.1``)."""
-Q_HIDDEN: tuple[int, ...] = (256, 256)
-"""Hidden widths of each Q head (code: ``MLPQFunction``, ``hidden_sizes=(256, 256)``)."""
-THRESHOLD_WINDOW = 2000
-"""Novice-driven states the thresholds are estimated from (code: ``obs_per_iter=2000``, the
-states of one iteration, over which it collects its estimates)."""
-MIN_STREAM = 25
-"""Novice states needed before the thresholds come from them (code: ``len(estimates) > 25``)."""
-PRIOR_RISK_SWITCH = 1.0 - 0.48
-"""β_h until novice states exist: the code's a-priori ``switch2human_thresh2 = 0.48`` on Q."""
-PRIOR_RISK_BACK = 1.0 - 0.495
-"""β_r until novice states exist: the code's a-priori ``switch2robot_thresh2 = 0.495`` on Q."""
+
+@dataclass
+class ThriftyConfig(MethodConfig):
+    """ThriftyDAgger's hyper-parameters (the authors' defaults; ``code``: their names)."""
+
+    POSITIVE: ClassVar[tuple[str, ...]] = ("ensemble_size", "target_every", "threshold_window")
+
+    ensemble_size: int = option(3, "members of the novice ensemble (code: num_nets = 5)")
+    target_rate: float = option(
+        0.01, "α: target rate of switches to the expert per novice-driven step"
+    )
+    gamma: float = option(0.9999, "discount of the risk critic's TD target")
+    polyak: float = option(0.995, "target heads ← polyak · target + (1 − polyak) · online …")
+    target_every: int = option(2, "… on every this many Q steps")
+    pos_fraction: float = option(0.1, "share of successful (r = 1) transitions in a Q batch")
+    q_hidden: tuple[int, ...] = option((256, 256), "hidden widths of each Q head")
+    threshold_window: int = option(
+        2000, "novice-driven states the thresholds are estimated from (code: obs_per_iter)"
+    )
+    min_stream: int = option(25, "novice states needed before the thresholds come from them")
+    prior_risk_switch: float = option(
+        1.0 - 0.48, "β_h until novice states exist (code: 1 − switch2human_thresh2)"
+    )
+    prior_risk_back: float = option(
+        1.0 - 0.495, "β_r until novice states exist (code: 1 − switch2robot_thresh2)"
+    )
+
+    def validate(self) -> None:
+        """Also: 0 < target_rate < 1."""
+        if not 0.0 < self.target_rate < 1.0:
+            raise ConfigError(f"target_rate must be in (0, 1), got {self.target_rate}")
+        super().validate()
 
 
 @dataclass(frozen=True)
@@ -162,48 +175,16 @@ def switch_thresholds(
     return dn, br, float(np.median(rsk))
 
 
-def peek_outcome(sim: Sim, action: np.ndarray) -> tuple[dict, bool, bool, str]:
-    """``(obs′, terminated, truncated, event)`` of executing ``action`` now; world unchanged."""
-    snap = sim.snapshot()
-    try:
-        obs, _, terminated, truncated, info = sim.step(np.asarray(action, np.float32))
-    finally:
-        sim.restore(snap)
-    return obs, bool(terminated), bool(truncated), str(info.get("event", ""))
-
-
-class TwinQ(nn.Module):
-    """Two Q heads ``Q_j(f, a)`` on features f and a normalised action a; outputs (B,) each."""
-
-    def __init__(self, in_features: int, hidden: Sequence[int], sigmoid: bool) -> None:
-        super().__init__()
-
-        def head() -> nn.Sequential:
-            sizes, layers = [in_features + 2, *hidden], []
-            for i in range(len(sizes) - 1):
-                layers += [nn.Linear(sizes[i], sizes[i + 1]), nn.ReLU()]
-            layers.append(nn.Linear(sizes[-1], 1))
-            if sigmoid:
-                layers.append(nn.Sigmoid())
-            return nn.Sequential(*layers)
-
-        self.q1, self.q2 = head(), head()
-
-    def forward(self, features: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        x = torch.cat([features, action], dim=1)
-        return self.q1(x).squeeze(-1), self.q2(x).squeeze(-1)
-
-
 class ThriftyNet(nn.Module):
     """The novice ensemble and the risk critic (one module, one optimiser)."""
 
-    def __init__(self, cfg: PolicyConfig, members: int) -> None:
+    def __init__(self, cfg: PolicyConfig, members: int, q_hidden: Sequence[int]) -> None:
         super().__init__()
         if cfg.num_heads != 1:
             raise ValueError("ThriftyDAgger's members have one head each")
         self.policy = EnsemblePolicy(cfg, members)
         width = self.policy.members[0].encoder.out_features * members
-        self.critic = TwinQ(width, Q_HIDDEN, sigmoid=True)
+        self.critic = critics.TwinQ(width, q_hidden, sigmoid=True)
 
     def members(self, obs: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         """Concatenated member features (B, K·F) and member means (B, K, 2)."""
@@ -300,18 +281,23 @@ class ThriftyDAgger(Algorithm):
         lr: float,
         rng: np.random.Generator,
         device: torch.device,
-        target_rate: float = TARGET_RATE,
+        target_rate: float | None = None,
+        options: ThriftyConfig | None = None,
     ) -> None:
-        if not 0.0 < target_rate < 1.0:
-            raise ValueError(f"target_rate must be in (0, 1), got {target_rate}")
-        self.net = ThriftyNet(policy_config, members)
+        opts = options or ThriftyConfig(ensemble_size=members)
+        if target_rate is not None:
+            opts = replace(opts, target_rate=target_rate)
+        if not 0.0 < opts.target_rate < 1.0:
+            raise ValueError(f"target_rate must be in (0, 1), got {opts.target_rate}")
+        self.options = opts
+        self.net = ThriftyNet(policy_config, members, opts.q_hidden)
         self.learner = Learner(self.net, lr=lr, device=device)
-        self.critic_target = copy.deepcopy(self.net.critic).requires_grad_(False)
+        self.critic_target = critics.target_copy(self.net.critic)
         self.data = Transitions(capacity, members)
-        self.members, self.target_rate = members, target_rate
+        self.members, self.target_rate = members, opts.target_rate
         self.batch_size, self.grad_steps, self.rng = batch_size, grad_steps, rng
         self.thresholds: Thresholds | None = None
-        self.stream: deque[tuple[float, float]] = deque(maxlen=THRESHOLD_WINDOW)
+        self.stream: deque[tuple[float, float]] = deque(maxlen=opts.threshold_window)
         """(novelty, risk) at the last novice-driven states."""
         self.expert_mode = False
         self.q_steps = 0
@@ -362,7 +348,7 @@ class ThriftyDAgger(Algorithm):
     def record(self, ctx: StepContext, decision: Decision) -> None:
         """Store the executed step with its outcome; expert steps are D_h (labelled a_h)."""
         with ctx.timer("sim"):
-            _, terminated, truncated, event = peek_outcome(ctx.sim, decision.action)
+            _, terminated, truncated, event = critics.peek_outcome(ctx.sim, decision.action)
         self.data.add_step(
             ctx.obs,
             decision.action,
@@ -380,7 +366,7 @@ class ThriftyDAgger(Algorithm):
         n = max(self.batch_size // 2, 1)
         rew = self.data.data["reward"][rows] > 0
         pos, neg = rows[rew], rows[~rew]
-        n_pos = min(len(pos), int(n * POS_FRACTION)) if len(neg) else n
+        n_pos = min(len(pos), int(n * self.options.pos_fraction)) if len(neg) else n
         parts = [self.rng.choice(pos, n_pos, replace=n_pos > len(pos))] if n_pos else []
         if n - n_pos:
             parts.append(self.rng.choice(neg, n - n_pos, replace=n - n_pos > len(neg)))
@@ -395,7 +381,7 @@ class ThriftyDAgger(Algorithm):
             t1, t2 = self.critic_target(f2, a2)
             r = torch.from_numpy(both["reward"][:n]).to(dev)
             d = torch.from_numpy(done.astype(np.float32)).to(dev)
-            backup = r + GAMMA * (1.0 - d) * torch.minimum(t1, t2)
+            backup = r + self.options.gamma * (1.0 - d) * torch.minimum(t1, t2)
         a = torch.from_numpy(normalize_action(both["action"][:n])).to(dev)
         q1, q2 = self.net.critic(f, a)
         return F.mse_loss(q1, backup) + F.mse_loss(q2, backup)
@@ -418,8 +404,8 @@ class ThriftyDAgger(Algorithm):
             l_q = self._q_loss(rows)
             loss = l_bc if l_q is None else l_bc + l_q
             self.learner.step(loss)
-            if self.q_steps % TARGET_EVERY == 0:
-                polyak_update(self.critic_target, self.net.critic, POLYAK)
+            if self.q_steps % self.options.target_every == 0:
+                critics.polyak_update(self.critic_target, self.net.critic, self.options.polyak)
             self.q_steps += 1
             q = 0.0 if l_q is None else l_q.item()
             sums["bc_loss"] += l_bc.item() / self.members
@@ -444,13 +430,13 @@ class ThriftyDAgger(Algorithm):
         feats, mus = self.net.members(to_tensors(batch, self.learner.device))
         a_n = mus.mean(dim=1).cpu().numpy()
         gap = float(np.mean(np.sum((a_n - normalize_action(batch["label"])) ** 2, axis=1)))
-        if len(self.stream) > MIN_STREAM:
+        if len(self.stream) > self.options.min_stream:
             nov, risk = np.asarray(self.stream, np.float64).T
             d_h, b_h, b_r = switch_thresholds(nov, risk, self.target_rate)
         else:
             nov = mus.var(dim=1, unbiased=False).mean(dim=1).double().cpu().numpy()
             d_h = float(np.quantile(nov, 1 - self.target_rate))
-            b_h, b_r = PRIOR_RISK_SWITCH, PRIOR_RISK_BACK
+            b_h, b_r = self.options.prior_risk_switch, self.options.prior_risk_back
         return Thresholds(novelty=d_h, risk=b_h, discrepancy=gap, risk_back=b_r)
 
     def stats(self) -> dict[str, Any]:
@@ -467,9 +453,7 @@ class ThriftyDAgger(Algorithm):
     def state_dict(self) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
         """Learner (ensemble + critic), target critic, transitions, stream, mode, counters."""
         tensors, meta = self.learner.state_dict("learner.")
-        tensors.update(
-            {f"critic_target.{k}": v for k, v in self.critic_target.state_dict().items()}
-        )
+        tensors.update(critics.target_tensors(self.critic_target, "critic_target."))
         tensors.update(self.data.state_dict("data."))
         tensors["stream"] = torch.tensor(list(self.stream), dtype=torch.float64).reshape(-1, 2)
         return tensors, {
@@ -484,9 +468,7 @@ class ThriftyDAgger(Algorithm):
     def load_state_dict(self, tensors: Mapping[str, torch.Tensor], meta: Mapping[str, Any]) -> None:
         """Inverse of :meth:`state_dict`."""
         self.learner.load_state_dict(tensors, meta["learner"], "learner.")
-        n = len("critic_target.")
-        target = {k[n:]: v for k, v in tensors.items() if k.startswith("critic_target.")}
-        self.critic_target.load_state_dict(target, strict=True)
+        critics.load_target(self.critic_target, tensors, "critic_target.")
         self.data.load_state_dict(tensors, "data.")
         self.stream.clear()
         self.stream.extend((float(a), float(b)) for a, b in tensors["stream"].tolist())
@@ -498,8 +480,20 @@ class ThriftyDAgger(Algorithm):
         self.hand_backs = int(meta["hand_backs"])
 
 
-@torch.no_grad()
-def polyak_update(target: nn.Module, online: nn.Module, keep: float) -> None:
-    """``target ← keep · target + (1 − keep) · online``, parameter by parameter."""
-    for t, p in zip(target.parameters(), online.parameters(), strict=True):
-        t.mul_(keep).add_(p, alpha=1.0 - keep)
+def build(config: Any, rng: np.random.Generator) -> Algorithm:
+    """ThriftyDAgger from a run's config."""
+    c = config.learner
+    return ThriftyDAgger(members=c.ensemble_size, options=c, **learner_kwargs(config, rng))
+
+
+register(
+    MethodSpec(
+        "thrifty-dagger",
+        "ThriftyDAgger",
+        "#b07aa1",
+        ThriftyConfig,
+        build,
+        human_in_the_loop=True,
+        optional=True,
+    )
+)
