@@ -250,9 +250,9 @@ def _add_teleop(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--method",
-        choices=("hg-dagger", "ppl", "sc-ppl"),
         default=None,
-        help="--supervise: the learner that drives and trains between episodes",
+        help="--supervise: the learner that drives and trains between episodes (one a "
+        "person can supervise: hg-dagger, ppl, sc-ppl and any other registered as such)",
     )
     p.add_argument("--input", choices=("keyboard", "joystick"), default="keyboard")
     p.add_argument("--terrain-seed", type=int, default=0)
@@ -284,12 +284,19 @@ def _add_teleop(p: argparse.ArgumentParser) -> None:
     p.set_defaults(func=_teleop)
 
 
-def build_parser(with_train: bool = True) -> argparse.ArgumentParser:
+def build_parser(
+    with_train: bool = True, with_reproduce: bool = True, train_argv: Sequence[str] = ()
+) -> argparse.ArgumentParser:
     """The ``scppl`` parser with its subcommands.
 
     Args:
         with_train: attach ``scppl.train``'s own options (imports torch); without
             it ``train`` is listed but not parseable.
+        with_reproduce: attach ``scppl reproduce``'s options (they list the registered
+            learners, which imports them and torch); without it ``reproduce`` is listed
+            but not parseable.
+        train_argv: the ``train`` arguments: their ``--import MODULE`` s are imported and
+            their ``--method M`` chooses the method options offered (every method's without).
     """
     parser = argparse.ArgumentParser(
         prog="scppl", description="SC-PPL on uneven terrain: train, evaluate, reproduce, record."
@@ -305,7 +312,7 @@ def build_parser(with_train: bool = True) -> argparse.ArgumentParser:
     if not with_train:
         p.set_defaults(func=lambda ns: 0)
     else:
-        _add_train(p)
+        _add_train(p, train_argv)
 
     p = sub.add_parser("evaluate", help="evaluate a run on the held-out routes")
     p.add_argument("--run", type=Path, default=None, help="run directory, e.g. runs/NAME")
@@ -363,11 +370,12 @@ def build_parser(with_train: bool = True) -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None, help="output directory (runs/diagnose/NAME)")
     p.set_defaults(func=_diagnose)
 
-    from scppl.reproduce import add_arguments
-
     p = sub.add_parser("reproduce", help="train + evaluate all methods, write tables/figures")
-    add_arguments(p)
-    p.set_defaults(func=_reproduce)
+    if with_reproduce:
+        from scppl.reproduce import add_arguments
+
+        add_arguments(p)
+        p.set_defaults(func=_reproduce)
 
     p = sub.add_parser(
         "benchmark", help="the expert and the blind rule on every route split, and a figure"
@@ -438,13 +446,21 @@ def _add_route_arguments(p: argparse.ArgumentParser, instead_of: str) -> None:
     )
 
 
-def _add_train(p: argparse.ArgumentParser) -> None:
+def _add_train(p: argparse.ArgumentParser, argv: Sequence[str] = ()) -> None:
     try:
         from scppl.train import add_train_arguments
     except ImportError as err:  # the learners are not installed: say so when used
         p.set_defaults(func=lambda ns, err=err: _missing("train", err))
         return
-    add_train_arguments(p)
+    from scppl.algorithms import registry
+
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--method", default=None)
+    pre.add_argument("--import", dest="imports", action="append", default=[])
+    known, _ = pre.parse_known_args(list(argv))
+    registry.import_modules(known.imports)  # before the method choices are listed
+    method = known.method if known.method in registry.REGISTRY else None
+    add_train_arguments(p, method)
     if "--resume" not in p._option_string_actions:
         p.add_argument("--resume", action="store_true", help="continue an interrupted run")
     p.set_defaults(func=_train)
@@ -463,7 +479,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     command = next((a for a in argv if not a.startswith("-")), None)  # after --debug
-    ns = build_parser(with_train=command == "train").parse_args(argv)
+    parser = build_parser(
+        with_train=command == "train",
+        with_reproduce=command == "reproduce",
+        train_argv=argv[argv.index(command) + 1 :] if command == "train" else (),
+    )
+    ns = parser.parse_args(argv)
     ns.command_line = " ".join(["scppl", *argv])  # for provenance notes
     try:
         return int(ns.func(ns) or 0)

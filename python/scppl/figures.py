@@ -13,7 +13,7 @@ Every function takes plain per-method data and writes one PNG:
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -23,18 +23,29 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-PALETTE = {
-    "BC": "#9e9e9e",
-    "Ensemble DAgger": "#4e79a7",
-    "MoE": "#59a14f",
-    "PPL": "#f28e2b",
-    "SC-PPL": "#e15759",
-    "HG-DAgger": "#76b7b2",
-    "ThriftyDAgger": "#b07aa1",
-    "PVP": "#9c755f",
-    "Expert": "#222222",
-    "Blind": "#bcbd22",
-}
+
+class _Palette(Mapping[str, str]):
+    """Display name → colour: each registered method's own (its registry entry), then the
+    reference rows'. Read on first use, so importing this module does not load the learners."""
+
+    OTHERS: Mapping[str, str] = {"Expert": "#222222", "Blind": "#bcbd22"}
+
+    def _colours(self) -> dict[str, str]:
+        from scppl.algorithms.registry import REGISTRY
+
+        return {**{m.display: m.colour for m in REGISTRY.values()}, **self.OTHERS}
+
+    def __getitem__(self, name: str) -> str:
+        return self._colours()[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._colours())
+
+    def __len__(self) -> int:
+        return len(self._colours())
+
+
+PALETTE: Mapping[str, str] = _Palette()
 """One colour per method, shared by every figure (the optional baselines' too, so no two
 methods of one figure share a colour)."""
 

@@ -7,8 +7,15 @@ from typing import Any, Literal
 
 from scppl.errors import ConfigError
 
-SUPERVISE_METHODS = ("hg-dagger", "ppl", "sc-ppl")
-"""Learners a person can supervise (the predictive-takeover ones with a D_h)."""
+
+def supervise_methods() -> tuple[str, ...]:
+    """Learners a person can supervise: the registry's ``supervisable`` ones (HG-DAgger, PPL,
+    SC-PPL: the predictive-takeover ones with a D_h)."""
+    from scppl.algorithms.registry import REGISTRY
+
+    return tuple(m.name for m in REGISTRY.values() if m.supervisable)
+
+
 Mode = Literal["drive", "supervise"]
 
 
@@ -19,7 +26,7 @@ class TeleopConfig:
     Attributes:
         mode: ``drive`` (the person drives; every step a demonstration) or ``supervise``
             (a learner drives; the person takes over).
-        method: ``supervise``: the learner, one of :data:`SUPERVISE_METHODS`.
+        method: ``supervise``: the learner, one of :func:`supervise_methods`.
         terrain_seed, route_seed, difficulty, max_steps: the route (env overrides).
         episodes: episodes to drive; steps: stop after this many control steps in all (and
             the learner's buffer budget).
@@ -62,9 +69,9 @@ class TeleopConfig:
     def __post_init__(self) -> None:
         if self.mode not in ("drive", "supervise"):
             raise ConfigError(f"mode must be 'drive' or 'supervise', got {self.mode!r}")
-        if self.mode == "supervise" and self.method not in SUPERVISE_METHODS:
+        if self.mode == "supervise" and self.method not in supervise_methods():
             raise ConfigError(
-                f"--supervise needs --method in {SUPERVISE_METHODS}, got {self.method!r}"
+                f"--supervise needs --method in {supervise_methods()}, got {self.method!r}"
             )
         if self.mode == "drive" and self.method is not None:
             raise ConfigError("--method is for --supervise; --drive has no learner")

@@ -154,15 +154,10 @@ class TeleopSession:
         from scppl.train import TrainConfig, make_algorithm
 
         cfg = self.config
-        values = {
-            "method": cfg.method,
-            "steps": cfg.steps,
-            "seed": cfg.seed,
-            "L": cfg.L,
-            "progress": False,
-            **cfg.train_overrides,
-        }
-        self.train_config = TrainConfig(**values)
+        values = {"steps": cfg.steps, "seed": cfg.seed, "progress": False}
+        if "L" in TrainConfig.field_names(cfg.method):  # the preference horizon (PPL, SC-PPL)
+            values["L"] = cfg.L
+        self.train_config = TrainConfig(cfg.method, **{**values, **cfg.train_overrides})
         self.algo = make_algorithm(self.train_config, np.random.default_rng(cfg.seed))
         if cfg.policy:
             from scppl.checkpoint import load_policy
