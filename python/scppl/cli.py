@@ -292,11 +292,9 @@ def build_parser(
     Args:
         with_train: attach ``scppl.train``'s own options (imports torch); without
             it ``train`` is listed but not parseable.
-        with_reproduce: attach ``scppl reproduce``'s options (they list the registered
-            learners, which imports them and torch); without it ``reproduce`` is listed
-            but not parseable.
-        train_argv: the ``train`` arguments: their ``--import MODULE`` s are imported and
-            their ``--method M`` chooses the method options offered (every method's without).
+        with_reproduce: attach ``scppl reproduce``'s options (they list the learners, which
+            imports torch); without it ``reproduce`` is listed but not parseable.
+        train_argv: the ``train`` arguments (their ``--import`` and ``--method``).
     """
     parser = argparse.ArgumentParser(
         prog="scppl", description="SC-PPL on uneven terrain: train, evaluate, reproduce, record."
@@ -452,15 +450,7 @@ def _add_train(p: argparse.ArgumentParser, argv: Sequence[str] = ()) -> None:
     except ImportError as err:  # the learners are not installed: say so when used
         p.set_defaults(func=lambda ns, err=err: _missing("train", err))
         return
-    from scppl.algorithms import registry
-
-    pre = argparse.ArgumentParser(add_help=False)
-    pre.add_argument("--method", default=None)
-    pre.add_argument("--import", dest="imports", action="append", default=[])
-    known, _ = pre.parse_known_args(list(argv))
-    registry.import_modules(known.imports)  # before the method choices are listed
-    method = known.method if known.method in registry.REGISTRY else None
-    add_train_arguments(p, method)
+    add_train_arguments(p, argv=argv)
     if "--resume" not in p._option_string_actions:
         p.add_argument("--resume", action="store_true", help="continue an interrupted run")
     p.set_defaults(func=_train)

@@ -13,39 +13,31 @@ Every function takes plain per-method data and writes one PNG:
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import matplotlib
+
+from scppl.algorithms.registry import LazyMapping
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
-class _Palette(Mapping[str, str]):
-    """Display name → colour: each registered method's own (its registry entry), then the
-    reference rows'. Read on first use, so importing this module does not load the learners."""
+def _colours() -> dict[str, str]:
+    """Each registered method's colour (its registry entry), then the reference rows'."""
+    from scppl.algorithms.registry import REGISTRY
 
-    OTHERS: Mapping[str, str] = {"Expert": "#222222", "Blind": "#bcbd22"}
-
-    def _colours(self) -> dict[str, str]:
-        from scppl.algorithms.registry import REGISTRY
-
-        return {**{m.display: m.colour for m in REGISTRY.values()}, **self.OTHERS}
-
-    def __getitem__(self, name: str) -> str:
-        return self._colours()[name]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._colours())
-
-    def __len__(self) -> int:
-        return len(self._colours())
+    return {
+        **{m.display: m.colour for m in REGISTRY.values()},
+        "Expert": "#222222",
+        "Blind": "#bcbd22",
+    }
 
 
-PALETTE: Mapping[str, str] = _Palette()
+PALETTE: Mapping[str, str] = LazyMapping(_colours)
 """One colour per method, shared by every figure (the optional baselines' too, so no two
 methods of one figure share a colour)."""
 

@@ -78,9 +78,9 @@ def load_demos(algo: Algorithm, source: str) -> int:
 
     buffer = getattr(algo, "demos", None)
     if not isinstance(buffer, DemoBuffer):
+        keeping = [m.name for m in registry.REGISTRY.values() if m.keeps_dh]
         raise ConfigError(
-            f"--demos: method {algo.name!r} has no D_h to load into; use bc, hg-dagger, ppl "
-            "or sc-ppl"
+            f"--demos: method {algo.name!r} has no D_h to load into; use {', '.join(keeping)}"
         )
     demos = load_demonstrations(source)
     buffer.add_demos(demos.obs, demos.actions)
@@ -488,7 +488,7 @@ def train(config: TrainConfig, resume: bool = False) -> dict[str, Any]:
 def main(argv: list[str] | None = None) -> int:
     """``python -m scppl.train`` (the same flags as ``scppl train``)."""
     parser = argparse.ArgumentParser(prog="scppl train", description=__doc__.split("\n\n")[0])
-    add_train_arguments(parser)
+    add_train_arguments(parser, argv=sys.argv[1:] if argv is None else argv)
     ns = parser.parse_args(argv)
     summary = train(config_from_args(ns), resume=ns.resume)
     return 130 if summary["interrupted"] else 0

@@ -18,7 +18,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import typing
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -277,14 +277,25 @@ def _add_fields(
         parser.add_argument(*flags, **kw)
 
 
-def add_train_arguments(parser: argparse.ArgumentParser, method: str | None = None) -> None:
+def add_train_arguments(
+    parser: argparse.ArgumentParser, method: str | None = None, argv: Sequence[str] = ()
+) -> None:
     """Add ``--method``, one ``--flag`` per common and env field, the method's own options,
     ``--expert``, ``--import`` and ``--resume``.
 
     With ``method`` the options are that method's (``scppl train --method M --help``);
     without, every registered method's options are accepted but not listed (each sets its
-    field only when given, and one the chosen method lacks is a ConfigError).
+    field only when given, and one the chosen method lacks is a ConfigError). ``argv``, the
+    command line to be parsed, is read first for ``--import MODULE`` (imported, so that its
+    learners register) and, without ``method``, for ``--method``.
     """
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--method", default=None)
+    pre.add_argument("--import", dest="imports", action="append", default=[])
+    known, _ = pre.parse_known_args(list(argv))
+    registry.import_modules(known.imports)  # before the method choices are listed
+    if method is None and known.method in registry.REGISTRY:
+        method = known.method
     names = registry.method_names()
     parser.add_argument(
         "--method",

@@ -12,8 +12,9 @@ plus ``reset_episode()`` at every episode start and ``state_dict()``/``load_stat
 (tensors + plain JSON data) for checkpoints. Shared parts: :func:`bc_loss`,
 :func:`preference_loss`, :class:`Learner` (module + Adam + flat state), :func:`gate`
 (the Ensemble-DAgger / MoE interaction rule), :func:`learner_kwargs` (the keywords every
-learner's constructor takes, from a training config) and :class:`DemoLearner` (a policy
-trained on a buffer of expert labels: its constructor, BC schedule, stats and state, once).
+learner's constructor takes, from a training config), :class:`BufferedLearner` (that
+constructor: a network and a buffer) and :class:`DemoLearner` (a policy trained by BC on a
+buffer of expert labels: its updates, stats and state, once).
 """
 
 from __future__ import annotations
@@ -298,19 +299,16 @@ class Algorithm(ABC):
         return PolicyActor(self.policy, self.learner.device)
 
 
-class DemoLearner(Algorithm):
-    """A policy trained on a buffer of expert labels (BC, Ensemble DAgger, MoE, HG-DAgger,
-    PPL): :class:`Learner` + :class:`~scppl.buffers.DemoBuffer`, built from the common
-    keywords (:func:`learner_kwargs`), with BC updates, stats and state written once.
+class BufferedLearner(Algorithm):
+    """A learner with one network (its :class:`Learner`) and one buffer, built from the
+    common keywords (:func:`learner_kwargs`): the constructor every learner shares.
 
     ``BUFFER = (attribute, name)``: where the buffer lives and what stats and checkpoints
-    call it (``D_h``: expert labels of takeover or demonstration steps; ``D_agg``: every
-    visited state). A subclass sets its own attributes first, then calls ``__init__``;
+    call it. A subclass sets its own attributes first, then calls ``__init__``;
     :meth:`make_module` and :meth:`make_buffer` choose the network and the buffer.
     """
 
     BUFFER: ClassVar[tuple[str, str]] = ("demos", "D_h")
-    loss_keys: ClassVar[tuple[str, ...]] = ("loss", "bc_loss")
 
     def __init__(
         self,
@@ -328,17 +326,25 @@ class DemoLearner(Algorithm):
         self.batch_size, self.grad_steps, self.rng = batch_size, grad_steps, rng
 
     def make_module(self, policy_config: PolicyConfig) -> nn.Module:
-        """The policy network (a one-head :class:`~scppl.policy.MultimodalPolicy`)."""
+        """The network (a one-head :class:`~scppl.policy.MultimodalPolicy`)."""
         return MultimodalPolicy(policy_config)
 
-    def make_buffer(self, capacity: int) -> DemoBuffer:
-        """The label buffer."""
+    def make_buffer(self, capacity: int) -> Any:
+        """The buffer (a :class:`~scppl.buffers.DemoBuffer`)."""
         return DemoBuffer(capacity)
 
     @property
-    def labels(self) -> DemoBuffer:
-        """The label buffer (``BUFFER[0]``)."""
+    def labels(self) -> Any:
+        """The buffer (``BUFFER[0]``)."""
         return getattr(self, self.BUFFER[0])
+
+
+class DemoLearner(BufferedLearner):
+    """A policy trained by BC on a buffer of expert labels (BC, Ensemble DAgger, MoE,
+    HG-DAgger, PPL): its updates, stats and state written once (``BUFFER``: ``D_h``, the
+    expert labels of takeover or demonstration steps, or ``D_agg``, every visited state)."""
+
+    loss_keys: ClassVar[tuple[str, ...]] = ("loss", "bc_loss")
 
     def update(self) -> dict[str, float]:
         """``grad_steps`` BC steps on batches sampled uniformly from the buffer."""

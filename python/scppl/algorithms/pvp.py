@@ -52,7 +52,7 @@ import torch
 from torch import nn
 
 from scppl.algorithms import critics
-from scppl.algorithms.base import Algorithm, Decision, Learner, StepContext, learner_kwargs
+from scppl.algorithms.base import Algorithm, BufferedLearner, Decision, StepContext, learner_kwargs
 from scppl.algorithms.intervention import TakeoverConfig, TakeoverGate, TakeoverOptions
 from scppl.algorithms.registry import MethodSpec, option, register
 from scppl.buffers import ArrayBuffer, ColumnSpec
@@ -178,7 +178,7 @@ class PVPBuffer(ArrayBuffer):
         self.tails.load_state_dict(tensors, prefix + "tails.")
 
 
-class ProxyValuePropagation(Algorithm):
+class ProxyValuePropagation(BufferedLearner):
     """Predictive takeover + PVP-TD3 (proxy values at interventions, reward-free TD)."""
 
     name = "pvp"
@@ -191,28 +191,26 @@ class ProxyValuePropagation(Algorithm):
         "q_novice",
     )
 
+    BUFFER = ("data", "data")
+
     def __init__(
-        self,
-        *,
-        policy_config: PolicyConfig,
-        takeover: TakeoverConfig,
-        capacity: int,
-        batch_size: int,
-        grad_steps: int,
-        lr: float,
-        rng: np.random.Generator,
-        device: torch.device,
-        options: PVPConfig | None = None,
+        self, *, takeover: TakeoverConfig, options: PVPConfig | None = None, **common: Any
     ) -> None:
-        self.options = opts = options or PVPConfig()
-        self.net = PVPNet(policy_config, opts.critic_hidden)
-        self.learner = Learner(self.net, lr=lr, device=device)
+        self.options = options or PVPConfig()
+        super().__init__(**common)
         self.target = critics.target_copy(self.net)
         self.takeover = TakeoverGate(takeover)
-        self.data = PVPBuffer(capacity)
-        self.batch_size, self.grad_steps, self.rng = batch_size, grad_steps, rng
         self.critic_steps = 0
         self.prev_expert = False
+
+    def make_module(self, policy_config: PolicyConfig) -> nn.Module:
+        """The actor and the twin critics on its encoder."""
+        self.net = PVPNet(policy_config, self.options.critic_hidden)
+        return self.net
+
+    def make_buffer(self, capacity: int) -> PVPBuffer:
+        """Every executed step."""
+        return PVPBuffer(capacity)
 
     @property
     def policy(self) -> nn.Module:

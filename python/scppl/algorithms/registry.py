@@ -99,10 +99,28 @@ class MethodSpec:
     optional: bool = False
 
 
-class _Registry(Mapping[str, MethodSpec]):
+class LazyMapping(Mapping[str, Any]):
+    """A read-only mapping that ``load()`` computes at each read (tables derived from
+    :data:`REGISTRY` that must not load the learners when their module is imported)."""
+
+    def __init__(self, load: Callable[[], Mapping[str, Any]]) -> None:
+        self._read = load
+
+    def __getitem__(self, key: str) -> Any:
+        return self._read()[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._read())
+
+    def __len__(self) -> int:
+        return len(self._read())
+
+
+class _Registry(LazyMapping):
     """Name → :class:`MethodSpec`; the built-in modules load on the first read."""
 
     def __init__(self) -> None:
+        super().__init__(self._load)
         self._specs: dict[str, MethodSpec] = {}
         self._loaded = False
 
@@ -123,15 +141,6 @@ class _Registry(Mapping[str, MethodSpec]):
         if spec.name in self._specs:
             raise ValueError(f"method {spec.name!r} is already registered")
         self._specs[spec.name] = spec
-
-    def __getitem__(self, name: str) -> MethodSpec:
-        return self._load()[name]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._load())
-
-    def __len__(self) -> int:
-        return len(self._load())
 
 
 REGISTRY: Mapping[str, MethodSpec] = _Registry()

@@ -71,7 +71,14 @@ import torch.nn.functional as F
 from torch import nn
 
 from scppl.algorithms import critics
-from scppl.algorithms.base import Algorithm, Decision, Learner, StepContext, bc_loss, learner_kwargs
+from scppl.algorithms.base import (
+    Algorithm,
+    BufferedLearner,
+    Decision,
+    StepContext,
+    bc_loss,
+    learner_kwargs,
+)
 from scppl.algorithms.registry import MethodConfig, MethodSpec, option, register
 from scppl.buffers import ArrayBuffer, ColumnSpec
 from scppl.errors import ConfigError
@@ -94,24 +101,16 @@ class ThriftyConfig(MethodConfig):
     POSITIVE: ClassVar[tuple[str, ...]] = ("ensemble_size", "target_every", "threshold_window")
 
     ensemble_size: int = option(3, "members of the novice ensemble (code: num_nets = 5)")
-    target_rate: float = option(
-        0.01, "α: target rate of switches to the expert per novice-driven step"
-    )
+    target_rate: float = option(0.01, "α: target switches to the expert per novice step")
     gamma: float = option(0.9999, "discount of the risk critic's TD target")
     polyak: float = option(0.995, "target heads ← polyak · target + (1 − polyak) · online …")
     target_every: int = option(2, "… on every this many Q steps")
     pos_fraction: float = option(0.1, "share of successful (r = 1) transitions in a Q batch")
     q_hidden: tuple[int, ...] = option((256, 256), "hidden widths of each Q head")
-    threshold_window: int = option(
-        2000, "novice-driven states the thresholds are estimated from (code: obs_per_iter)"
-    )
+    threshold_window: int = option(2000, "novice states the thresholds come from (obs_per_iter)")
     min_stream: int = option(25, "novice states needed before the thresholds come from them")
-    prior_risk_switch: float = option(
-        1.0 - 0.48, "β_h until novice states exist (code: 1 − switch2human_thresh2)"
-    )
-    prior_risk_back: float = option(
-        1.0 - 0.495, "β_r until novice states exist (code: 1 − switch2robot_thresh2)"
-    )
+    prior_risk_switch: float = option(1.0 - 0.48, "β_h before novice states (switch2human)")
+    prior_risk_back: float = option(1.0 - 0.495, "β_r before novice states (switch2robot)")
 
     def validate(self) -> None:
         """Also: 0 < target_rate < 1."""
@@ -256,7 +255,7 @@ class Transitions(ArrayBuffer):
         return idx[(self.data["done"][: self.size] == 1) | (idx + 1 < self.size)]
 
 
-class ThriftyDAgger(Algorithm):
+class ThriftyDAgger(BufferedLearner):
     """Novelty/risk-gated expert, bootstrap ensemble on D_h, success critic Q_risk."""
 
     name = "thrifty-dagger"
@@ -270,32 +269,24 @@ class ThriftyDAgger(Algorithm):
         "risk_back_threshold",
     )
 
+    BUFFER = ("data", "data")
+
     def __init__(
         self,
         *,
-        policy_config: PolicyConfig,
         members: int,
-        capacity: int,
-        batch_size: int,
-        grad_steps: int,
-        lr: float,
-        rng: np.random.Generator,
-        device: torch.device,
         target_rate: float | None = None,
         options: ThriftyConfig | None = None,
+        **common: Any,
     ) -> None:
         opts = options or ThriftyConfig(ensemble_size=members)
         if target_rate is not None:
             opts = replace(opts, target_rate=target_rate)
         if not 0.0 < opts.target_rate < 1.0:
             raise ValueError(f"target_rate must be in (0, 1), got {opts.target_rate}")
-        self.options = opts
-        self.net = ThriftyNet(policy_config, members, opts.q_hidden)
-        self.learner = Learner(self.net, lr=lr, device=device)
+        self.options, self.members, self.target_rate = opts, members, opts.target_rate
+        super().__init__(**common)
         self.critic_target = critics.target_copy(self.net.critic)
-        self.data = Transitions(capacity, members)
-        self.members, self.target_rate = members, opts.target_rate
-        self.batch_size, self.grad_steps, self.rng = batch_size, grad_steps, rng
         self.thresholds: Thresholds | None = None
         self.stream: deque[tuple[float, float]] = deque(maxlen=opts.threshold_window)
         """(novelty, risk) at the last novice-driven states."""
@@ -303,6 +294,15 @@ class ThriftyDAgger(Algorithm):
         self.q_steps = 0
         self.reasons: dict[str, int] = {}
         self.hand_backs = 0
+
+    def make_module(self, policy_config: PolicyConfig) -> nn.Module:
+        """The novice ensemble and the risk critic."""
+        self.net = ThriftyNet(policy_config, self.members, self.options.q_hidden)
+        return self.net
+
+    def make_buffer(self, capacity: int) -> Transitions:
+        """Every executed transition (D_h: the expert's)."""
+        return Transitions(capacity, self.members)
 
     @property
     def policy(self) -> nn.Module:
