@@ -69,9 +69,7 @@ def test_every_committed_run_is_found_by_the_hash_of_its_config_json() -> None:
         "ablation": _specs(ROOT / "results/ablation", validation_routes(scale="long"),
                            ("ablation",), everything, seeds=3),
     }  # fmt: skip
-    by_label = {
-        name: {spec.label: spec for spec in specs} for name, specs in candidates.items()
-    }
+    by_label = {name: {spec.label: spec for spec in specs} for name, specs in candidates.items()}
     unmatched = []
     for path in paths:
         results, run = path.parts[-4], path.parent.name

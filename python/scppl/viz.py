@@ -131,15 +131,21 @@ class PredictiveMonitor:
 
     @classmethod
     def from_run(cls, run_dir: str | Path | None) -> PredictiveMonitor:
-        """The rule with the thresholds stored in ``run_dir/config.json`` (if any)."""
-        from scppl.algorithms.intervention import TakeoverConfig
+        """The rule with the thresholds stored in ``run_dir/config.json`` (if any; a run of
+        a method without the rule monitors with the training options' defaults)."""
+        import dataclasses
+
+        from scppl.algorithms.intervention import TakeoverConfig, TakeoverOptions
 
         path = Path(run_dir or "") / "config.json"
         if run_dir is None or not path.exists():
             return cls()
         import json
 
-        return cls(TakeoverConfig.from_mapping(json.loads(path.read_text())))
+        values, options = json.loads(path.read_text()), dataclasses.asdict(TakeoverOptions())
+        if not options.keys() & values.keys():  # its method has no takeover rule
+            values.update(options)
+        return cls(TakeoverConfig.from_mapping(values))
 
     def check(
         self, env: Any, action: np.ndarray, expert: Any, policy: Any
