@@ -98,8 +98,9 @@ class ArrayBuffer:
         self.size = n
 
 
-def _obs_columns() -> ColumnSpec:
-    return {k: (OBS_SHAPES[k], OBS_DTYPES[k]) for k in OBS_KEYS}
+def obs_columns(prefix: str = "") -> ColumnSpec:
+    """One column per observation key (named ``prefix + key``), at its shape and dtype."""
+    return {prefix + k: (OBS_SHAPES[k], OBS_DTYPES[k]) for k in OBS_KEYS}
 
 
 def split_obs(batch: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -116,7 +117,7 @@ class DemoBuffer(ArrayBuffer):
     """
 
     def __init__(self, capacity: int, bootstrap_members: int = 0) -> None:
-        cols = _obs_columns()
+        cols = obs_columns()
         cols["action"] = ((2,), np.dtype(np.float32))
         if bootstrap_members > 0:
             cols["bootstrap"] = ((bootstrap_members,), np.dtype(np.uint8))
@@ -168,9 +169,9 @@ class PreferenceBuffer(ArrayBuffer):
     """Prefix of the negative state's observation columns."""
 
     def __init__(self, capacity: int, two_states: bool = False) -> None:
-        cols = _obs_columns()
+        cols = obs_columns()
         if two_states:
-            cols.update({self.NEG + k: v for k, v in _obs_columns().items()})
+            cols.update({self.NEG + k: v for k, v in obs_columns().items()})
         cols.update(
             a_pos=((2,), np.dtype(np.float32)),
             a_neg=((2,), np.dtype(np.float32)),

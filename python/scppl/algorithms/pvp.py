@@ -55,12 +55,10 @@ from scppl.algorithms import critics
 from scppl.algorithms.base import Algorithm, BufferedLearner, Decision, StepContext, learner_kwargs
 from scppl.algorithms.intervention import TakeoverConfig, TakeoverGate, TakeoverOptions
 from scppl.algorithms.registry import MethodSpec, option, register
-from scppl.buffers import ArrayBuffer, ColumnSpec
+from scppl.buffers import ArrayBuffer, obs_columns
 from scppl.policy import MultimodalPolicy, PolicyConfig
 from scppl.preprocess import (
-    OBS_DTYPES,
     OBS_KEYS,
-    OBS_SHAPES,
     Obs,
     denormalize_action,
     normalize_action,
@@ -102,10 +100,6 @@ class PVPNet(nn.Module):
         return torch.tanh(self.policy.head(features))
 
 
-def _obs_columns(prefix: str = "") -> ColumnSpec:
-    return {prefix + k: (OBS_SHAPES[k], OBS_DTYPES[k]) for k in OBS_KEYS}
-
-
 class PVPBuffer(ArrayBuffer):
     """Every executed step in time order: s, a_b, a_n, intervention, start, done, timeout.
 
@@ -114,7 +108,7 @@ class PVPBuffer(ArrayBuffer):
     """
 
     def __init__(self, capacity: int) -> None:
-        cols = _obs_columns()
+        cols = obs_columns()
         cols.update(
             a_behavior=((2,), np.dtype(np.float32)),
             a_novice=((2,), np.dtype(np.float32)),
@@ -125,7 +119,7 @@ class PVPBuffer(ArrayBuffer):
             tail=((), np.dtype(np.int32)),
         )
         super().__init__(capacity, cols)
-        self.tails = ArrayBuffer(capacity, _obs_columns())
+        self.tails = ArrayBuffer(capacity, obs_columns())
 
     def add_step(
         self,

@@ -80,13 +80,11 @@ from scppl.algorithms.base import (
     learner_kwargs,
 )
 from scppl.algorithms.registry import MethodConfig, MethodSpec, option, register
-from scppl.buffers import ArrayBuffer, ColumnSpec
+from scppl.buffers import ArrayBuffer, obs_columns
 from scppl.errors import ConfigError
 from scppl.policy import EnsemblePolicy, PolicyConfig
 from scppl.preprocess import (
-    OBS_DTYPES,
     OBS_KEYS,
-    OBS_SHAPES,
     Obs,
     denormalize_action,
     normalize_action,
@@ -204,7 +202,7 @@ class Transitions(ArrayBuffer):
     """
 
     def __init__(self, capacity: int, members: int) -> None:
-        cols: ColumnSpec = {k: (OBS_SHAPES[k], OBS_DTYPES[k]) for k in OBS_KEYS}
+        cols = obs_columns()
         cols.update(
             action=((2,), np.dtype(np.float32)),
             label=((2,), np.dtype(np.float32)),
