@@ -19,22 +19,25 @@ from typing import Any
 
 import matplotlib
 
+from scppl.algorithms.registry import LazyMapping
+
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-PALETTE = {
-    "BC": "#9e9e9e",
-    "Ensemble DAgger": "#4e79a7",
-    "MoE": "#59a14f",
-    "PPL": "#f28e2b",
-    "SC-PPL": "#e15759",
-    "HG-DAgger": "#76b7b2",
-    "ThriftyDAgger": "#b07aa1",
-    "PVP": "#9c755f",
-    "Expert": "#222222",
-    "Blind": "#bcbd22",
-}
+
+def _colours() -> dict[str, str]:
+    """Each registered method's colour (its registry entry), then the reference rows'."""
+    from scppl.algorithms.registry import REGISTRY
+
+    return {
+        **{m.display: m.colour for m in REGISTRY.values()},
+        "Expert": "#222222",
+        "Blind": "#bcbd22",
+    }
+
+
+PALETTE: Mapping[str, str] = LazyMapping(_colours)
 """One colour per method, shared by every figure (the optional baselines' too, so no two
 methods of one figure share a colour)."""
 
