@@ -195,6 +195,12 @@ class VecSim:
         """Route completion of simulation ``i``."""
     def snapshot(self, i: int) -> SimSnapshot:
         """Snapshot of simulation ``i``."""
+    def pause(self, i: int) -> None:
+        """Leaves simulation ``i`` out of :meth:`step` and :meth:`observe` until the next
+        :meth:`set` of ``i``: it keeps its state, its action is ignored, its observation
+        reads zeros and its event ``"running"``."""
+    def is_paused(self, i: int) -> bool:
+        """Whether simulation ``i`` is paused."""
     def __len__(self) -> int: ...
 
 def plan_grid_path(

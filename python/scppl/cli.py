@@ -55,6 +55,7 @@ def _evaluate(ns: argparse.Namespace) -> int:
         routes=routes,
         episodes=ns.episodes,
         workers=ns.workers,
+        batch=ns.batch,
         backend=evaluate.Backend(expert=ns.expert),
         max_steps=ns.max_steps,
         progress=sys.stderr.isatty(),  # no bar in a log: stderr stays for errors
@@ -326,6 +327,13 @@ def build_parser(with_train: bool = True) -> argparse.ArgumentParser:
         f"(A* + pure pursuit; the committed studies') (default: {DEFAULT_EXPERT})",
     )
     p.add_argument("--workers", type=int, default=2, help="parallel episode processes")
+    p.add_argument(
+        "--batch",
+        type=int,
+        default=16,
+        help="routes each worker drives at once over the vector sim, one batched policy "
+        "forward a step; 1 = one route at a time, as before batching (default: 16)",
+    )
     p.add_argument("--max-steps", type=int, default=None, help="episode step limit")
     p.add_argument("--out", type=Path, default=None, help="output directory (the run's)")
     p.set_defaults(func=_evaluate)

@@ -19,7 +19,7 @@ import multiprocessing as mp
 import sys
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, as_completed, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict
 from pathlib import Path
@@ -27,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from scppl import metrics
+from scppl import metrics, rollout
+from scppl.batched_rollout import DEFAULT_BATCH, batch_actor, run_batched
 from scppl.errors import EvaluationError
 from scppl.heldout import EvalRoute, heldout_routes
 from scppl.machine import machine_info
@@ -100,6 +101,51 @@ def _init_worker(
         sys.modules["torch"].set_num_threads(1)
 
 
+def _worker_routes(items: list[tuple[int, EvalRoute]], batch: int, done: Any) -> list[Any]:
+    """A worker's share of the routes, batched where its agent allows (else one by one);
+    ``done`` (a queue) hears each route's index as it ends, for the parent's bar."""
+    if "error" in _WORKER:
+        raise _WORKER["error"]
+    out: list[tuple[int, Any]] = []
+    for index, trace in _drive(items, batch, lambda i, t: done.put(t.success)):
+        out.append((index, trace))
+    return out
+
+
+def _drive(
+    items: list[tuple[int, EvalRoute]], batch: int, on_episode: Callable[[int, Any], None]
+) -> list[tuple[int, Any]]:
+    """``(index, trace)`` of each route in ``items``: over the vector sim ``batch`` at a
+    time when the worker's agent acts on observations alone and the default episode runs,
+    else through :func:`_worker_episode` one by one."""
+    act = batch_actor(_WORKER["agent"]) if _batchable(_WORKER) else None
+    if act is None or batch <= 1:
+        out = []
+        for index, route in items:
+            trace = _worker_episode(route)
+            on_episode(index, trace)
+            out.append((index, trace))
+        return out
+    routes = [route for _, route in items]
+    traces = run_batched(
+        act,
+        routes,
+        backend=_WORKER["backend"],
+        batch=batch,
+        max_steps=_WORKER["max_steps"],
+        on_episode=lambda j, t: on_episode(items[j][0], t),
+    )
+    return [(index, trace) for (index, _), trace in zip(items, traces, strict=True)]
+
+
+def _batchable(worker: dict[str, Any]) -> bool:
+    """Batched only for the default episode on the simulator's own envs (a backend that
+    builds its own, for another simulator, runs route by route)."""
+    backend = worker.get("backend")
+    own_envs = getattr(type(backend), "make_env", None) is rollout.Backend.make_env
+    return worker.get("episode") is run_episode and own_envs
+
+
 def _worker_episode(route: EvalRoute) -> Any:
     if "error" in _WORKER:
         raise _WORKER["error"]
@@ -119,12 +165,19 @@ def evaluate_routes(
     progress: bool = True,
     desc: str = "evaluate",
     episode: Callable[..., Any] = run_episode,
+    batch: int = DEFAULT_BATCH,
 ) -> list[Any]:
-    """Run every route, ``workers`` episodes at a time in separate processes.
+    """Run every route, ``workers`` processes at a time, each ``batch`` routes at once.
 
     Each worker builds the agent once from ``spec`` (so a checkpoint loads once per
-    core) and runs whole episodes; results come back in route order. ``workers=1``
-    runs in this process.
+    core) and drives its share of the routes (every ``workers``-th); results come back
+    in route order. ``workers=1`` runs in this process. Where the agent acts on the
+    observation alone (a learned policy, the blind rule; see
+    :func:`scppl.batched_rollout.batch_actor`) and ``episode`` is the default, a worker
+    keeps ``batch`` routes in one vector sim with one policy forward a step
+    (:func:`scppl.batched_rollout.run_batched`); ``batch=1``, any other agent, another
+    ``episode`` or a backend with its own ``make_env`` run :func:`run_episode` route by
+    route, exactly as before batching.
 
     ``episode`` is what runs one route: ``episode(agent, route, backend=…, max_steps=…)``
     (default :func:`run_episode`, one :class:`EpisodeTrace` per route). It must pickle (a
@@ -141,15 +194,26 @@ def evaluate_routes(
     backend = backend or Backend()
     bar = tqdm(total=len(routes), desc=desc, unit="ep", disable=not progress, leave=False)
     traces: dict[int, Any] = {}
+    if isinstance(batch, bool) or not isinstance(batch, int) or not 1 <= batch <= 4096:
+        raise ValueError(f"batch must be an integer in [1, 4096], got {batch!r}")
+    successes: list[bool] = []
+
+    def tick(success: bool) -> None:
+        successes.append(bool(success))
+        bar.set_postfix(success=f"{sum(successes) / len(successes):.2f}")
+        bar.update()
+
     try:
         if workers <= 1 or len(routes) <= 1:
             _WORKER.update(
                 agent=spec.build(), backend=backend, max_steps=max_steps, episode=episode
             )
             with single_threaded_torch():
-                for i, route in enumerate(routes):
-                    traces[i] = _worker_episode(route)
-                    bar.update()
+                items = list(enumerate(routes))
+                for i, trace in _drive(items, batch, lambda i, t: tick(t.success)):
+                    traces[i] = trace
+        elif batch > 1:
+            traces = _pool_batched(spec, routes, backend, workers, max_steps, episode, batch, tick)
         else:
             ctx = mp.get_context("spawn")
             with ProcessPoolExecutor(
@@ -165,13 +229,55 @@ def evaluate_routes(
                     except Exception as err:
                         pool.shutdown(cancel_futures=True)
                         raise _worker_error(routes[futures[fut]], err) from err
-                    succ = sum(t.success for t in traces.values()) / len(traces)
-                    bar.set_postfix(success=f"{succ:.2f}")
-                    bar.update()
+                    tick(traces[futures[fut]].success)
     finally:
         bar.close()
         _WORKER.clear()
     return [traces[i] for i in range(len(routes))]
+
+
+def _pool_batched(
+    spec: AgentSpec,
+    routes: Sequence[EvalRoute],
+    backend: Backend,
+    workers: int,
+    max_steps: int | None,
+    episode: Callable[..., Any],
+    batch: int,
+    tick: Callable[[bool], None],
+) -> dict[int, Any]:
+    """Every ``workers``-th route to each of ``workers`` processes, batched there; the bar
+    ticks as each route ends (the workers report through a queue)."""
+    ctx = mp.get_context("spawn")
+    n = min(workers, len(routes))
+    shares = [list(enumerate(routes))[w::n] for w in range(n)]
+    traces: dict[int, Any] = {}
+    with (
+        ctx.Manager() as manager,
+        ProcessPoolExecutor(n, ctx, _init_worker, (spec, backend, max_steps, episode)) as pool,
+    ):
+        done = manager.Queue()
+        futures = {pool.submit(_worker_routes, share, batch, done): share for share in shares}
+        pending = set(futures)
+        while pending:
+            finished, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            while not done.empty():
+                tick(done.get())
+            for fut in finished:
+                try:
+                    traces.update(fut.result())
+                except Exception as err:
+                    pool.shutdown(cancel_futures=True)
+                    raise _worker_error(_first_missing(futures[fut], traces), err) from err
+        while not done.empty():
+            tick(done.get())
+    return traces
+
+
+def _first_missing(share: list[tuple[int, EvalRoute]], traces: dict[int, Any]) -> EvalRoute:
+    """The first route of a failed worker's share without a trace (where it failed, or
+    near it: a batch has several routes under way)."""
+    return next((route for i, route in share if i not in traces), share[0][1])
 
 
 def _worker_error(route: EvalRoute, err: Exception) -> EvaluationError:
@@ -256,6 +362,7 @@ def evaluate_run(
     routes: Sequence[EvalRoute] | None = None,
     episodes: int | None = None,
     workers: int = 2,
+    batch: int = DEFAULT_BATCH,
     backend: Backend | None = None,
     max_steps: int | None = None,
     progress: bool = True,
@@ -270,6 +377,7 @@ def evaluate_run(
         routes: route set (default: the held-out set of :func:`heldout_routes`).
         episodes: evaluate only the first N routes.
         workers: parallel worker processes.
+        batch: routes a worker drives at once (see :func:`evaluate_routes`).
         backend: builds env and expert (default :class:`Backend`: the path expert);
             ``Backend(expert="field")`` evaluates with the field expert.
         spec: evaluate this agent instead of the run's policy (e.g. the expert).
@@ -287,6 +395,7 @@ def evaluate_run(
         routes,
         backend=backend,
         workers=workers,
+        batch=batch,
         max_steps=max_steps,
         progress=progress,
         desc=f"eval {Path(run_dir).name}",

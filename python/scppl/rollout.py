@@ -377,12 +377,7 @@ def run_episode(
         obs, info = env.reset(seed=route.route_seed)
         u = env.unwrapped
         num_goals = len(u.route.goalpoints)
-        try:
-            expert = backend.make_expert(env)
-            path = np.asarray(expert.path, dtype=np.float64).reshape(-1, 3)
-        except (ImportError, ValueError, RuntimeError) as err:  # no plan: no CTE reference
-            print(f"warning: no expert path for {route.name}: {err}", file=sys.stderr)
-            expert, path = None, None
+        expert, path = expert_reference(backend, env, route)
         agent.reset(env, expert)
         if observer is not None and hasattr(observer, "on_reset"):
             observer.on_reset(env, obs, info, expert)
@@ -403,43 +398,76 @@ def run_episode(
                 observer.after_step(t, obs, info, action)
             done = bool(terminated or truncated)
             t += 1
-        success = events[-1] == "success" if events else False
-        if success:
-            reached = num_goals
-        pos = np.asarray(positions).reshape(-1, 3)
-        ground = footprint(env, pos)
-        cte = (
-            metrics.point_to_polyline_distance(ground, path)
-            if path is not None and len(pos)
-            else np.full(len(pos), np.nan)
-        )
-        trace = EpisodeTrace(
-            route=route,
-            positions=pos,
-            rpy=np.asarray(rpy).reshape(-1, 3),
-            actions=np.asarray(actions, dtype=np.float32).reshape(-1, 2),
-            events=events,
-            cte=cte,
-            goalpoints_reached=reached,
-            num_goalpoints=num_goals,
-            success=success,
-            wall_time_s=0.0,
-        )
-        trace.metrics = metrics.episode_metrics(
-            positions=trace.positions,
-            rpy=trace.rpy,
-            actions=trace.actions,
-            path=path if path is not None else pos[:1],
-            cte_positions=ground,
-            goalpoints_reached=reached,
-            num_goalpoints=num_goals,
-            success=success,
-        )
-        if path is None:
-            trace.metrics["mean_cte"] = float("nan")
+        trace = episode_trace(env, route, path, positions, rpy, actions, events, reached, num_goals)
     finally:
         env.close()
     trace.wall_time_s = time.perf_counter() - start
+    return trace
+
+
+def expert_reference(backend: Backend, env: Any, route: EvalRoute) -> tuple[Any, np.ndarray | None]:
+    """The route's expert and its path (the CTE reference), or ``(None, None)`` without a
+    plan (a warning names the route)."""
+    try:
+        expert = backend.make_expert(env)
+        return expert, np.asarray(expert.path, dtype=np.float64).reshape(-1, 3)
+    except (ImportError, ValueError, RuntimeError) as err:  # no plan: no CTE reference
+        print(f"warning: no expert path for {route.name}: {err}", file=sys.stderr)
+        return None, None
+
+
+def expert_path(backend: Backend, env: Any, route: EvalRoute) -> np.ndarray | None:
+    """Only the path of :func:`expert_reference`."""
+    return expert_reference(backend, env, route)[1]
+
+
+def episode_trace(
+    env: Any,
+    route: EvalRoute,
+    path: np.ndarray | None,
+    positions: list[np.ndarray],
+    rpy: list[np.ndarray],
+    actions: list[np.ndarray],
+    events: list[str],
+    reached: int,
+    num_goals: int,
+) -> EpisodeTrace:
+    """An episode's :class:`EpisodeTrace` and metrics from its per-step records
+    (``wall_time_s`` left at 0 for the caller)."""
+    success = events[-1] == "success" if events else False
+    if success:
+        reached = num_goals
+    pos = np.asarray(positions).reshape(-1, 3)
+    ground = footprint(env, pos)
+    cte = (
+        metrics.point_to_polyline_distance(ground, path)
+        if path is not None and len(pos)
+        else np.full(len(pos), np.nan)
+    )
+    trace = EpisodeTrace(
+        route=route,
+        positions=pos,
+        rpy=np.asarray(rpy).reshape(-1, 3),
+        actions=np.asarray(actions, dtype=np.float32).reshape(-1, 2),
+        events=events,
+        cte=cte,
+        goalpoints_reached=reached,
+        num_goalpoints=num_goals,
+        success=success,
+        wall_time_s=0.0,
+    )
+    trace.metrics = metrics.episode_metrics(
+        positions=trace.positions,
+        rpy=trace.rpy,
+        actions=trace.actions,
+        path=path if path is not None else pos[:1],
+        cte_positions=ground,
+        goalpoints_reached=reached,
+        num_goalpoints=num_goals,
+        success=success,
+    )
+    if path is None:
+        trace.metrics["mean_cte"] = float("nan")
     return trace
 
 

@@ -121,6 +121,18 @@ impl PyVecSim {
         Ok(self.inner.sim(i).map_err(batch_to_py)?.route_completion())
     }
 
+    /// Leaves simulation `i` out of `step` and `observe` until the next `set(i)`: it keeps
+    /// its state, its action is ignored, its observation reads zeros and its event
+    /// "running" (and it is neither terminated nor truncated).
+    fn pause(&mut self, i: usize) -> PyResult<()> {
+        self.inner.pause(i).map_err(batch_to_py)
+    }
+
+    /// Whether simulation `i` is paused.
+    fn is_paused(&self, i: usize) -> PyResult<bool> {
+        self.inner.is_paused(i).map_err(batch_to_py)
+    }
+
     /// Snapshot of simulation `i`.
     fn snapshot(&self, i: usize) -> PyResult<PySimSnapshot> {
         let inner = self.inner.snapshot(i).map_err(batch_to_py)?;

@@ -15,6 +15,8 @@ pub const CAMERA_PARTS: usize = 5;
 /// One simulation's share of a batched step: its outputs are disjoint slices of the
 /// batch's buffers.
 pub struct Job<'a> {
+    /// The simulation's index in the batch.
+    pub index: usize,
     /// Step with this action (or reset, where the episode has ended), or only observe.
     pub action: Option<Action>,
     /// The simulation.

@@ -11,6 +11,8 @@ pub struct Slot {
     start: SimSnapshot,
     /// The last step ended the episode, so the next one resets instead.
     ended: bool,
+    /// Left out of batched steps and observations until rebuilt ([`Slot::pause`]).
+    pub paused: bool,
 }
 
 impl Slot {
@@ -20,6 +22,7 @@ impl Slot {
             start: sim.snapshot(),
             sim,
             ended: false,
+            paused: false,
         }
     }
 
@@ -35,6 +38,12 @@ impl Slot {
         };
         self.ended = ends_episode(event);
         Ok(event)
+    }
+
+    /// Leaves the simulation out of every batched step and observation: it neither moves
+    /// nor costs anything until the slot is set again.
+    pub fn pause(&mut self) {
+        self.paused = true;
     }
 
     /// Returns to a snapshot of this simulation; whether the next step resets follows

@@ -136,6 +136,24 @@ impl VecSim {
         Ok(info)
     }
 
+    /// Leaves simulation `i` out of [`VecSim::step`] and [`VecSim::observe`] until the
+    /// next [`VecSim::set`] of `i`: it keeps its state, its action is ignored, its
+    /// observation reads zeros and its event [`Event::Running`]. A batch whose routes end
+    /// at different times pauses the finished ones instead of stepping them for nothing.
+    pub fn pause(&mut self, i: usize) -> Result<()> {
+        self.sim(i)?;
+        if let Some(slot) = self.slots[i].as_mut() {
+            slot.pause();
+        }
+        Ok(())
+    }
+
+    /// Whether simulation `i` is paused ([`VecSim::pause`]).
+    pub fn is_paused(&self, i: usize) -> Result<bool> {
+        self.sim(i)?;
+        Ok(self.slots[i].as_ref().is_some_and(|s| s.paused))
+    }
+
     /// A snapshot of simulation `i`.
     pub fn snapshot(&self, i: usize) -> Result<SimSnapshot> {
         Ok(self.sim(i)?.snapshot())
@@ -182,7 +200,9 @@ impl VecSim {
             .zip(b.goal.chunks_mut(2))
             .zip(events.iter_mut())
             .enumerate()
+            .filter(|(_, (((((slot, _), _), _), _), _))| !slot.paused)
             .map(|(i, (((((slot, camera), lidar), imu), goal), event))| Job {
+                index: i,
                 action: actions.map(|a| a[i]),
                 slot,
                 camera: Mutex::new(camera),
@@ -198,7 +218,8 @@ impl VecSim {
         // `run_all` gives each thread the same simulations every batch.
         let render = |j: &Job, ks: &mut dyn Iterator<Item = usize>| j.render_parts(ks, (h, w));
         run_all(&mut jobs, CAMERA_PARTS, Job::run, render, &self.warm)?;
-        for (index, job) in jobs.into_iter().enumerate() {
+        for job in jobs {
+            let index = job.index;
             job.into_result()
                 .map_err(|source| BatchError::Sim { index, source })?;
         }

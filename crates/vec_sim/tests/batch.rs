@@ -251,3 +251,48 @@ fn spinning_workers_change_nothing_but_the_timing() {
         );
     }
 }
+
+#[test]
+fn a_paused_simulation_stands_still_reads_zeros_and_leaves_the_others_unchanged() {
+    let terrain = terrain();
+    let n = 3;
+    let mut vec = batch(n, &terrain);
+    let mut singles: Vec<Sim> = (0..n).map(|i| alone(&vec, i, &terrain)).collect();
+    for k in 0..3 {
+        let actions: Vec<[f32; 2]> = (0..n).map(|i| action(i, k)).collect();
+        vec.step(&actions).unwrap();
+        for (i, sim) in singles.iter_mut().enumerate() {
+            sim.step(actions[i]).unwrap();
+        }
+    }
+    vec.pause(2).unwrap();
+    assert!(vec.is_paused(2).unwrap() && !vec.is_paused(0).unwrap());
+    let frozen = state_bits(vec.sim(2).unwrap());
+    for k in 3..9 {
+        let actions: Vec<[f32; 2]> = (0..n).map(|i| action(i, k)).collect();
+        let (obs, events) = vec.step(&actions).unwrap();
+        assert_eq!(events[2], Event::Running, "step {k}");
+        let paused = part(&obs, 2);
+        assert!(paused.camera.iter().all(|&c| c == 0) && paused.lidar.iter().all(|&r| r == 0.0));
+        assert_eq!(state_bits(vec.sim(2).unwrap()), frozen, "step {k}");
+        // Slot 0 never ends in these steps, so it matches its lone twin step for step.
+        let event = singles[0].step(actions[0]).unwrap();
+        assert_eq!(events[0], event, "step {k}");
+        assert_eq!(bits(&part(&obs, 0)), bits(&singles[0].observe().unwrap()));
+        assert_eq!(state_bits(vec.sim(0).unwrap()), state_bits(&singles[0]));
+    }
+    // Setting the slot again un-pauses it, as a fresh simulation.
+    let (start, goals, seed, limit) = route(2);
+    vec.set(2, terrain.clone(), start, goals, seed, limit)
+        .unwrap();
+    assert!(!vec.is_paused(2).unwrap());
+    let mut fresh = alone(&vec, 2, &terrain);
+    assert_eq!(
+        bits(&part(&vec.observe().unwrap(), 2)),
+        bits(&fresh.observe().unwrap())
+    );
+    assert_eq!(
+        vec.pause(5).unwrap_err(),
+        BatchError::Index { index: 5, n: 3 }
+    );
+}

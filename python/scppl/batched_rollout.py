@@ -1,0 +1,205 @@
+"""Many routes at once: evaluation over the vector sim, one batched policy forward a step.
+
+:func:`run_batched` keeps ``batch`` routes in the slots of one ``VecSim``. Every control
+step it makes one forward of the policy over the observations of the slots still driving
+and steps all simulations in one native call; a route that ends frees its slot for the
+next. Each route gives the same :class:`~scppl.rollout.EpisodeTrace` as
+:func:`~scppl.rollout.run_episode` would (same reset seed, step limit, expert reference
+and metrics).
+
+What changes is the float arithmetic of the policy: the batched convolutions and matrix
+products accumulate in another order than at batch 1, so an action can differ from the
+sequential one in its last bits (about 1e-6 in normalised units; ``tests/test_batched_eval
+.py`` bounds it), and an episode that passes near a decision boundary may then take
+another course. The simulation itself is bit for bit the single env's.
+
+Only agents that act on the observation alone can share a forward:
+:func:`batch_actor` says which (a learned policy without per-episode state, the blind
+rule). Privileged agents (the expert) and observers stay on the sequential loop.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from scppl import _native
+from scppl.heldout import EvalRoute
+from scppl.rollout import BlindAgent, EpisodeTrace, PolicyAgent, episode_trace, expert_path
+from scppl.types import ACTION_HIGH, ACTION_LOW
+from scppl.vector import route_args
+
+DEFAULT_BATCH = 16
+"""Routes a worker drives at once (``scppl evaluate --batch``)."""
+
+BatchActor = Callable[[dict[str, np.ndarray]], np.ndarray]
+"""Batched observations (leading axis n) → actions (n, 2), float32."""
+
+
+def batch_actor(agent: Any) -> BatchActor | None:
+    """A batched ``act`` for ``agent``, or ``None`` if it needs the sequential loop.
+
+    A :class:`~scppl.rollout.PolicyAgent` whose policy has no ``reset`` (no per-episode
+    state) acts through one batched forward; a :class:`~scppl.rollout.BlindAgent` row by
+    row (it is a pure function of ``obs["goal"]``). Anything else may read the true state
+    of its own env, which lives in the vector sim here, so it is not batched.
+    """
+    if isinstance(agent, PolicyAgent) and not hasattr(agent.policy, "reset"):
+        policy = agent.policy
+        return lambda obs: np.asarray(policy.act(obs), dtype=np.float32).reshape(-1, 2)
+    if type(agent) is BlindAgent:
+        return lambda obs: np.stack(
+            [agent.act({"goal": g}) for g in np.asarray(obs["goal"])]
+        ).astype(np.float32)
+    return None
+
+
+@dataclass
+class _Slot:
+    """One route being driven in slot ``i`` of the vector sim."""
+
+    index: int
+    route: EvalRoute
+    env: Any
+    path: np.ndarray | None
+    num_goals: int
+    start: float
+    positions: list[np.ndarray] = field(default_factory=list)
+    rpy: list[np.ndarray] = field(default_factory=list)
+    actions: list[np.ndarray] = field(default_factory=list)
+    events: list[str] = field(default_factory=list)
+    reached: int = 0
+
+
+def run_batched(
+    act: BatchActor,
+    routes: Sequence[EvalRoute],
+    *,
+    backend: Any,
+    batch: int = 16,
+    max_steps: int | None = None,
+    on_episode: Callable[[int, EpisodeTrace], None] | None = None,
+) -> list[EpisodeTrace]:
+    """Drive every route, ``batch`` at a time, and return their traces in route order.
+
+    Args:
+        act: batched observations → actions (:func:`batch_actor`).
+        routes: the routes, started in this order as slots free up.
+        backend: builds each route's env and expert (:class:`~scppl.rollout.Backend`).
+        batch: slots of the vector sim, in [1, 4096]; more than the routes are not used.
+        max_steps: episode limit override (default: each env's own timeout).
+        on_episode: called ``(route index, trace)`` as each route ends (progress bars).
+    """
+    if isinstance(batch, bool) or not isinstance(batch, int) or not 1 <= batch <= 4096:
+        raise ValueError(f"batch must be an integer in [1, 4096], got {batch!r}")
+    if not routes:
+        return []
+    pending: Iterator[tuple[int, EvalRoute]] = iter(enumerate(routes))
+    n = min(batch, len(routes))
+    slots: list[_Slot | None] = [None] * n
+    traces: dict[int, EpisodeTrace] = {}
+    vec, obs, config = None, None, None
+    for i in range(n):
+        slot, first = _open(next(pending), backend, max_steps)
+        if vec is None:
+            config = _sim_config(slot.env)
+            vec = _native.VecSim(n, config, spin_us=0)
+            obs = {k: np.repeat(v[None], n, axis=0) for k, v in first.items()}
+        _place(vec, i, slot, first, obs, config)
+        slots[i] = slot
+    assert vec is not None and obs is not None
+    while any(s is not None for s in slots):
+        live = [i for i, s in enumerate(slots) if s is not None]
+        actions = np.zeros((n, 2), np.float32)
+        chosen = act({k: v[live] for k, v in obs.items()} if len(live) < n else obs)
+        actions[live] = np.clip(chosen, ACTION_LOW, ACTION_HIGH).astype(np.float32)
+        step_obs, _, terminated, truncated, infos = vec.step(actions)
+        for k in obs:
+            obs[k][...] = step_obs[k]
+        for i in live:
+            slot = slots[i]
+            assert slot is not None
+            pose = np.asarray(infos["pose"][i], dtype=np.float64)
+            slot.positions.append(pose[:3])
+            slot.rpy.append(pose[3:6])
+            slot.actions.append(actions[i].copy())
+            slot.events.append(str(infos["event"][i]))
+            slot.reached = max(slot.reached, int(infos["waypoint_index"][i]))
+            if terminated[i] or truncated[i]:
+                trace = _finish(slot)
+                traces[slot.index] = trace
+                if on_episode is not None:
+                    on_episode(slot.index, trace)
+                nxt = next(pending, None)
+                slots[i] = None
+                if nxt is None:
+                    vec.pause(i)  # no route left for this slot: stop stepping it
+                else:
+                    slot, first = _open(nxt, backend, max_steps)
+                    _place(vec, i, slot, first, obs, config)
+                    slots[i] = slot
+    return [traces[i] for i in range(len(routes))]
+
+
+def _sim_config(env: Any) -> Any:
+    """The vector sim's shared config: the first route's env's (seed and limit per slot)."""
+    u = env.unwrapped
+    return u.config.sim_config(
+        sensor_seed=0, reach_radius=u.route.reach_radius, max_steps=u.max_steps
+    )
+
+
+def _same_sim(a: Any, b: Any) -> bool:
+    keys = ("friction", "imu_noise", "lidar_noise", "reach_radius", "camera_height")
+    return all(getattr(a, k) == getattr(b, k) for k in keys + ("camera_width",))
+
+
+def _open(item: tuple[int, EvalRoute], backend: Any, max_steps: int | None) -> Any:
+    """Build a route's env and expert reference exactly as ``run_episode`` does."""
+    index, route = item
+    start = time.perf_counter()
+    env = backend.make_env(route, max_steps)
+    first, _ = env.reset(seed=route.route_seed)
+    path = expert_path(backend, env, route)
+    slot = _Slot(index, route, env, path, len(env.unwrapped.route.goalpoints), start)
+    return slot, first
+
+
+def _place(
+    vec: Any, i: int, slot: _Slot, first: dict[str, np.ndarray], obs: dict, config: Any
+) -> None:
+    """Start ``slot`` in simulation ``i`` of ``vec`` (its first observation into ``obs``)."""
+    u = slot.env.unwrapped
+    if not _same_sim(_sim_config(slot.env), config):
+        raise ValueError(
+            f"route {slot.route.name}: its simulation settings differ from the batch's "
+            "first route (evaluate such routes in separate batches)"
+        )
+    vec.set(i, u.terrain, *route_args(u.route), int(slot.route.route_seed), u.max_steps)
+    for k, v in first.items():
+        obs[k][i] = v
+
+
+def _finish(slot: _Slot) -> EpisodeTrace:
+    """The trace of a finished slot, as ``run_episode`` builds it."""
+    trace = episode_trace(
+        slot.env,
+        slot.route,
+        slot.path,
+        slot.positions,
+        slot.rpy,
+        slot.actions,
+        slot.events,
+        slot.reached,
+        slot.num_goals,
+    )
+    slot.env.close()
+    trace.wall_time_s = time.perf_counter() - slot.start
+    return trace
+
+
+__all__ = ["DEFAULT_BATCH", "BatchActor", "batch_actor", "run_batched"]
