@@ -19,6 +19,8 @@ from scppl.rollout import AgentSpec, Backend, BlindAgent, PolicyAgent, run_episo
 from scppl.vector import native_vec_sim, route_args
 
 ROUTES = heldout_routes()[:5]
+RUN = "results/full/runs/bc-s0-98320e22a8"
+"""A committed BC policy (trained on the earlier benchmark's routes)."""
 
 
 def _same(a, b) -> None:
@@ -146,3 +148,49 @@ def test_the_cli_default_batch_is_the_library_default() -> None:
 
     ns = build_parser().parse_args(["evaluate", "--policy", "blind"])
     assert ns.batch == DEFAULT_BATCH
+
+
+def test_a_learned_policy_batched_episode_does_not_depend_on_its_batch_mates() -> None:
+    from scppl.rollout import load_policy
+
+    act = batch_actor(PolicyAgent(load_policy(RUN)))
+    assert act is not None
+    backend = Backend()
+    alone = run_batched(act, [ROUTES[3], ROUTES[0]], backend=backend, batch=4)
+    crowd = run_batched(act, ROUTES, backend=backend, batch=4)
+    _same(alone[0], crowd[3])
+    _same(alone[1], crowd[0])
+    spec = AgentSpec(kind="run", run_dir=RUN)
+    two = evaluate_routes(spec, ROUTES, workers=2, batch=4, progress=False)
+    for a, b in zip(crowd, two, strict=True):
+        _same(a, b)
+
+
+def test_at_a_fixed_batch_size_a_rows_action_depends_on_that_row_alone() -> None:
+    import torch
+
+    from scppl.policy import MultimodalPolicy, PolicyActor, PolicyConfig
+
+    torch.manual_seed(1)
+    actor = PolicyActor(MultimodalPolicy(PolicyConfig()))
+    rng = np.random.default_rng(0)
+    from scppl.preprocess import OBS_SHAPES
+
+    def random_obs(n: int) -> dict[str, np.ndarray]:
+        obs = {
+            k: rng.normal(size=(n, *shape)).astype(np.float32) for k, shape in OBS_SHAPES.items()
+        }
+        obs["camera"] = rng.integers(0, 256, size=(n, *OBS_SHAPES["camera"]), dtype=np.uint8)
+        obs["lidar"] = np.abs(obs["lidar"]) * 5
+        return obs
+
+    batch = random_obs(8)
+    ref = actor.act(batch)
+    for _ in range(3):
+        other = random_obs(8)
+        perm = rng.permutation(8)
+        mixed = {k: other[k].copy() for k in other}
+        for k in mixed:
+            mixed[k][perm[:4]] = batch[k][:4]
+        out = actor.act(mixed)
+        np.testing.assert_array_equal(out[perm[:4]], ref[:4])

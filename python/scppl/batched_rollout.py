@@ -9,9 +9,15 @@ and metrics).
 
 What changes is the float arithmetic of the policy: the batched convolutions and matrix
 products accumulate in another order than at batch 1, so an action can differ from the
-sequential one in its last bits (about 1e-6 in normalised units; ``tests/test_batched_eval
-.py`` bounds it), and an episode that passes near a decision boundary may then take
-another course. The simulation itself is bit for bit the single env's.
+sequential one in its last bits (about 2e-7; ``tests/test_batched_eval.py`` bounds it),
+and the episode may then take another course: these rough-terrain episodes are chaotic
+enough that a last-bit change of one action often changes where the robot ends up. The
+simulation itself is bit for bit the single env's.
+
+Every forward has the same shape, ``batch`` rows, however many slots are still driving
+(the rows of free slots are ignored), and a row's output depends on that row alone
+(checked in the tests), so a route's episode depends on the route, the policy and
+``batch`` only: not on which routes share its batch, their order, or the worker count.
 
 Only agents that act on the observation alone can share a forward:
 :func:`batch_actor` says which (a learned policy without per-episode state, the blind
@@ -108,18 +114,19 @@ def run_batched(
         if vec is None:
             config = _sim_config(slot.env)
             vec = _native.VecSim(n, config, spin_us=0)
-            obs = {k: np.repeat(v[None], n, axis=0) for k, v in first.items()}
+            # `batch` rows whatever the number of routes: every forward has the one shape
+            obs = {k: np.repeat(v[None], batch, axis=0) for k, v in first.items()}
         _place(vec, i, slot, first, obs, config)
         slots[i] = slot
     assert vec is not None and obs is not None
     while any(s is not None for s in slots):
         live = [i for i, s in enumerate(slots) if s is not None]
         actions = np.zeros((n, 2), np.float32)
-        chosen = act({k: v[live] for k, v in obs.items()} if len(live) < n else obs)
+        chosen = act(obs)[live]  # rows of free slots hold their last route's: ignored
         actions[live] = np.clip(chosen, ACTION_LOW, ACTION_HIGH).astype(np.float32)
         step_obs, _, terminated, truncated, infos = vec.step(actions)
         for k in obs:
-            obs[k][...] = step_obs[k]
+            obs[k][live] = step_obs[k][live]
         for i in live:
             slot = slots[i]
             assert slot is not None
