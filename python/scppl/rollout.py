@@ -366,12 +366,17 @@ class TraceRecorder(Observer):
 
     def on_step(self, ep: Episode, step: Step) -> None:
         """Keep the pose, the action, the event and the goalpoints reached."""
-        pose = np.asarray(step.info["pose"], dtype=np.float64)
+        self.record(step.info, step.action)
+
+    def record(self, info: dict[str, Any], action: np.ndarray) -> None:
+        """One step's pose, action, event and goalpoints reached (``info`` as ``env.step``
+        gives it; the batched loop passes each slot's share of the vector sim's)."""
+        pose = np.asarray(info["pose"], dtype=np.float64)
         self.positions.append(pose[:3])
         self.rpy.append(pose[3:6])
-        self.actions.append(step.action)
-        self.events.append(str(step.info["event"]))
-        self.reached = max(self.reached, int(step.info.get("waypoint_index", 0)))
+        self.actions.append(action)
+        self.events.append(str(info["event"]))
+        self.reached = max(self.reached, int(info.get("waypoint_index", 0)))
 
     def trace(self, env: Any) -> EpisodeTrace:
         """The recorded episode with its cross-track error and metrics."""
