@@ -156,9 +156,16 @@ class VecSim:
     """n simulations stepped together, in parallel across cores, all configured as
     ``config`` (default ``SimConfig()``) but for their sensor seed and step limit."""
 
-    def __init__(self, n: int, config: SimConfig | None = None, *, spin_us: int = 200) -> None:
+    def __init__(
+        self, n: int, config: SimConfig | None = None, *, spin_us: int = 200, threads: int = 0
+    ) -> None:
         """``n`` in [1, 4096]; ``spin_us`` in [0, 100000]: how long pool workers stay
-        awake after a step."""
+        awake after a step; ``threads``: at most this many threads step a batch, the
+        caller included (0: the caller and every pool worker; 1: the caller alone, for a
+        process that shares the cores with others)."""
+    @property
+    def threads(self) -> int:
+        """The thread limit given at construction."""
     def set(
         self,
         i: int,

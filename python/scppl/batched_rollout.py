@@ -26,6 +26,7 @@ rule). Privileged agents (the expert) and observers stay on the sequential loop.
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -83,6 +84,7 @@ def run_batched(
     batch: int = 16,
     max_steps: int | None = None,
     on_episode: Callable[[int, EpisodeTrace], None] | None = None,
+    threads: int | None = None,
 ) -> list[EpisodeTrace]:
     """Drive every route, ``batch`` at a time, and return their traces in route order.
 
@@ -93,6 +95,9 @@ def run_batched(
         batch: slots of the vector sim, in [1, 4096]; more than the routes are not used.
         max_steps: episode limit override (default: each env's own timeout).
         on_episode: called ``(route index, trace)`` as each route ends (progress bars).
+        threads: at most this many threads step the simulations, this one included: 1
+            where several evaluating processes share the cores, 0 for every core
+            (default: 1 if this process may run on one core only, else 0).
     """
     if isinstance(batch, bool) or not isinstance(batch, int) or not 1 <= batch <= 4096:
         raise ValueError(f"batch must be an integer in [1, 4096], got {batch!r}")
@@ -107,7 +112,9 @@ def run_batched(
         slot, first = _open(next(pending), backend, max_steps)
         if vec is None:
             config = _sim_config(slot.env)
-            vec = _native.VecSim(n, config, spin_us=0)
+            if threads is None:
+                threads = 1 if len(os.sched_getaffinity(0)) == 1 else 0
+            vec = _native.VecSim(n, config, spin_us=0, threads=threads)
             # `batch` rows whatever the number of routes: every forward has the one shape
             obs = {k: np.repeat(v[None], batch, axis=0) for k, v in first.items()}
         _place(vec, i, slot, first, obs, config)

@@ -96,7 +96,7 @@ def _init_worker(
     except Exception as err:  # kept for the first episode to raise, back in the parent
         _WORKER.update(error=err)  # (an initializer's own exception only breaks the pool)
         return
-    _WORKER.update(agent=agent, backend=backend, max_steps=max_steps, episode=episode)
+    _WORKER.update(agent=agent, backend=backend, max_steps=max_steps, episode=episode, pooled=True)
     if "torch" in sys.modules:  # one core per worker: the pool is the parallelism
         sys.modules["torch"].set_num_threads(1)
 
@@ -127,6 +127,9 @@ def _drive(
             out.append((index, trace))
         return out
     routes = [route for _, route in items]
+    # A pool worker is one of several processes on the cores: its batch stays on its
+    # own thread. Alone, the batch's simulations step on every core.
+    threads = 1 if _WORKER.get("pooled") else 0
     traces = run_batched(
         act,
         routes,
@@ -134,6 +137,7 @@ def _drive(
         batch=batch,
         max_steps=_WORKER["max_steps"],
         on_episode=lambda j, t: on_episode(items[j][0], t),
+        threads=threads,
     )
     return [(index, trace) for (index, _), trace in zip(items, traces, strict=True)]
 

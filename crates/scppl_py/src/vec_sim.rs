@@ -30,11 +30,18 @@ pub struct PyVecSim {
 #[pymethods]
 impl PyVecSim {
     #[new]
-    #[pyo3(signature = (n, config=None, *, spin_us=200))]
-    fn new(n: usize, config: Option<&PySimConfig>, spin_us: u64) -> PyResult<Self> {
+    #[pyo3(signature = (n, config=None, *, spin_us=200, threads=0))]
+    fn new(n: usize, config: Option<&PySimConfig>, spin_us: u64, threads: usize) -> PyResult<Self> {
         let cfg = config.map(|c| c.inner.clone()).unwrap_or_default();
-        let inner = ::vec_sim::VecSim::new(n, cfg, spin_us).map_err(batch_to_py)?;
+        let mut inner = ::vec_sim::VecSim::new(n, cfg, spin_us).map_err(batch_to_py)?;
+        inner.set_threads(threads);
         Ok(Self { inner })
+    }
+
+    /// At most this many threads step a batch, the caller included (0: all).
+    #[getter]
+    fn threads(&self) -> usize {
+        self.inner.threads()
     }
 
     /// (Re)builds simulation `i` on `terrain` with a start pose, goalpoints and sensor seed;

@@ -58,19 +58,29 @@ pub fn pool() -> &'static ThreadPool {
 /// A panic in `first` or `part`, on any thread, does not end the batch early: every
 /// other job and part still runs exactly once, and then the batch returns the panic
 /// as [`Panicked`] instead of unwinding into the caller.
+///
+/// At most `max_threads` threads work on the batch, the caller included (0: the caller
+/// and every pool thread); 1 runs it all on the calling thread, for a process that is
+/// itself one of several sharing the cores.
 pub fn run_all<J: Send + Sync>(
     jobs: &mut [J],
     parts: usize,
     first: impl Fn(&mut J) + Sync,
     part: impl Fn(&J, &mut dyn Iterator<Item = usize>) + Sync,
     warm: &KeepWarm,
+    max_threads: usize,
 ) -> Result<(), Panicked> {
     let batch = warm.begin();
     let jobs: Vec<Staged<J>> = jobs.iter_mut().map(Staged::new).collect();
     let pool = pool();
+    let cap = match max_threads {
+        0 => pool.current_num_threads(),
+        n => n - 1,
+    };
     let helpers = (jobs.len() * (1 + parts))
         .saturating_sub(1)
-        .min(pool.current_num_threads());
+        .min(pool.current_num_threads())
+        .min(cap);
     let threads = helpers + 1;
     // `claimed`: the index of a job already taken for this thread.
     let work = |t: usize, claimed: Option<usize>| {
@@ -201,11 +211,17 @@ mod tests {
                     j.1[k].fetch_add(if j.0 == 1 { 1 } else { 100 }, Ordering::Relaxed);
                 }
             };
-            run_all(&mut jobs, parts, |j| j.0 += 1, part, &warm).unwrap();
-            for (i, (first, done)) in jobs.iter().enumerate() {
-                assert_eq!(*first, 1, "job {i} of {n}");
-                let done: Vec<usize> = done.iter().map(|d| d.load(Ordering::Relaxed)).collect();
-                assert_eq!(done, vec![1; parts], "job {i} of {n}: its parts");
+            for max_threads in [0, 1] {
+                for j in jobs.iter_mut() {
+                    j.0 = 0;
+                    j.1.iter().for_each(|d| d.store(0, Ordering::Relaxed));
+                }
+                run_all(&mut jobs, parts, |j| j.0 += 1, part, &warm, max_threads).unwrap();
+                for (i, (first, done)) in jobs.iter().enumerate() {
+                    assert_eq!(*first, 1, "job {i} of {n}, {max_threads} threads");
+                    let done: Vec<usize> = done.iter().map(|d| d.load(Ordering::Relaxed)).collect();
+                    assert_eq!(done, vec![1; parts], "job {i} of {n}: its parts");
+                }
             }
         }
     }
@@ -232,7 +248,7 @@ mod tests {
                 }
             }
         };
-        run_all(&mut jobs, 8, first, part, &warm).unwrap();
+        run_all(&mut jobs, 8, first, part, &warm, 0).unwrap();
         let by_helper = who
             .iter()
             .filter(|w| *w.lock().unwrap() == Some(true))
@@ -256,7 +272,7 @@ mod tests {
                 j.1 = rayon::current_thread_index().is_none();
                 std::thread::sleep(Duration::from_millis(20));
             };
-            run_all(&mut jobs, 0, first, |_, ks| ks.for_each(drop), &warm).unwrap();
+            run_all(&mut jobs, 0, first, |_, ks| ks.for_each(drop), &warm, 0).unwrap();
             let mine: Vec<usize> = jobs.iter().filter(|j| j.1).map(|j| j.0).collect();
             shares.push(mine);
         }
@@ -294,7 +310,7 @@ mod tests {
                     j.2[k].fetch_add(1, Ordering::Relaxed);
                 }
             };
-            let result = run_all(&mut jobs, 3, first, part, &warm);
+            let result = run_all(&mut jobs, 3, first, part, &warm, 0);
             assert_eq!(
                 result,
                 Err(Panicked(format!("job {bad} failed"))),
@@ -321,7 +337,7 @@ mod tests {
                 }
             }
         };
-        let result = run_all(&mut jobs, 5, |j| j.1 += 1, part, &warm);
+        let result = run_all(&mut jobs, 5, |j| j.1 += 1, part, &warm, 0);
         assert_eq!(result, Err(Panicked("part 1 of job 2".into())));
         // A thread takes a part only as it advances `ks`: the parts of job 2 after the
         // one that panicked are left to the other threads, so each part still ran once.
@@ -339,6 +355,7 @@ mod tests {
             |j| j.1 += 1,
             |_, ks| ks.for_each(drop),
             &warm,
+            0,
         )
         .unwrap();
         assert!(

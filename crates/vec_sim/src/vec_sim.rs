@@ -21,6 +21,8 @@ pub struct VecSim {
     /// Every simulation's config but its sensor seed and step limit.
     config: SimConfig,
     warm: KeepWarm,
+    /// At most this many threads step a batch, the caller included (0: all).
+    threads: usize,
 }
 
 impl VecSim {
@@ -34,7 +36,21 @@ impl VecSim {
             slots: (0..n).map(|_| None).collect(),
             config,
             warm: KeepWarm::new(spin_us),
+            threads: 0,
         })
+    }
+
+    /// Steps batches on at most `threads` threads, the caller included: 1 keeps a batch
+    /// on the calling thread (where several processes already share the cores; a
+    /// helper on the same core only costs switches), 0 (the default) uses every pool
+    /// thread as well.
+    pub fn set_threads(&mut self, threads: usize) {
+        self.threads = threads;
+    }
+
+    /// The thread limit of [`VecSim::set_threads`].
+    pub fn threads(&self) -> usize {
+        self.threads
     }
 
     /// Simulations in the batch.
@@ -217,7 +233,14 @@ impl VecSim {
         // job pays no thread wake-up (costly on virtual CPUs). Jobs stay in index order:
         // `run_all` gives each thread the same simulations every batch.
         let render = |j: &Job, ks: &mut dyn Iterator<Item = usize>| j.render_parts(ks, (h, w));
-        run_all(&mut jobs, CAMERA_PARTS, Job::run, render, &self.warm)?;
+        run_all(
+            &mut jobs,
+            CAMERA_PARTS,
+            Job::run,
+            render,
+            &self.warm,
+            self.threads,
+        )?;
         for job in jobs {
             let index = job.index;
             job.into_result()

@@ -139,7 +139,15 @@ mod tests {
 
     /// A batch of `n` empty jobs.
     fn empty_batch(n: usize, warm: &KeepWarm) {
-        run_all(&mut vec![(); n], 0, |_| {}, |_, ks| ks.for_each(drop), warm).unwrap();
+        run_all(
+            &mut vec![(); n],
+            0,
+            |_| {},
+            |_, ks| ks.for_each(drop),
+            warm,
+            0,
+        )
+        .unwrap();
     }
 
     #[test]
@@ -184,6 +192,7 @@ mod tests {
             slow_on_caller,
             |_, ks| ks.for_each(drop),
             &warm,
+            0,
         )
         .unwrap();
         assert_eq!(Arc::strong_count(&warm.clock), 2, "the spinner is still up");

@@ -296,3 +296,26 @@ fn a_paused_simulation_stands_still_reads_zeros_and_leaves_the_others_unchanged(
         BatchError::Index { index: 5, n: 3 }
     );
 }
+
+#[test]
+fn a_batch_on_the_calling_thread_alone_equals_the_parallel_one_bit_for_bit() {
+    let terrain = terrain();
+    let n = 4;
+    let mut parallel = batch(n, &terrain);
+    let mut alone = batch(n, &terrain);
+    alone.set_threads(1);
+    assert_eq!((parallel.threads(), alone.threads()), (0, 1));
+    for k in 0..12 {
+        let actions: Vec<[f32; 2]> = (0..n).map(|i| action(i, k)).collect();
+        let (o1, e1) = parallel.step(&actions).unwrap();
+        let (o2, e2) = alone.step(&actions).unwrap();
+        assert_eq!(e1, e2, "step {k}");
+        for i in 0..n {
+            assert_eq!(
+                bits(&part(&o1, i)),
+                bits(&part(&o2, i)),
+                "sim {i}, step {k}"
+            );
+        }
+    }
+}
