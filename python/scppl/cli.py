@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 
 from scppl.errors import CheckpointError, ConfigError, ScpplError
 from scppl.expert.expert import DEFAULT_EXPERT, EXPERT_KINDS
+from scppl.teleop import cli as teleop_cli
 
 if TYPE_CHECKING:
     from scppl.heldout import EvalRoute
@@ -202,89 +203,6 @@ def _record(ns: argparse.Namespace) -> int:
     return 0
 
 
-def _teleop(ns: argparse.Namespace) -> int:
-    import os
-
-    if ns.headless:
-        os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
-    try:
-        from scppl.teleop.config import TeleopConfig
-        from scppl.teleop.input import make_input
-        from scppl.teleop.session import TeleopSession
-    except ImportError as err:
-        raise ConfigError(
-            f"scppl teleop needs pygame and minari (pip install 'scppl[teleop]'): {err}"
-        ) from None
-    config = TeleopConfig(
-        mode="supervise" if ns.supervise else "drive",
-        method=ns.method,
-        terrain_seed=ns.terrain_seed,
-        route_seed=ns.route_seed,
-        difficulty=ns.difficulty,
-        max_steps=ns.max_steps,
-        episodes=ns.episodes,
-        steps=ns.steps,
-        seed=ns.seed,
-        horizon=ns.horizon,
-        L=ns.L,
-        policy=ns.policy,
-        out=ns.out,
-        dataset_id=ns.dataset_id,
-        datasets_path=ns.datasets_path,
-        show_expert=ns.show_expert,
-        map_span_m=ns.map_span,
-    )
-    source = make_input(ns.input)  # before the window opens: a missing gamepad fails fast
-    summary = TeleopSession(config, source).run()
-    print(
-        f"{summary['steps']} steps, {summary['takeover_steps']} taken over; "
-        f"dataset {summary['dataset_id']} at {summary['dataset_path']}"
-    )
-    return 0
-
-
-def _add_teleop(p: argparse.ArgumentParser) -> None:
-    mode = p.add_mutually_exclusive_group(required=True)
-    mode.add_argument("--drive", action="store_true", help="you drive; every step is a demo")
-    mode.add_argument(
-        "--supervise", action="store_true", help="a learner drives; hold SPACE to take over"
-    )
-    p.add_argument(
-        "--method",
-        default=None,
-        help="--supervise: the learner that drives and trains between episodes (one a "
-        "person can supervise: hg-dagger, ppl, sc-ppl and any other registered as such)",
-    )
-    p.add_argument("--input", choices=("keyboard", "joystick"), default="keyboard")
-    p.add_argument("--terrain-seed", type=int, default=0)
-    p.add_argument("--route-seed", type=int, default=0)
-    p.add_argument("--difficulty", type=float, default=None, help="terrain difficulty")
-    p.add_argument("--max-steps", type=int, default=None, help="episode step limit")
-    p.add_argument("--episodes", type=int, default=1, help="episodes to drive (1)")
-    p.add_argument("--steps", type=int, default=20000, help="control steps at most (20000)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--horizon", type=int, default=5, help="H, predicted rollout steps (5)")
-    p.add_argument("--L", type=int, default=2, help="PPL/SC-PPL preference horizon (2)")
-    p.add_argument(
-        "--policy",
-        default=None,
-        help="run directory: the novice (--drive) or the learner's initial weights",
-    )
-    p.add_argument("--out", default=None, help="--supervise: where the trained policy goes")
-    p.add_argument(
-        "--dataset-id",
-        default=None,
-        help="Minari id [namespace/]name-vN (default scppl/teleop-MODE-v0, next free version)",
-    )
-    p.add_argument(
-        "--datasets-path", default=None, help="Minari datasets root (MINARI_DATASETS_PATH)"
-    )
-    p.add_argument("--show-expert", action="store_true", help="draw the expert's rollout too")
-    p.add_argument("--map-span", type=float, default=16.0, help="metres across the map (16)")
-    p.add_argument("--headless", action="store_true", help="SDL's dummy video driver (no window)")
-    p.set_defaults(func=_teleop)
-
-
 def build_parser(
     with_train: bool = True, with_reproduce: bool = True, train_argv: Sequence[str] = ()
 ) -> argparse.ArgumentParser:
@@ -428,7 +346,7 @@ def build_parser(
     p.set_defaults(func=_record)
 
     p = sub.add_parser("teleop", help="drive, or supervise a learner, in a window (pygame)")
-    _add_teleop(p)
+    teleop_cli.add_arguments(p)
     return parser
 
 

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from scppl import figures, metrics, paired, tables
+from scppl.algorithms.registry import REGISTRY
 from scppl.heldout import EvalRoute, check_selection_routes, validation_routes
 from scppl.studies.outputs import episodes_of, per_seed
 from scppl.studies.runs import SWEEP_SEEDS, Build, RunSpec, Setting, matched_overrides
@@ -149,7 +150,10 @@ def per_seed_extras(summary: Mapping[str, Any]) -> dict[str, float]:
     """Row values a run's ``summary.json`` holds (NaN where the method has none)."""
     sizes = summary.get("buffer_sizes") or {}
     losses = summary.get("final_losses") or {}
-    dh = sizes.get("D_h", summary.get("total_steps") if summary.get("method") == "bc" else None)
+    method = REGISTRY.get(summary.get("method", ""))
+    # an expert that always drives (BC) labels every step, whether or not it keeps a D_h
+    every_step = method is not None and not method.human_in_the_loop
+    dh = sizes.get("D_h", summary.get("total_steps") if every_step else None)
     return {
         "dh_labels": float(dh) if dh is not None else np.nan,
         "pref_acc": float(losses.get("pref_acc", np.nan)),

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from scppl import figures
+from scppl.algorithms.registry import REGISTRY
 from scppl.evaluate import EVAL_CTE, EVAL_JSON, AgentSpec, Backend
 from scppl.heldout import EvalRoute
 from scppl.tables import DISPLAY
@@ -121,7 +122,8 @@ def record_methods(
         spec = (specs or {}).get(method) or (
             AgentSpec(kind="expert") if method == "expert" else AgentSpec.parse(str(run_dir))
         )
-        monitor = viz.PredictiveMonitor.from_run(run_dir) if method in ("ppl", "sc-ppl") else None
+        predictive = method in REGISTRY and REGISTRY[method].predictive
+        monitor = viz.PredictiveMonitor.from_run(run_dir) if predictive else None
         viz.record_episode(
             spec.build(),
             route,
