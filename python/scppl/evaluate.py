@@ -325,6 +325,9 @@ def write_results(
         "route_scale": _one_scale(traces),
         "expert": expert,
         "summary": metrics.mean_over_episodes([t.metrics for t in traces]),
+        "failures": metrics.failure_taxonomy(
+            [t.final_event for t in traces], [t.actions for t in traces]
+        ),
         "training": {
             "method": train.get("method", spec.kind),
             "seed": train.get("seed"),
@@ -346,6 +349,16 @@ def write_results(
         out_dir / EVAL_CTE, **{t.route.name: t.cte.astype(np.float32) for t in traces}
     )
     return result
+
+
+def failure_line(failures: dict[str, dict[str, float]]) -> str:
+    """``stuck 12 (0.61 m/s) | rollover 3 (0.80 m/s) | timeout 0``: each failure kind's
+    count and its mean commanded speed over the last steps before it."""
+    parts = []
+    for kind, f in failures.items():
+        speed = next((v for k, v in f.items() if k.startswith("mean_speed")), float("nan"))
+        parts.append(f"{kind} {f['count']}" + (f" ({speed:.2f} m/s)" if f["count"] else ""))
+    return " | ".join(parts)
 
 
 def _jsonable(obj: Any) -> Any:
@@ -414,4 +427,5 @@ def evaluate_run(
             f" | completion {s.get('route_completion', float('nan')):.2f}"
             f" | CTE {s.get('mean_cte', float('nan')):.3f} m"
         )
+        log("failures: " + failure_line(result["failures"]))
     return result

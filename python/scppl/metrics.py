@@ -164,6 +164,52 @@ def episode_metrics(
     }
 
 
+FAILURE_EVENTS = ("stuck", "rollover", "timeout")
+"""How an episode can fail: the detector saw no progress, the robot tipped over, or the
+step limit came first."""
+LAST_STEPS = 50
+"""Steps before a failure over which :func:`failure_taxonomy` averages the commanded speed."""
+
+
+def failure_taxonomy(
+    final_events: Sequence[str], actions: Sequence[np.ndarray], last: int = LAST_STEPS
+) -> dict[str, dict[str, float]]:
+    """Per failure kind: how many episodes ended that way, their share of all episodes, and
+    the mean commanded forward speed over each one's last ``last`` steps (m/s, averaged
+    over those episodes; NaN where none failed that way).
+
+    A policy that drove into something and still commands 0.6 m/s reads very differently
+    from one that stopped: the first is "stuck" at speed, the second is timid.
+
+    Args:
+        final_events: each episode's last event (``EpisodeTrace.final_event``).
+        actions: each episode's commanded ``(v, ω)``, shape (T, 2).
+        last: the window, in steps (≥ 1); a shorter episode averages all its steps.
+    """
+    if len(final_events) != len(actions):
+        raise ValueError(
+            f"final_events and actions need one entry per episode, got "
+            f"{len(final_events)} and {len(actions)}"
+        )
+    if isinstance(last, bool) or not isinstance(last, int) or last < 1:
+        raise ValueError(f"last must be an integer >= 1, got {last!r}")
+    n = len(final_events)
+    out: dict[str, dict[str, float]] = {}
+    for kind in FAILURE_EVENTS:
+        speeds = [
+            float(np.asarray(a, np.float64).reshape(-1, 2)[-last:, 0].mean())
+            for e, a in zip(final_events, actions, strict=True)
+            if e == kind and len(a)
+        ]
+        count = sum(e == kind for e in final_events)
+        out[kind] = {
+            "count": count,
+            "share": count / n if n else float("nan"),
+            f"mean_speed_last_{last}": float(np.mean(speeds)) if speeds else float("nan"),
+        }
+    return out
+
+
 def mean_std(values: Iterable[float]) -> tuple[float, float]:
     """Mean and sample standard deviation (ddof = 1; 0 for a single value), NaNs ignored."""
     arr = np.asarray(list(values), dtype=np.float64)
