@@ -57,6 +57,7 @@ def _evaluate(ns: argparse.Namespace) -> int:
         episodes=ns.episodes,
         workers=ns.workers,
         batch=ns.batch,
+        diagnostics=ns.diagnostics,
         backend=evaluate.Backend(expert=ns.expert),
         max_steps=ns.max_steps,
         progress=sys.stderr.isatty(),  # no bar in a log: stderr stays for errors
@@ -256,6 +257,12 @@ def build_parser(
         default=16,
         help="routes each worker drives at once over the vector sim, one batched policy "
         "forward a step; 1 = one route at a time, as before batching (default: 16)",
+    )
+    p.add_argument(
+        "--diagnostics",
+        action="store_true",
+        help="--run only: also the open-loop fit on the expert's states (training and "
+        "validation routes) and success on the run's own training routes",
     )
     p.add_argument("--max-steps", type=int, default=None, help="episode step limit")
     p.add_argument("--out", type=Path, default=None, help="output directory (the run's)")

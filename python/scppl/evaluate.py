@@ -306,7 +306,11 @@ def _one_scale(traces: Sequence[EpisodeTrace]) -> str | list[str]:
 
 
 def write_results(
-    out_dir: Path, spec: AgentSpec, traces: Sequence[EpisodeTrace], expert: str = "path"
+    out_dir: Path,
+    spec: AgentSpec,
+    traces: Sequence[EpisodeTrace],
+    expert: str = "path",
+    extra: dict[str, Any] | None = None,
 ) -> dict:
     """Write ``eval.json``, ``eval_episodes.csv`` and ``eval_cte.npz`` into ``out_dir``.
 
@@ -338,6 +342,7 @@ def write_results(
             "wall_time_s": train.get("wall_time_s"),
         },
         "machine": machine_info(),
+        **(extra or {}),
         "episodes": rows,
     }
     (out_dir / EVAL_JSON).write_text(json.dumps(_jsonable(result), indent=2))
@@ -386,6 +391,7 @@ def evaluate_run(
     spec: AgentSpec | None = None,
     out_dir: str | Path | None = None,
     log: Callable[[str], None] | None = print,
+    diagnostics: bool = False,
 ) -> dict:
     """Evaluate a trained run (or ``spec``) and write its results into the run directory.
 
@@ -399,6 +405,9 @@ def evaluate_run(
             ``Backend(expert="field")`` evaluates with the field expert.
         spec: evaluate this agent instead of the run's policy (e.g. the expert).
         out_dir: where to write (default ``run_dir``).
+        diagnostics: also the run's open-loop fit on expert states and its success on its
+            own training routes (:func:`scppl.fit.run_diagnostics`; a trained run only),
+            written as ``eval.json``'s ``diagnostics``.
     """
     routes = list(heldout_routes() if routes is None else routes)
     if episodes is not None:
@@ -406,6 +415,8 @@ def evaluate_run(
             raise ValueError(f"episodes must be in 1..{len(routes)}, got {episodes}")
         routes = routes[:episodes]
     spec = spec or AgentSpec(kind="run", run_dir=str(run_dir))
+    if diagnostics and spec.kind != "run":
+        raise ValueError("diagnostics need a trained run (--run), not --policy")
     start = time.perf_counter()
     traces = evaluate_routes(
         spec,
@@ -418,7 +429,12 @@ def evaluate_run(
         desc=f"eval {Path(run_dir).name}",
     )
     expert = getattr(backend, "expert", "path") if backend is not None else "path"
-    result = write_results(Path(out_dir or run_dir), spec, traces, expert)
+    extra = None
+    if diagnostics:
+        from scppl.fit import run_diagnostics
+
+        extra = {"diagnostics": run_diagnostics(run_dir, backend=backend, workers=workers)}
+    result = write_results(Path(out_dir or run_dir), spec, traces, expert, extra)
     if log is not None:
         s = result["summary"]
         log(
@@ -428,4 +444,8 @@ def evaluate_run(
             f" | CTE {s.get('mean_cte', float('nan')):.3f} m"
         )
         log("failures: " + failure_line(result["failures"]))
+        if extra is not None:
+            from scppl.fit import diagnostics_line
+
+            log(diagnostics_line(extra["diagnostics"]))
     return result
