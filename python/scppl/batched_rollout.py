@@ -1,11 +1,11 @@
 """Many routes at once: evaluation over the vector sim, one batched policy forward a step.
 
 :func:`run_batched` keeps ``batch`` routes in the slots of one ``VecSim``. Every control
-step it makes one forward of the policy over the observations of the slots still driving
-and steps all simulations in one native call; a route that ends frees its slot for the
-next. Each route gives the same :class:`~scppl.rollout.EpisodeTrace` as
-:func:`~scppl.rollout.run_episode` would (same reset seed, step limit, expert reference
-and metrics).
+step it makes one forward of the policy over all ``batch`` rows of observations and steps
+the simulations still driving in one native call; a route that ends frees its slot for
+the next, and a slot with no route left is paused. Each route gives the same
+:class:`~scppl.rollout.EpisodeTrace` as :func:`~scppl.rollout.run_episode` would (same
+reset seed, step limit, expert reference and metrics).
 
 What changes is the float arithmetic of the policy: the batched convolutions and matrix
 products accumulate in another order than at batch 1, so an action can differ from the
@@ -81,7 +81,7 @@ def run_batched(
     routes: Sequence[EvalRoute],
     *,
     backend: Any,
-    batch: int = 16,
+    batch: int = DEFAULT_BATCH,
     max_steps: int | None = None,
     on_episode: Callable[[int, EpisodeTrace], None] | None = None,
     threads: int | None = None,
@@ -157,9 +157,19 @@ def _sim_config(env: Any) -> Any:
     )
 
 
+SHARED_SIM_SETTINGS = (
+    "friction",
+    "imu_noise",
+    "lidar_noise",
+    "reach_radius",
+    "camera_height",
+    "camera_width",
+)
+"""What every simulation of one ``VecSim`` shares (the seed and step limit are per slot)."""
+
+
 def _same_sim(a: Any, b: Any) -> bool:
-    keys = ("friction", "imu_noise", "lidar_noise", "reach_radius", "camera_height")
-    return all(getattr(a, k) == getattr(b, k) for k in keys + ("camera_width",))
+    return all(getattr(a, k) == getattr(b, k) for k in SHARED_SIM_SETTINGS)
 
 
 def _open(item: tuple[int, EvalRoute], backend: Any, max_steps: int | None) -> Any:

@@ -103,13 +103,10 @@ def _init_worker(
 
 def _worker_routes(items: list[tuple[int, EvalRoute]], batch: int, done: Any) -> list[Any]:
     """A worker's share of the routes, batched where its agent allows (else one by one);
-    ``done`` (a queue) hears each route's index as it ends, for the parent's bar."""
+    ``done`` (a queue) hears whether each route succeeded as it ends, for the parent's bar."""
     if "error" in _WORKER:
         raise _WORKER["error"]
-    out: list[tuple[int, Any]] = []
-    for index, trace in _drive(items, batch, lambda i, t: done.put(t.success)):
-        out.append((index, trace))
-    return out
+    return _drive(items, batch, lambda i, t: done.put(t.success))
 
 
 def _drive(
@@ -118,7 +115,8 @@ def _drive(
     """``(index, trace)`` of each route in ``items``: over the vector sim ``batch`` at a
     time when the worker's agent acts on observations alone and the default episode runs,
     else through :func:`_worker_episode` one by one."""
-    act = batch_actor(_WORKER["agent"]) if _batchable(_WORKER) else None
+    batchable = _batchable(_WORKER["backend"], _WORKER["episode"])
+    act = batch_actor(_WORKER["agent"]) if batchable else None
     if act is None or batch <= 1:
         out = []
         for index, route in items:
@@ -142,12 +140,17 @@ def _drive(
     return [(index, trace) for (index, _), trace in zip(items, traces, strict=True)]
 
 
-def _batchable(worker: dict[str, Any]) -> bool:
+def _batchable(backend: Any, episode: Callable[..., Any]) -> bool:
     """Batched only for the default episode on the simulator's own envs (a backend that
     builds its own, for another simulator, runs route by route)."""
-    backend = worker.get("backend")
     own_envs = getattr(type(backend), "make_env", None) is rollout.Backend.make_env
-    return worker.get("episode") is run_episode and own_envs
+    return episode is run_episode and own_envs
+
+
+BATCHED_KINDS = frozenset({"run", "blind"})
+"""Agent kinds whose agents act on the observation alone (:func:`batch_actor` batches
+them); the others (expert, random) keep the route-by-route pool and its per-route
+scheduling."""
 
 
 def _worker_episode(route: EvalRoute) -> Any:
@@ -216,7 +219,11 @@ def evaluate_routes(
                 items = list(enumerate(routes))
                 for i, trace in _drive(items, batch, lambda i, t: tick(t.success)):
                     traces[i] = trace
-        elif batch > 1:
+        elif (
+            batch > 1
+            and _batchable(backend, episode)
+            and getattr(spec, "kind", None) in BATCHED_KINDS
+        ):
             traces = _pool_batched(spec, routes, backend, workers, max_steps, episode, batch, tick)
         else:
             ctx = mp.get_context("spawn")

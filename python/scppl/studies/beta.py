@@ -6,14 +6,13 @@ the β = 0.1 point is the main study's runs.
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any
 
 from scppl import figures, tables
-from scppl.studies.runs import SWEEP_SEEDS, RunSpec, Setting
+from scppl.studies.runs import SWEEP_SEEDS, Setting
 from scppl.studies.study import Finished, PlannedRun, Study
-from scppl.studies.sweeps import sweep_rows, swept_methods
+from scppl.studies.sweeps import sweep_plan, sweep_rows
 
 BETAS = (0.1, 1.0, 10.0)
 DEFAULT_BETA = 0.1
@@ -31,19 +30,7 @@ BETA_COLUMNS = {
 
 def plan(setting: Setting) -> list[PlannedRun]:
     """Method-major, then β, then seed."""
-    specs = [
-        RunSpec(
-            m,
-            s,
-            setting.steps,
-            beta=None if b == DEFAULT_BETA else b,
-            route_scale=setting.route_scale,
-        )
-        for m in swept_methods(setting)
-        for b in BETAS
-        for s in range(setting.seeds)
-    ]
-    return [PlannedRun(dataclasses.replace(s, expert=setting.expert)) for s in specs]
+    return sweep_plan(setting, "beta", BETAS, DEFAULT_BETA)
 
 
 def outputs(finished: Finished) -> dict[str, Any]:

@@ -16,9 +16,9 @@ from typing import Any
 
 from scppl import figures, paired, tables
 from scppl.studies.outputs import episodes_of
-from scppl.studies.runs import SWEEP_SEEDS, RunSpec, Setting
+from scppl.studies.runs import SWEEP_SEEDS, Setting
 from scppl.studies.study import Finished, PlannedRun, Study
-from scppl.studies.sweeps import sweep_rows, swept_methods
+from scppl.studies.sweeps import sweep_plan, sweep_rows
 
 HORIZONS = (1, 2, 4, 8)
 DEFAULT_HORIZON = 2
@@ -34,19 +34,7 @@ HORIZON_COLUMNS = {
 
 def plan(setting: Setting) -> list[PlannedRun]:
     """Method-major, then L, then seed."""
-    specs = [
-        RunSpec(
-            m,
-            s,
-            setting.steps,
-            None if h == DEFAULT_HORIZON else h,
-            route_scale=setting.route_scale,
-        )
-        for m in swept_methods(setting)
-        for h in HORIZONS
-        for s in range(setting.seeds)
-    ]
-    return [PlannedRun(dataclasses.replace(s, expert=setting.expert)) for s in specs]
+    return sweep_plan(setting, "horizon", HORIZONS, DEFAULT_HORIZON)
 
 
 def outputs(finished: Finished) -> dict[str, Any]:

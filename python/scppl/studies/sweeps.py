@@ -14,7 +14,8 @@ from typing import Any
 import numpy as np
 
 from scppl import metrics
-from scppl.studies.runs import Setting
+from scppl.studies.runs import RunSpec, Setting
+from scppl.studies.study import PlannedRun
 from scppl.tables import DISPLAY
 
 SWEPT_METHODS = ("ppl", "sc-ppl")
@@ -24,6 +25,28 @@ SWEPT_METHODS = ("ppl", "sc-ppl")
 def swept_methods(setting: Setting) -> list[str]:
     """:data:`SWEPT_METHODS` in ``--methods`` (which lets two processes split one sweep)."""
     return [m for m in SWEPT_METHODS if m in setting.methods]
+
+
+def sweep_plan(
+    setting: Setting, field: str, values: Sequence[Any], default: Any
+) -> list[PlannedRun]:
+    """Method-major, then each of ``values`` of the RunSpec ``field`` (``horizon``,
+    ``beta``), then seed; the ``default`` point is the main study's own run (``None``)."""
+    return [
+        PlannedRun(
+            RunSpec(
+                m,
+                s,
+                setting.steps,
+                route_scale=setting.route_scale,
+                expert=setting.expert,
+                **{field: None if v == default else v},
+            )
+        )
+        for m in swept_methods(setting)
+        for v in values
+        for s in range(setting.seeds)
+    ]
 
 
 def sweep_rows(
