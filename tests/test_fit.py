@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scppl.fit import expert_states, open_loop_fit, training_routes
+from scppl.fit import expert_states, open_loop_fit, training_routes, visited_routes
 from scppl.heldout import EvalRoute, heldout_routes
 
 ACTIONS = np.array([[0.5, 0.1], [1.0, -0.2], [1.5, 0.3], [0.0, 0.0]], np.float32)
@@ -70,6 +70,18 @@ def test_a_runs_training_routes_come_from_its_config(tmp_path: Path) -> None:
         (Path(__file__).parents[1] / "results/full/runs/bc-s0-98320e22a8/config.json").read_text()
     )
     assert {r.scale for r in training_routes(legacy)} == {legacy.get("route_scale") or "long"}
+
+
+def test_the_closed_loop_check_drives_routes_in_training_order() -> None:
+    config = {"train_terrain_seeds": [3, 4, 5], "train_route_seeds": [0, 1], "route_scale": "study"}
+    # the Trainer cycles route seed outer, terrain seed inner
+    assert visited_routes(config, limit=4) == [
+        EvalRoute(3, 0, "study"),
+        EvalRoute(4, 0, "study"),
+        EvalRoute(5, 0, "study"),
+        EvalRoute(3, 1, "study"),
+    ]
+    assert len(visited_routes(config)) == 6  # fewer routes than the limit: all of them
 
 
 def test_diagnostics_need_a_trained_run(tmp_path: Path) -> None:

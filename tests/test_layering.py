@@ -56,7 +56,7 @@ STUDY_FLOORS = [
     ["scppl.studies.study"],
     ["scppl.studies.references", "scppl.studies.sweeps"],
     ["scppl.studies.main", "scppl.studies.horizon", "scppl.studies.beta", "scppl.studies.ablation"],
-    ["scppl.studies.long_routes", "scppl.studies.baselines"],
+    ["scppl.studies.long_routes", "scppl.studies.baselines", "scppl.studies.competence"],
     ["scppl.studies.registry"],
 ]
 """The study layer bottom up: the shared machinery (run specs and directories, what a run

@@ -27,9 +27,17 @@ def _committed(study: str) -> set[str]:
 
 
 def test_every_study_is_registered_once_by_its_name():
-    assert list(STUDIES) == ["main", "horizon", "beta", "ablation", "long-routes", "baselines"]
+    assert list(STUDIES) == [
+        "main",
+        "horizon",
+        "beta",
+        "ablation",
+        "long-routes",
+        "baselines",
+        "competence",
+    ]
     assert all(name == s.name for name, s in STUDIES.items())
-    assert OPTIONS == ("horizon", "beta", "ablation", "long-routes")  # --study's choices
+    assert OPTIONS == ("horizon", "beta", "ablation", "long-routes", "competence")
     assert study_of(None) is STUDIES["main"] is main.STUDY
     assert all(study_of(o).option == o for o in OPTIONS)
     assert {n: default_seeds(s.option) for n, s in STUDIES.items() if s.option} == {
@@ -37,6 +45,7 @@ def test_every_study_is_registered_once_by_its_name():
         "beta": 3,
         "ablation": 3,
         "long-routes": 3,
+        "competence": 3,
     }
     assert default_seeds(None) == 5 and baselines.STUDY.seeds == 1
     assert [s.results_name for s in STUDIES.values()] == [
@@ -46,6 +55,7 @@ def test_every_study_is_registered_once_by_its_name():
         "results_ablation.json",
         "results_long-routes.json",
         "results.json",
+        "results_competence.json",
     ]
     assert all(s.files and s.summary for s in STUDIES.values())
 

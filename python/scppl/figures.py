@@ -325,6 +325,40 @@ def ablation_bars(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
     return _save(fig, path)
 
 
+def factor_effects(rows: Sequence[Mapping[str, Any]], path: str | Path, title: str) -> Path:
+    """Validation success per factor row (left: mean ± std over seeds, a dot per seed) and its
+    paired gap to the row it is compared with (right: mean and 95 % interval; none for a row
+    without one).
+
+    Args:
+        rows: :func:`scppl.studies.ablation.table_rows` entries, drawn top to bottom.
+    """
+    fig, (ax, dx) = plt.subplots(
+        1, 2, figsize=(10, 0.34 * max(len(rows), 4) + 1.3), sharey=True, width_ratios=(1, 1)
+    )
+    ys = np.arange(len(rows))[::-1]
+    factors = list(dict.fromkeys(r["factor"] for r in rows))
+    for y, r in zip(ys, rows, strict=True):
+        color = _color(r["factor"], factors.index(r["factor"]))
+        mean, std = r["success"]
+        ax.barh(y, np.nan_to_num(mean), xerr=np.nan_to_num(std), color=color, alpha=0.75)
+        seeds = np.asarray(r.get("success_per_seed", []), float)
+        ax.plot(seeds, np.full(len(seeds), y), "k.", ms=5)
+        d, lo, hi = r["delta"]
+        if not np.isnan(d):
+            dx.errorbar(d, y, xerr=[[d - lo], [hi - d]], fmt="o", color=color, capsize=3)
+    ax.set_yticks(ys, [f"{r['row']} ({r['factor']})" for r in rows], fontsize=8)
+    ax.set_xlim(0, 1)
+    ax.set_xlabel("validation success (mean ± std over seeds; dots: seeds)")
+    dx.axvline(0.0, color="k", lw=0.8)
+    dx.set_xlabel("Δ success vs its reference row (paired, 95 % interval)")
+    for a in (ax, dx):
+        a.grid(axis="x", alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
 def label_efficiency(
     curve: Mapping[int, tuple[float, float, float]],
     points: Mapping[str, tuple[float, float, float, float]],

@@ -23,6 +23,10 @@ from scppl.rollout import Backend, ExpertAgent, run_episode
 
 FIT_ROUTES = 8
 """Routes of each set the expert drives for the open-loop fit."""
+TRAIN_SUCCESS_ROUTES = 32
+"""Most training routes the closed-loop check drives: the first ones in the order training
+visits them (route-major), which a 20K-step run drives about once each. With the default 8
+terrains × 4 routes that is all of them."""
 
 
 class _States(Observer):
@@ -79,6 +83,14 @@ def open_loop_fit(
     return out
 
 
+def visited_routes(config: dict[str, Any], limit: int = TRAIN_SUCCESS_ROUTES) -> list[EvalRoute]:
+    """The first ``limit`` training routes in the order training episodes visit them
+    (route seed outer, terrain seed inner, as :class:`scppl.train.Trainer` cycles)."""
+    by_name = {(r.terrain_seed, r.route_seed): r for r in training_routes(config)}
+    order = [(t, r) for r in config["train_route_seeds"] for t in config["train_terrain_seeds"]]
+    return [by_name[k] for k in order[:limit]]
+
+
 def training_routes(config: dict[str, Any]) -> list[EvalRoute]:
     """A run's own training routes (terrain-major), from its ``config.json`` data."""
     scale = config.get("route_scale") or "long"  # a config without one predates the field
@@ -98,7 +110,8 @@ def run_diagnostics(
     progress: bool = False,
 ) -> dict[str, Any]:
     """The open-loop fit on the first ``fit_routes`` training and validation routes, and
-    closed-loop success on every training route of the run in ``run_dir``."""
+    closed-loop success on the first :data:`TRAIN_SUCCESS_ROUTES` training routes it visited
+    (:func:`visited_routes`) of the run in ``run_dir``."""
     from scppl.evaluate import evaluate_routes
     from scppl.rollout import AgentSpec, load_policy
 
@@ -112,12 +125,13 @@ def run_diagnostics(
         for name, routes in (("train", train), ("validation", valid))
     }
     spec = AgentSpec(kind="run", run_dir=str(run_dir))
+    driven = visited_routes(config)
     traces = evaluate_routes(
-        spec, train, backend=backend, workers=workers, progress=progress, desc="train routes"
+        spec, driven, backend=backend, workers=workers, progress=progress, desc="train routes"
     )
     return {
         "open_loop": fit,
-        "train_routes": len(train),
+        "train_routes": len(driven),
         "train_success": float(np.mean([t.success for t in traces])),
     }
 

@@ -89,6 +89,8 @@ class Evaluation:
     workers: int = 2
     max_steps: int | None = None
     progress: bool = True
+    diagnostics: bool = False
+    """Also each run's diagnostics (:func:`scppl.fit.run_diagnostics`) in ``eval.json``."""
 
 
 @dataclass(frozen=True)
@@ -159,6 +161,7 @@ def ensure_evaluated(
         max_steps=evaluation.max_steps,
         progress=evaluation.progress,
         spec=spec,
+        diagnostics=evaluation.diagnostics and spec is None,
         log=print if evaluation.progress else None,  # a Ray task's line: the bar's
     )
 

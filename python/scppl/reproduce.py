@@ -18,6 +18,8 @@ Layout under ``--out`` (default ``results/``)::
     beta.md/.csv fig_beta.png             with --study beta (results_beta.json)
     ablation.md/.csv fig_ablation.png     with --study ablation, on validation routes
                                           (results_ablation.json; see scppl.studies.ablation)
+    competence.md/.csv fig_competence.png with --study competence, on validation routes
+                                          (results_competence.json; scppl.studies.competence)
     results.json                          everything above as data, plus the setting
                                           (results_<study>.json with --study)
 
@@ -63,7 +65,7 @@ from scppl.jobs import (
 )
 from scppl.machine import cpu_model
 from scppl.routes import ROUTE_SCALES
-from scppl.studies import ablation
+from scppl.studies import ablation, competence
 from scppl.studies.registry import OPTIONS, STUDIES, study_of
 from scppl.studies.runs import ALL_METHODS, METHODS, Build, RunSpec, Setting, build_config
 from scppl.studies.study import Finished, PlannedRun
@@ -118,7 +120,7 @@ def reproduce(
     planned = study.plan(setting)
     if setting.cpus_per_run != 1:
         build = functools.partial(_build_threaded, build, setting.cpus_per_run)
-    ran = _run(planned, setting, out, build, train_fn, backend)
+    ran = _run(planned, setting, out, build, train_fn, backend, study.diagnostics)
     finished = Finished(out, setting, backend, runs={})
     for i in sorted(ran):  # plan order, whichever order the runs finished in
         spec, run_dir, outcome = ran[i]
@@ -158,6 +160,7 @@ def _run(
     build: Build,
     train_fn: TrainFn,
     backend: Backend,
+    diagnostics: bool = False,
 ) -> dict[int, tuple[RunSpec, Path, UnitResult | None]]:
     """Every planned run, trained and evaluated where it is not yet (``--only-finished``:
     none is): plan index → (its final spec, its run directory, its outcome or ``None``)."""
@@ -191,7 +194,7 @@ def _run(
             continue
         results = run_units(
             [unit for _, unit in units.values()],
-            setting.evaluation,
+            dataclasses.replace(setting.evaluation, diagnostics=diagnostics),
             sweep_backend=setting.sweep_backend,
             cluster=cluster,
             train_fn=train_fn,
@@ -262,9 +265,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--rows",
         nargs="+",
         default=None,
-        choices=[ablation.row_label(r) for r in ablation.ROWS],
+        choices=sorted({ablation.row_label(r) for r in (*ablation.ROWS, *competence.ROWS)}),
         metavar="METHOD/ROW",
-        help="ablation: run only these rows, e.g. sc-ppl/latch10 (default: all)",
+        help="ablation, competence: run only these rows, e.g. sc-ppl/latch10 (default: all)",
     )
     parser.add_argument(
         "--only-finished",

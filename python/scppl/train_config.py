@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from scppl import augment
 from scppl.algorithms import registry
 from scppl.algorithms.registry import MethodConfig, option
 from scppl.errors import ConfigError
@@ -76,6 +77,11 @@ class TrainConfig:
     lr: float = option(3e-4, "Adam learning rate")
     update_every: int = option(50, "environment steps between updates")
     grad_steps: int = option(8, "gradient steps per update")
+    image_shift: int = option(
+        0,
+        "random-shift augmentation of the camera in updates: pad by this many pixels "
+        "(replicate border), crop back at a random offset (0: off)",
+    )
     checkpoint_every: int = option(5000, "environment steps between checkpoints (also on exit)")
     log_every: int = option(100, "environment steps between metrics.csv rows")
     train_terrain_seeds: tuple[int, ...] = option(
@@ -157,6 +163,10 @@ class TrainConfig:
         ):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not 0 <= self.image_shift <= augment.MAX_SHIFT:
+            raise ConfigError(
+                f"image_shift must be in [0, {augment.MAX_SHIFT}] pixels, got {self.image_shift}"
+            )
         if not self.train_terrain_seeds or not self.train_route_seeds:
             raise ConfigError("train_terrain_seeds and train_route_seeds must be non-empty")
         self.train_terrain_seeds = tuple(int(s) for s in self.train_terrain_seeds)

@@ -32,6 +32,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from scppl import augment
 from scppl.algorithms.registry import MethodConfig, option
 from scppl.buffers import DemoBuffer
 from scppl.policy import MultimodalPolicy, PolicyActor, PolicyConfig, log_prob
@@ -156,22 +157,38 @@ def gated_act(learner: Learner, ctx: StepContext, tau: float, chi: float) -> Dec
 
 
 def batch_tensors(
-    batch: Mapping[str, np.ndarray], device: torch.device, *action_keys: str
+    learner: Learner, batch: Mapping[str, np.ndarray], rng: np.random.Generator, *action_keys: str
 ) -> tuple[dict[str, torch.Tensor], list[torch.Tensor]]:
-    """Preprocess a sampled batch: observation tensors and normalised action tensors."""
-    obs = to_tensors(batch, device)
-    acts = [torch.from_numpy(normalize_action(batch[k])).to(device) for k in action_keys]
+    """Preprocess a sampled batch for ``learner``'s update: its observation tensors
+    (:meth:`Learner.inputs`, augmented) and normalised action tensors."""
+    obs = learner.inputs(batch, rng)
+    dev = learner.device
+    acts = [torch.from_numpy(normalize_action(batch[k])).to(dev) for k in action_keys]
     return obs, acts
 
 
 class Learner:
-    """A policy module with its Adam optimiser; flat tensor/JSON state for checkpoints."""
+    """A policy module with its Adam optimiser; flat tensor/JSON state for checkpoints.
 
-    def __init__(self, module: nn.Module, *, lr: float, device: torch.device) -> None:
+    ``image_shift``: the random-shift augmentation (:mod:`scppl.augment`) its updates'
+    camera batches get (:meth:`inputs`); 0 is none.
+    """
+
+    def __init__(
+        self, module: nn.Module, *, lr: float, device: torch.device, image_shift: int = 0
+    ) -> None:
         self.module = module.to(device)
         self.device = device
         self.optimizer = torch.optim.Adam(self.module.parameters(), lr=lr)
         self.grad_steps = 0
+        self.image_shift = image_shift
+
+    def inputs(self, batch: Obs, rng: np.random.Generator) -> dict[str, torch.Tensor]:
+        """A sampled batch as the network inputs of one update: :func:`to_tensors`, the
+        camera shifted at random offsets from ``rng`` when :attr:`image_shift` is set."""
+        obs = to_tensors(batch, self.device)
+        obs["camera"] = augment.random_shift(obs["camera"], self.image_shift, rng)
+        return obs
 
     def step(self, loss: torch.Tensor) -> None:
         """One gradient step on ``loss``."""
@@ -229,7 +246,7 @@ def bc_updates(
         return {}
     total = 0.0
     for _ in range(grad_steps):
-        obs, (a,) = batch_tensors(buffer.sample(batch_size, rng), learner.device, "action")
+        obs, (a,) = batch_tensors(learner, buffer.sample(batch_size, rng), rng, "action")
         loss = bc_loss(learner.module(obs), a)
         learner.step(loss)
         total += loss.item()
@@ -240,13 +257,14 @@ def bc_updates(
 def learner_kwargs(config: Any, rng: np.random.Generator) -> dict[str, Any]:
     """The keywords every learner's constructor takes, from a run's
     :class:`~scppl.train_config.TrainConfig`: policy, capacity (the step budget), batch size,
-    gradient steps, learning rate, generator and device."""
+    gradient steps, learning rate, image augmentation, generator and device."""
     return {
         "policy_config": PolicyConfig(lidar_encoder=config.lidar_encoder),
         "capacity": config.steps,
         "batch_size": config.batch_size,
         "grad_steps": config.grad_steps,
         "lr": config.lr,
+        "image_shift": config.image_shift,
         "rng": rng,
         "device": torch.device(config.device),
     }
@@ -320,8 +338,11 @@ class BufferedLearner(Algorithm):
         lr: float,
         rng: np.random.Generator,
         device: torch.device,
+        image_shift: int = 0,
     ) -> None:
-        self.learner = Learner(self.make_module(policy_config), lr=lr, device=device)
+        self.learner = Learner(
+            self.make_module(policy_config), lr=lr, device=device, image_shift=image_shift
+        )
         setattr(self, self.BUFFER[0], self.make_buffer(capacity))
         self.batch_size, self.grad_steps, self.rng = batch_size, grad_steps, rng
 

@@ -67,12 +67,11 @@ class EnsembleDAgger(DemoLearner):
         if len(self.data) == 0:
             return {}
         total = 0.0
-        device = self.learner.device
         for _ in range(self.grad_steps):
             losses = []
             for k, member in enumerate(self.learner.module.members):
                 batch = self.data.sample_member(k, self.batch_size, self.rng)
-                obs, (a,) = batch_tensors(batch, device, "action")
+                obs, (a,) = batch_tensors(self.learner, batch, self.rng, "action")
                 losses.append(bc_loss(member(obs), a))
             loss = torch.stack(losses).sum()
             self.learner.step(loss)

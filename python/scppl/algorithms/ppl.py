@@ -235,7 +235,7 @@ class PredictivePreferenceLearning(DemoLearner):
                 if self.prefs.two_states:
                     parts.append(self.prefs.negative_obs(p))
             n_h = len(demo["action"])
-            mu = self.learner.module(to_tensors(_cat(parts), dev))
+            mu = self.learner.module(self.learner.inputs(_cat(parts), self.rng))
             a_h = torch.from_numpy(normalize_action(demo["action"])).to(dev)
             l_bc = bc_loss(mu[:n_h], a_h)
             l_pref = torch.zeros((), device=dev)

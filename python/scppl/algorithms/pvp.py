@@ -266,8 +266,8 @@ class ProxyValuePropagation(BufferedLearner):
         sums: dict[str, list[float]] = {}  # key → [total, count]
         for _ in range(self.grad_steps):
             idx = self._batch_rows(rows)
-            obs = to_tensors(self.data.get(idx), dev)
-            obs2 = to_tensors(self.data.next_obs(idx), dev)
+            obs = self.learner.inputs(self.data.get(idx), self.rng)
+            obs2 = self.learner.inputs(self.data.next_obs(idx), self.rng)
             a_b, a_n = (
                 torch.from_numpy(normalize_action(d[k][idx])).to(dev)
                 for k in ("a_behavior", "a_novice")

@@ -395,7 +395,7 @@ class ThriftyDAgger(BufferedLearner):
             bc = []
             for k, member in enumerate(self.net.policy.members):
                 batch = self.data.sample_member(k, self.batch_size, self.rng)
-                obs = to_tensors(batch, dev)
+                obs = self.learner.inputs(batch, self.rng)
                 a = torch.from_numpy(normalize_action(batch["label"])).to(dev)
                 bc.append(bc_loss(member(obs), a))
             l_bc = torch.stack(bc).sum()

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -170,19 +170,24 @@ def reference_label(row: AblationRow) -> str | None:
 def paired_to_reference(
     episodes: Mapping[AblationRow, Sequence[Sequence[Mapping[str, object]]]],
     routes: Sequence[str],
+    reference: Callable[[AblationRow], str | None] = reference_label,
+    extra: Mapping[str, Sequence[Sequence[Mapping[str, object]]]] | None = None,
 ) -> dict[AblationRow, paired.PairedDiff]:
-    """Success of each row minus its :func:`reference_label` row's, paired over routes.
+    """Success of each row minus its ``reference`` row's, paired over routes.
 
     Args:
         episodes: ``{row: [episodes of seed 0, episodes of seed 1, …]}`` (``eval.json``).
         routes: the validation route names every run was evaluated on.
+        reference: the label of the row a row is compared with (``None``: none).
+        extra: further references by label that are not rows (the blind rule).
 
     Rows whose reference has no finished run are left out.
     """
     by_label = {row_label(r): runs for r, runs in episodes.items() if runs}
+    by_label.update({k: v for k, v in (extra or {}).items() if v})
     out = {}
     for row, runs in episodes.items():
-        ref = reference_label(row)
+        ref = reference(row)
         if not runs or ref is None or ref not in by_label:
             continue
         label = row_label(row)
@@ -196,12 +201,14 @@ def paired_to_reference(
 def table_rows(
     done: Mapping[AblationRow, Sequence[Mapping[str, Any]]],
     diffs: Mapping[AblationRow, paired.PairedDiff] | None = None,
+    order: Sequence[AblationRow] = ROWS,
+    columns: Mapping[str, str] = COLUMNS,
 ) -> list[dict[str, Any]]:
-    """One entry per row with results: label, factor, seeds, (mean, std) per column and,
-    where ``diffs`` has the row, its paired gap to its reference (``vs``, ``delta``:
-    (mean, lo, hi), ``verdict``)."""
+    """One entry per row of ``order`` with results: label, factor, seeds, (mean, std) per
+    column and, where ``diffs`` has the row, its paired gap to its reference (``vs``,
+    ``delta``: (mean, lo, hi), ``verdict``)."""
     rows = []
-    for row in ROWS:
+    for row in order:
         per_seed = list(done.get(row, ()))
         if not per_seed:
             continue
@@ -215,7 +222,7 @@ def table_rows(
                 "description": row.description,
                 "seeds": len(per_seed),
                 "success_per_seed": [float(r.get("success", np.nan)) for r in per_seed],
-                **{k: agg.get(k, (np.nan, np.nan)) for k in COLUMNS},
+                **{k: agg.get(k, (np.nan, np.nan)) for k in columns},
                 "vs": d.b if d else "",
                 "delta": (d.mean, d.lo, d.hi) if d else (np.nan, np.nan, np.nan),
                 "verdict": _verdict(d) if d else "",
@@ -236,25 +243,32 @@ def _delta_cell(r: Mapping[str, Any]) -> str:
     return f"{mean:+.2f} [{lo:+.2f}, {hi:+.2f}] vs {r['vs']}: {r['verdict']}"
 
 
-def write_outputs(out: Path, rows: list[dict[str, Any]], routes: int) -> None:
-    """``ablation.md``, ``ablation.csv`` and ``fig_ablation.png``."""
+def write_outputs(
+    out: Path,
+    rows: list[dict[str, Any]],
+    routes: int,
+    name: str = "ablation",
+    columns: Mapping[str, str] = COLUMNS,
+) -> None:
+    """``NAME.md``, ``NAME.csv`` and ``fig_NAME.png`` (``name``: ablation, competence) of
+    :func:`table_rows` made with the same ``columns``."""
     head = ["Row", "Factor", "Description", "Seeds"]
     tables.write_md(
-        out / "ablation.md",
-        f"Ablation — validation success on {routes} routes (mean ± std over seeds; "
+        out / f"{name}.md",
+        f"{name.capitalize()} — validation success on {routes} routes (mean ± std over seeds; "
         "Δ success: paired, 95 % bootstrap interval over routes and seeds)",
-        head + list(COLUMNS.values()) + ["Δ success"],
+        head + list(columns.values()) + ["Δ success"],
         [
             [r["row"], r["factor"], r["description"], str(r["seeds"])]
-            + [tables.fmt(r[k], 0 if k == "dh_labels" else 2) for k in COLUMNS]
+            + [tables.fmt(r[k], 0 if k == "dh_labels" else 2) for k in columns]
             + [_delta_cell(r)]
             for r in rows
         ],
     )
     tables.write_csv(
-        out / "ablation.csv",
+        out / f"{name}.csv",
         ["row", "factor", "description", "seeds"]
-        + [f"{k}_{s}" for k in COLUMNS for s in ("mean", "std")]
+        + [f"{k}_{s}" for k in columns for s in ("mean", "std")]
         + ["vs", "delta_success", "delta_lo", "delta_hi", "verdict"],
         [
             [
@@ -262,7 +276,7 @@ def write_outputs(out: Path, rows: list[dict[str, Any]], routes: int) -> None:
                 r["factor"],
                 r["description"],
                 r["seeds"],
-                *(v for k in COLUMNS for v in r[k]),
+                *(v for k in columns for v in r[k]),
                 r["vs"],
                 *r["delta"],
                 r["verdict"],
@@ -270,7 +284,10 @@ def write_outputs(out: Path, rows: list[dict[str, Any]], routes: int) -> None:
             for r in rows
         ],
     )
-    figures.ablation_bars(rows, out / "fig_ablation.png")
+    if name == "ablation":
+        figures.ablation_bars(rows, out / "fig_ablation.png")
+    else:
+        figures.factor_effects(rows, out / f"fig_{name}.png", f"{name.capitalize()} factors")
 
 
 def routes(scale: str | None) -> list[EvalRoute]:

@@ -6,7 +6,7 @@ routes, seeds, plan and outputs) and one line here.
 
 from __future__ import annotations
 
-from scppl.studies import ablation, baselines, beta, horizon, long_routes, main
+from scppl.studies import ablation, baselines, beta, competence, horizon, long_routes, main
 from scppl.studies.runs import RunSpec, Setting
 from scppl.studies.study import Study
 
@@ -19,6 +19,7 @@ STUDIES: dict[str, Study] = {
         ablation.STUDY,
         long_routes.STUDY,
         baselines.STUDY,
+        competence.STUDY,
     )
 }
 """Each study by :attr:`~.study.Study.name`."""

@@ -135,7 +135,12 @@ def _argv(spec: RunSpec, *, scale: bool = True) -> list[str]:
         argv += ["--beta", repr(float(spec.beta))]
     for name, value in spec.overrides:
         flag = "--" + name.replace("_", "-")
-        argv += [flag, repr(value) if isinstance(value, float) else str(value)]
+        if isinstance(value, tuple | list):  # a sequence option takes its values one by one
+            argv += [flag, *(str(v) for v in value)]
+        elif isinstance(value, bool):  # a switch: present when on
+            argv += [flag] if value else []
+        else:
+            argv += [flag, repr(value) if isinstance(value, float) else str(value)]
     return argv
 
 

@@ -95,6 +95,7 @@ class Study:
         files: what :attr:`outputs` writes under ``--out`` (glob patterns).
         check: refuses a setting the study must not run (ablation: held-out routes).
         run_row: a finished run's per-seed row (default :func:`~.outputs.per_seed`).
+        diagnostics: evaluate every run with its diagnostics (:mod:`scppl.fit`) too.
     """
 
     name: str
@@ -107,6 +108,7 @@ class Study:
     routes: Callable[[str | None], list[EvalRoute]] = held_out
     check: Callable[[Setting], None] = _no_check
     run_row: Callable[[Path, dict, dict], dict[str, Any]] = per_seed
+    diagnostics: bool = False
 
     @property
     def results_name(self) -> str:

@@ -1,0 +1,177 @@
+"""``scppl reproduce --study competence``: what stops imitation at half the expert (issue #32).
+
+Writes ``competence.md/.csv`` and ``fig_competence.png`` (``results_competence.json``).
+
+One factor at a time around the training defaults, for BC and SC-PPL (PPL's centre beside
+them), every row trained on the training routes and scored on the **validation** routes of
+the ``blocked`` benchmark (:func:`scppl.heldout.validation_routes`), 3 seeds a row. The
+factors are those the measurements pointed at: the gradient budget, proprioception (wheel
+odometry and the previous action), random-shift image augmentation, the number of training
+terrains, DART's noisy expert driving (BC) and the takeover's hold (SC-PPL).
+
+Every run is evaluated with its diagnostics (:mod:`scppl.fit`: the open-loop fit on expert
+states and success on its own training routes), which the table shows beside success.
+
+Comparisons are paired over routes and seeds (:mod:`scppl.paired`): a factor row against its
+method's centre, SC-PPL's and PPL's centres against BC's, and BC's centre against the blind
+rule (:mod:`scppl.studies.references`, its speed chosen on the same validation routes), so a
+row is better or worse only where its interval excludes 0.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from scppl.heldout import EvalRoute, validation_routes
+from scppl.routes import DEFAULT_ROUTE_SCALE
+from scppl.studies import ablation
+from scppl.studies.ablation import AblationRow, row_label
+from scppl.studies.outputs import episodes_of
+from scppl.studies.references import blind_reference
+from scppl.studies.runs import SWEEP_SEEDS, RunSpec, Setting
+from scppl.studies.study import Finished, PlannedRun, Study
+
+SEEDS = SWEEP_SEEDS
+"""Seeds of every row: 3."""
+BLIND = "blind rule"
+"""The label BC's centre is compared with."""
+
+_COMMON: tuple[tuple[str, str, str, tuple[tuple[str, Any], ...]], ...] = (
+    ("budget16k", "budget", "16K gradient steps (update every 10 steps)", (("update_every", 10),)),
+    (
+        "proprio",
+        "proprioception",
+        "wheel odometry and the previous action (a fifth observation entry)",
+        (("proprioception", True),),
+    ),
+    ("shift4", "augmentation", "random-shift camera augmentation (pad 4)", (("image_shift", 4),)),
+    (
+        "terrains64",
+        "terrains",
+        "64 training terrains instead of 8 (episodes cycle route-major)",
+        (("train_terrain_seeds", tuple(range(64))),),
+    ),
+)
+
+ROWS: tuple[AblationRow, ...] = (
+    AblationRow("centre", "bc", "centre", "BC at the defaults", seeds=SEEDS),
+    *(AblationRow(k, "bc", f, d, o, seeds=SEEDS) for k, f, d, o in _COMMON),
+    AblationRow(
+        "dart",
+        "bc",
+        "dart",
+        "DART: noise σ = 0.3 (m/s, rad/s) on the expert's driving, clean labels",
+        (("dart_noise", 0.3),),
+        seeds=SEEDS,
+    ),
+    AblationRow("centre", "sc-ppl", "centre", "SC-PPL at the defaults", seeds=SEEDS),
+    AblationRow("centre", "ppl", "centre", "PPL at the defaults", seeds=SEEDS),
+    *(AblationRow(k, "sc-ppl", f, d, o, seeds=SEEDS) for k, f, d, o in _COMMON),
+    AblationRow(
+        "hold20",
+        "sc-ppl",
+        "takeover",
+        "takeover decided every 20 steps (held 20) instead of 10",
+        (("decide_every", 20),),
+        seeds=SEEDS,
+    ),
+)
+"""The study's rows, in run order within each seed (BC's first: it is the cheapest)."""
+
+
+def reference_label(row: AblationRow) -> str | None:
+    """A factor row → its method's centre; a learner's centre → BC's; BC's → the blind rule."""
+    if row.key != "centre":
+        return f"{row.method}/centre"
+    return BLIND if row.method == "bc" else "bc/centre"
+
+
+def routes(scale: str | None) -> list[EvalRoute]:
+    """The validation routes at ``--route-scale`` (default: the ``blocked`` benchmark)."""
+    return validation_routes(scale=scale or DEFAULT_ROUTE_SCALE)
+
+
+def plan(setting: Setting) -> list[PlannedRun]:
+    """Every row's runs, seed-major (``--methods`` and ``--rows`` filter rows)."""
+    return [
+        PlannedRun(
+            RunSpec(
+                row.method,
+                seed,
+                setting.steps,
+                overrides=row.overrides,
+                tag="" if row.key == "centre" else row.key,
+                route_scale=setting.route_scale,
+                expert=setting.expert,
+            ),
+            row,
+        )
+        for seed in range(setting.seeds)
+        for row in ROWS
+        if seed < min(row.seeds, setting.seeds)
+        and row.method in setting.methods
+        and (setting.rows is None or row_label(row) in setting.rows)
+    ]
+
+
+def run_row(run_dir: Path, evaluation: dict, summary: dict) -> dict[str, Any]:
+    """The ablation's per-seed row with the run's diagnostics (NaN where it has none)."""
+    row = ablation.run_row(run_dir, evaluation, summary)
+    diag = evaluation.get("diagnostics") or {}
+    fit = (diag.get("open_loop") or {}).get("validation") or {}
+    row["fit_w_corr"] = float(fit.get("w_corr", float("nan")))
+    row["fit_v_corr"] = float(fit.get("v_corr", float("nan")))
+    row["train_success"] = float(diag.get("train_success", float("nan")))
+    return row
+
+
+COLUMNS = {
+    "success": "Success",
+    "route_completion": "Route completion",
+    "train_success": "Success on its training routes",
+    "fit_v_corr": "Fit r(v), validation",
+    "fit_w_corr": "Fit r(ω), validation",
+    "expert_data_percentage": "Expert data (%)",
+}
+"""What the competence table shows per row (mean ± std over seeds)."""
+
+
+def outputs(finished: Finished) -> dict[str, Any]:
+    """``results_competence.json``'s rows with their paired gaps, and the blind rule's row."""
+    setting, groups = finished.setting, finished.groups
+    extra, blind = {}, None
+    if setting.blind_row:
+        choice, blind = blind_reference(finished.out, setting, finished.backend)
+        extra[BLIND] = [episodes_of(blind.run_dir)]
+    diffs = ablation.paired_to_reference(
+        {row: [episodes_of(d) for d, _ in runs] for row, runs in groups.items()},
+        finished.route_names,
+        reference=reference_label,
+        extra=extra,
+    )
+    rows = ablation.table_rows(
+        {row: [r for _, r in runs] for row, runs in groups.items()}, diffs, order=ROWS
+    )
+    ablation.write_outputs(
+        finished.out, rows, len(setting.routes), name="competence", columns=COLUMNS
+    )
+    result: dict[str, Any] = {"competence": rows}
+    if blind is not None:
+        result["blind"] = {**choice, "success": blind.evaluation["summary"].get("success")}
+    return result
+
+
+STUDY = Study(
+    name="competence",
+    option="competence",
+    summary="what stops imitation: one factor at a time for BC and SC-PPL, validation routes",
+    seeds=SEEDS,
+    plan=plan,
+    outputs=outputs,
+    files=("competence.md", "competence.csv", "fig_competence.png"),
+    routes=routes,
+    check=ablation.check,
+    run_row=run_row,
+    diagnostics=True,
+)
