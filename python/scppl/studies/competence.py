@@ -151,7 +151,10 @@ def outputs(finished: Finished) -> dict[str, Any]:
         extra=extra,
     )
     rows = ablation.table_rows(
-        {row: [r for _, r in runs] for row, runs in groups.items()}, diffs, order=ROWS
+        {row: [r for _, r in runs] for row, runs in groups.items()},
+        diffs,
+        order=ROWS,
+        columns=COLUMNS,
     )
     ablation.write_outputs(
         finished.out, rows, len(setting.routes), name="competence", columns=COLUMNS
