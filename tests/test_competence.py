@@ -86,3 +86,5 @@ def test_quick_competence_writes_its_table_with_the_blind_rule(tmp_path: Path, m
     assert rows["bc/dart"]["train_success"] == (0.5, 0.0)
     table = (setting.out / "competence.md").read_text()
     assert "| Success on its training routes |" in table and "vs blind rule: " in table
+    assert "| Δ route completion |" in table
+    assert len(rows["bc/dart"]["delta_completion"]) == 3

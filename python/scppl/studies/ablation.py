@@ -172,8 +172,9 @@ def paired_to_reference(
     routes: Sequence[str],
     reference: Callable[[AblationRow], str | None] = reference_label,
     extra: Mapping[str, Sequence[Sequence[Mapping[str, object]]]] | None = None,
+    metric: str = "success",
 ) -> dict[AblationRow, paired.PairedDiff]:
-    """Success of each row minus its ``reference`` row's, paired over routes.
+    """``metric`` (success) of each row minus its ``reference`` row's, paired over routes.
 
     Args:
         episodes: ``{row: [episodes of seed 0, episodes of seed 1, …]}`` (``eval.json``).
@@ -192,7 +193,7 @@ def paired_to_reference(
             continue
         label = row_label(row)
         (diff,) = paired.compare(
-            {label: runs, ref: by_label[ref]}, routes, pairs=[(label, ref)], metrics=["success"]
+            {label: runs, ref: by_label[ref]}, routes, pairs=[(label, ref)], metrics=[metric]
         )
         out[row] = diff
     return out
@@ -203,10 +204,12 @@ def table_rows(
     diffs: Mapping[AblationRow, paired.PairedDiff] | None = None,
     order: Sequence[AblationRow] = ROWS,
     columns: Mapping[str, str] = COLUMNS,
+    completion: Mapping[AblationRow, paired.PairedDiff] | None = None,
 ) -> list[dict[str, Any]]:
     """One entry per row of ``order`` with results: label, factor, seeds, (mean, std) per
-    column and, where ``diffs`` has the row, its paired gap to its reference (``vs``,
-    ``delta``: (mean, lo, hi), ``verdict``)."""
+    column and, where ``diffs`` has the row, its paired success gap to its reference (``vs``,
+    ``delta``: (mean, lo, hi), ``verdict``); with ``completion``, also its route-completion
+    gap (``delta_completion``)."""
     rows = []
     for row in order:
         per_seed = list(done.get(row, ()))
@@ -228,6 +231,9 @@ def table_rows(
                 "verdict": _verdict(d) if d else "",
             }
         )
+        if completion is not None:
+            c = completion.get(row)
+            rows[-1]["delta_completion"] = (c.mean, c.lo, c.hi) if c else (np.nan,) * 3
     return rows
 
 
@@ -243,6 +249,11 @@ def _delta_cell(r: Mapping[str, Any]) -> str:
     return f"{mean:+.2f} [{lo:+.2f}, {hi:+.2f}] vs {r['vs']}: {r['verdict']}"
 
 
+def _interval_cell(delta: tuple[float, float, float]) -> str:
+    mean, lo, hi = delta
+    return "—" if np.isnan(mean) else f"{mean:+.2f} [{lo:+.2f}, {hi:+.2f}]"
+
+
 def write_outputs(
     out: Path,
     rows: list[dict[str, Any]],
@@ -253,15 +264,18 @@ def write_outputs(
     """``NAME.md``, ``NAME.csv`` and ``fig_NAME.png`` (``name``: ablation, competence) of
     :func:`table_rows` made with the same ``columns``."""
     head = ["Row", "Factor", "Description", "Seeds"]
+    with_completion = any("delta_completion" in r for r in rows)
+    tail = ["Δ success"] + (["Δ route completion"] if with_completion else [])
     tables.write_md(
         out / f"{name}.md",
         f"{name.capitalize()} — validation success on {routes} routes (mean ± std over seeds; "
         "Δ success: paired, 95 % bootstrap interval over routes and seeds)",
-        head + list(columns.values()) + ["Δ success"],
+        head + list(columns.values()) + tail,
         [
             [r["row"], r["factor"], r["description"], str(r["seeds"])]
             + [tables.fmt(r[k], 0 if k == "dh_labels" else 2) for k in columns]
             + [_delta_cell(r)]
+            + ([_interval_cell(r["delta_completion"])] if with_completion else [])
             for r in rows
         ],
     )
@@ -269,7 +283,8 @@ def write_outputs(
         out / f"{name}.csv",
         ["row", "factor", "description", "seeds"]
         + [f"{k}_{s}" for k in columns for s in ("mean", "std")]
-        + ["vs", "delta_success", "delta_lo", "delta_hi", "verdict"],
+        + ["vs", "delta_success", "delta_lo", "delta_hi", "verdict"]
+        + (["delta_completion", "delta_completion_lo", "delta_completion_hi"] * with_completion),
         [
             [
                 r["row"],
@@ -280,6 +295,7 @@ def write_outputs(
                 r["vs"],
                 *r["delta"],
                 r["verdict"],
+                *(r["delta_completion"] if with_completion else ()),
             ]
             for r in rows
         ],

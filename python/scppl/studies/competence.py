@@ -12,7 +12,8 @@ terrains, DART's noisy expert driving (BC) and the takeover's hold (SC-PPL).
 Every run is evaluated with its diagnostics (:mod:`scppl.fit`: the open-loop fit on expert
 states and success on its own training routes), which the table shows beside success.
 
-Comparisons are paired over routes and seeds (:mod:`scppl.paired`): a factor row against its
+Comparisons, of success and of route completion (which still moves where success sits at
+the floor), are paired over routes and seeds (:mod:`scppl.paired`): a factor row against its
 method's centre, SC-PPL's and PPL's centres against BC's, and BC's centre against the blind
 rule (:mod:`scppl.studies.references`, its speed chosen on the same validation routes), so a
 row is better or worse only where its interval excludes 0.
@@ -144,17 +145,19 @@ def outputs(finished: Finished) -> dict[str, Any]:
     if setting.blind_row:
         choice, blind = blind_reference(finished.out, setting, finished.backend)
         extra[BLIND] = [episodes_of(blind.run_dir)]
-    diffs = ablation.paired_to_reference(
-        {row: [episodes_of(d) for d, _ in runs] for row, runs in groups.items()},
-        finished.route_names,
-        reference=reference_label,
-        extra=extra,
+    episodes = {row: [episodes_of(d) for d, _ in runs] for row, runs in groups.items()}
+    diffs, completion = (
+        ablation.paired_to_reference(
+            episodes, finished.route_names, reference=reference_label, extra=extra, metric=m
+        )
+        for m in ("success", "route_completion")
     )
     rows = ablation.table_rows(
         {row: [r for _, r in runs] for row, runs in groups.items()},
         diffs,
         order=ROWS,
         columns=COLUMNS,
+        completion=completion,
     )
     ablation.write_outputs(
         finished.out, rows, len(setting.routes), name="competence", columns=COLUMNS
