@@ -70,6 +70,11 @@ def test_a_runs_training_routes_come_from_its_config(tmp_path: Path) -> None:
         (Path(__file__).parents[1] / "results/full/runs/bc-s0-98320e22a8/config.json").read_text()
     )
     assert {r.scale for r in training_routes(legacy)} == {legacy.get("route_scale") or "long"}
+    # null: the env's default scale (a run trained since scales existed, at the default)
+    default = {**config, "route_scale": None}
+    assert {r.scale for r in training_routes(default)} == {"blocked"}
+    older = {k: v for k, v in config.items() if k != "route_scale"}  # before route scales
+    assert {r.scale for r in training_routes(older)} == {"long"}
 
 
 def test_the_closed_loop_check_drives_routes_in_training_order() -> None:

@@ -20,6 +20,7 @@ import numpy as np
 from scppl.episode import Episode, Observer, Step
 from scppl.heldout import EvalRoute, validation_routes
 from scppl.rollout import Backend, ExpertAgent, run_episode
+from scppl.routes import DEFAULT_ROUTE_SCALE
 
 FIT_ROUTES = 8
 """Routes of each set the expert drives for the open-loop fit."""
@@ -92,8 +93,10 @@ def visited_routes(config: dict[str, Any], limit: int = TRAIN_SUCCESS_ROUTES) ->
 
 
 def training_routes(config: dict[str, Any]) -> list[EvalRoute]:
-    """A run's own training routes (terrain-major), from its ``config.json`` data."""
-    scale = config.get("route_scale") or "long"  # a config without one predates the field
+    """A run's own training routes (terrain-major), from its ``config.json`` data: at its
+    route scale; ``null`` is the env's default (``blocked``), and a config without the
+    field predates route scales, whose routes were ``long``."""
+    scale = (config["route_scale"] or DEFAULT_ROUTE_SCALE) if "route_scale" in config else "long"
     return [
         EvalRoute(int(t), int(r), scale)
         for t in config["train_terrain_seeds"]
