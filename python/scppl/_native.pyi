@@ -129,7 +129,10 @@ class Sim:
         """The last step's info: event, pose (x, y, z, roll, pitch, yaw), twist (6,),
         waypoint_index, route_completion, step."""
     def observe(self) -> dict[str, np.ndarray]:
-        """The observation of the current state (camera (3, H, W) uint8, lidar, imu, goal)."""
+        """The observation of the current state: ``camera`` (3, H, W) uint8, ``lidar``
+        (rays,), ``imu`` (6,), ``goal`` (2,) and ``proprio`` (4,) float32 = (wheel-odometry
+        forward speed m/s, wheel-odometry yaw rate rad/s, previous requested v m/s and omega
+        rad/s after clamping to ±2; zeros before the first step)."""
     def state(self) -> dict[str, Any]:
         """The privileged robot state as a dict of numpy arrays."""
     def predict(
@@ -191,7 +194,8 @@ class VecSim:
         Returns observations, rewards (all 0), terminated, truncated (bool arrays) and infos
         (as :meth:`infos`, plus ``event``, an object array of event names)."""
     def observe(self) -> dict[str, np.ndarray]:
-        """Batched observations without stepping."""
+        """Batched observations without stepping: the keys of :meth:`Sim.observe` with a
+        leading batch axis (``proprio`` (n, 4))."""
     def infos(self) -> dict[str, np.ndarray]:
         """Batched info: pose (n, 6), twist (n, 6), waypoint_index (n,), route_completion (n,)."""
     def state(self, i: int) -> dict[str, Any]:

@@ -32,7 +32,8 @@ pub fn shaped<'py, T: numpy::Element>(
 }
 
 /// An observation as `{"camera": uint8 (3, H, W), "lidar": float32 (rays,), "imu": float32 (6,),
-/// "goal": float32 (2,)}`; the camera and LiDAR vectors are handed to numpy, not copied.
+/// "goal": float32 (2,), "proprio": float32 (4,)}`; the camera and LiDAR vectors are handed
+/// to numpy, not copied.
 pub fn observation<'py>(
     py: Python<'py>,
     obs: Observation,
@@ -44,6 +45,7 @@ pub fn observation<'py>(
     d.set_item("lidar", obs.lidar.into_pyarray(py))?;
     d.set_item("imu", obs.imu.to_vec().into_pyarray(py))?;
     d.set_item("goal", obs.goal.to_vec().into_pyarray(py))?;
+    d.set_item("proprio", obs.proprio.to_vec().into_pyarray(py))?;
     Ok(d)
 }
 
@@ -171,7 +173,8 @@ fn shape_error(what: &str, expected: &str, got: &[usize]) -> PyErr {
 }
 
 /// A batch's observations as `{"camera": uint8 (n, 3, H, W), "lidar": float32 (n, rays),
-/// "imu": float32 (n, 6), "goal": float32 (n, 2)}`, handed to numpy, not copied.
+/// "imu": float32 (n, 6), "goal": float32 (n, 2), "proprio": float32 (n, 4)}`, handed to
+/// numpy, not copied.
 pub fn batch_observation<'py>(
     py: Python<'py>,
     b: BatchObservation,
@@ -182,6 +185,7 @@ pub fn batch_observation<'py>(
     d.set_item("lidar", shaped(py, b.lidar, &[n, rays])?)?;
     d.set_item("imu", shaped(py, b.imu, &[n, 6])?)?;
     d.set_item("goal", shaped(py, b.goal, &[n, 2])?)?;
+    d.set_item("proprio", shaped(py, b.proprio, &[n, 4])?)?;
     Ok(d)
 }
 

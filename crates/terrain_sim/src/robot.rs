@@ -66,6 +66,19 @@ pub fn wheel_speeds(v: f32, omega: f32) -> [f32; 4] {
     [l, r, l, r]
 }
 
+/// Wheel odometry, eq. 2 inverted: the body `(v, ω)` (m/s, rad/s) that wheel spin rates
+/// `speeds` (rad/s, [`WHEEL_NAMES`] order, positive rolls forward) imply on flat ground
+/// without slip: `v = r_w·mean(all four)`, `ω = r_w·(mean(right) − mean(left))/d` with
+/// `d` = [`TRACK`] (right wheels forward and left ones back turn the robot left, +ω).
+pub fn wheel_odometry(speeds: [f32; 4]) -> [f32; 2] {
+    let [fl, fr, rl, rr] = speeds;
+    let left = 0.5 * (fl + rl);
+    let right = 0.5 * (fr + rr);
+    let v = WHEEL_RADIUS * 0.5 * (left + right);
+    let omega = WHEEL_RADIUS * (right - left) / TRACK;
+    [v, omega]
+}
+
 /// The Jackal controller's command rate limiter: the command that actually drives the
 /// wheels moves toward the requested `(v, ω)` by at most 20 m/s² and 25 rad/s².
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -98,6 +111,25 @@ mod tests {
         assert!((w[1] - 12.120_357).abs() < 1e-4, "{w:?}");
         assert_eq!(w[0], w[2]);
         assert_eq!(w[1], w[3]);
+    }
+
+    #[test]
+    fn odometry_inverts_eq2() {
+        // ω_l = 8.2878, ω_r = 12.1204 (eq2_by_hand): v = 0.098·(8.2878 + 12.1204)/2 = 1.0,
+        // ω = 0.098·(12.1204 − 8.2878)/0.37559 = 1.0.
+        let [v, omega] = wheel_odometry(wheel_speeds(1.0, 1.0));
+        assert!(
+            (v - 1.0).abs() < 1e-5 && (omega - 1.0).abs() < 1e-5,
+            "{v} {omega}"
+        );
+        let [v, omega] = wheel_odometry(wheel_speeds(-0.5, 0.0));
+        assert!((v + 0.5).abs() < 1e-6 && omega.abs() < 1e-6, "{v} {omega}");
+        // Right wheels 1 rad/s forward, left ones still: v = 0.049, ω = 0.098/0.37559 = 0.26092.
+        let [v, omega] = wheel_odometry([0.0, 1.0, 0.0, 1.0]);
+        assert!(
+            (v - 0.049).abs() < 1e-6 && (omega - 0.260_92).abs() < 1e-5,
+            "{v} {omega}"
+        );
     }
 
     #[test]

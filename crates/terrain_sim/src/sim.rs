@@ -14,6 +14,7 @@ use sensors::{Camera, CameraConfig, Heightfield, Imu, Lidar, LidarConfig, Scene,
 
 use crate::action::IntoAction;
 use crate::error::{check_range, Result, SimError};
+use crate::robot;
 use crate::snapshot::Snapshot;
 use crate::state::{PhysicsEvent, RobotState};
 use crate::world::{World, WorldConfig};
@@ -22,6 +23,15 @@ use crate::world::{World, WorldConfig};
 pub const GYRO_RANGE: f32 = 34.906_586;
 /// IMU accelerometer saturation (m/s²): ±16 g.
 pub const ACCEL_RANGE: f32 = 156.906_5;
+
+/// Wheel-odometry saturation `[v m/s, ω rad/s]`: twice the command limits. The motors
+/// track eq. 2, so odometry stays near the (±2) command; only wheels driven past the
+/// motors' torque limit (a fall, a steep descent) read more, and the clamp keeps those
+/// inside the observation space, as the IMU's does.
+pub const ODOMETRY_RANGE: [f32; 2] = [
+    2.0 * robot::MAX_LINEAR_SPEED,
+    2.0 * robot::MAX_ANGULAR_SPEED,
+];
 
 /// What a control step ended in, route progress included.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -125,6 +135,8 @@ pub struct Observation {
     pub imu: [f32; 6],
     /// Distance (m) and heading (rad, in [−π, π]) to the current goalpoint.
     pub goal: [f32; 2],
+    /// Proprioception ([`Sim::proprio`]): `[v_odom, ω_odom, v_prev, ω_prev]`.
+    pub proprio: [f32; 4],
 }
 
 /// Route progress: part of every snapshot.
@@ -264,30 +276,40 @@ impl Sim {
         let (w, h) = (self.config.camera.width, self.config.camera.height);
         obs.camera.resize(3 * w * h, 0);
         obs.lidar.resize(self.config.lidar.rays, 0.0);
-        self.observe_slices(&mut obs.camera, &mut obs.lidar, &mut obs.imu, &mut obs.goal)
+        self.observe_slices(
+            &mut obs.camera,
+            &mut obs.lidar,
+            &mut obs.imu,
+            &mut obs.goal,
+            &mut obs.proprio,
+        )
     }
 
     /// Renders every sensor into caller-provided slices: `camera` of `3·H·W` bytes
-    /// (channel-first), `lidar` of `rays` values, then the IMU and goal vectors.
+    /// (channel-first), `lidar` of `rays` values, then the IMU, goal and proprioception
+    /// vectors.
     pub fn observe_slices(
         &mut self,
         camera: &mut [u8],
         lidar: &mut [f32],
         imu: &mut [f32; 6],
         goal: &mut [f32; 2],
+        proprio: &mut [f32; 4],
     ) -> Result<()> {
-        self.observe_all_but_camera(lidar, imu, goal)?;
+        self.observe_all_but_camera(lidar, imu, goal, proprio)?;
         self.camera_frame()?
             .render_columns(0..self.config.camera.width, camera)
             .map_err(SimError::from)
     }
 
-    /// The LiDAR, IMU and goal vector of [`Sim::observe_slices`], without the camera.
+    /// The LiDAR, IMU, goal and proprioception vectors of [`Sim::observe_slices`],
+    /// without the camera.
     pub fn observe_all_but_camera(
         &mut self,
         lidar: &mut [f32],
         imu: &mut [f32; 6],
         goal: &mut [f32; 2],
+        proprio: &mut [f32; 4],
     ) -> Result<()> {
         let step = self.world.state().step;
         let pose = self.world.chassis_pose();
@@ -307,7 +329,31 @@ impl Sim {
             *v = v.clamp(-limit, limit);
         }
         *goal = self.goal_vector();
+        *proprio = self.proprio();
         Ok(())
+    }
+
+    /// Proprioception, noise-free: `[v_odom, ω_odom, v_prev, ω_prev]` =
+    /// - `v_odom` (m/s): forward speed from wheel odometry, `r_w`·mean of the four wheels'
+    ///   spin rates ([`robot::wheel_odometry`]); what the wheels say, not how the chassis
+    ///   moves, so a robot spinning its wheels in place reads the commanded speed here
+    ///   while its IMU and LiDAR say it stands still;
+    /// - `ω_odom` (rad/s, + = left): yaw rate from wheel odometry,
+    ///   `r_w·(mean(right) − mean(left))/TRACK` (more than the gyro's in a skid-steer turn);
+    ///   both odometry entries are clamped to ±[`ODOMETRY_RANGE`];
+    /// - `v_prev` (m/s), `ω_prev` (rad/s): the action requested at the last step, as
+    ///   checked and clamped to ±2 ([`World::last_action`]); zeros before the first step.
+    ///
+    /// A pure function of the state (snapshot, restore and predict reproduce it bit for bit).
+    pub fn proprio(&self) -> [f32; 4] {
+        let [v, omega] = robot::wheel_odometry(self.world.wheel_speeds());
+        let [v_prev, omega_prev] = self.world.last_action();
+        [
+            v.clamp(-ODOMETRY_RANGE[0], ODOMETRY_RANGE[0]),
+            omega.clamp(-ODOMETRY_RANGE[1], ODOMETRY_RANGE[1]),
+            v_prev,
+            omega_prev,
+        ]
     }
 
     /// The camera's view of the current state, to render a range of its columns at a
@@ -334,6 +380,7 @@ impl Sim {
             lidar: vec![0.0; self.config.lidar.rays],
             imu: [0.0; 6],
             goal: [0.0; 2],
+            proprio: [0.0; 4],
         }
     }
 

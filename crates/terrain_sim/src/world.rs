@@ -166,6 +166,8 @@ pub(crate) struct Control {
     pub(crate) step: u64,
     pub(crate) imu_mean: ([f32; 3], [f32; 3]),
     pub(crate) last_position: Vector,
+    /// The checked (clamped) `(v, ω)` requested at the last step; zeros before the first.
+    pub(crate) last_action: [f32; 2],
 }
 
 /// Handles of the robot's parts (fixed for the life of a world).
@@ -324,6 +326,7 @@ impl World {
             step: 0,
             imu_mean: ([0.0; 3], rest.to_array()),
             last_position: pose.translation,
+            last_action: [0.0; 2],
         };
         Ok(World {
             terrain,
@@ -379,6 +382,7 @@ impl World {
             );
         }
         self.control.imu_mean = imu.mean();
+        self.control.last_action = target;
         self.control.step += 1;
 
         let state = self.state();
@@ -465,29 +469,35 @@ impl World {
         let pose = *rb.position();
         let inv = pose.rotation.inverse();
         let q = pose.rotation;
-        let axle = q * Vector::Y;
-        let mut wheel_speeds = [0.0; 4];
-        let mut wheels_in_contact = [false; 4];
-        for i in 0..4 {
-            let w = &bodies[self.handles.wheels[i]];
-            wheel_speeds[i] = (w.angvel() - rb.angvel()).dot(axle);
-            wheels_in_contact[i] = self
-                .physics
-                .narrow_phase
-                .contact_pair(self.handles.wheel_colliders[i], self.handles.terrain)
-                .is_some_and(|p| p.has_any_active_contact());
-        }
+        let narrow_phase = &self.physics.narrow_phase;
+        let wheels_in_contact = self.handles.wheel_colliders.map(|c| {
+            narrow_phase
+                .contact_pair(c, self.handles.terrain)
+                .is_some_and(|p| p.has_any_active_contact())
+        });
         RobotState {
             position: pose.translation.to_array(),
             quaternion: [q.x, q.y, q.z, q.w],
             rpy: rpy_of(q),
             lin_vel_body: (inv * rb.velocity_at_point(pose.translation)).to_array(),
             ang_vel_body: (inv * rb.angvel()).to_array(),
-            wheel_speeds,
+            wheel_speeds: self.wheel_speeds(),
             wheels_in_contact,
             step: self.control.step,
             time: self.control.step as f64 * 0.1,
         }
+    }
+
+    /// The wheels' spin rates relative to the chassis about their axles (rad/s, positive
+    /// rolls forward), in [`robot::WHEEL_NAMES`] order: [`RobotState::wheel_speeds`]
+    /// without the rest of the state.
+    pub fn wheel_speeds(&self) -> [f32; 4] {
+        let bodies = &self.physics.bodies;
+        let rb = &bodies[self.handles.chassis];
+        let axle = rb.position().rotation * Vector::Y;
+        self.handles
+            .wheels
+            .map(|h| (bodies[h].angvel() - rb.angvel()).dot(axle))
     }
 
     /// World-from-body pose of the chassis; the body frame is `base_link` (origin at the
@@ -502,6 +512,13 @@ impl World {
     /// at rest). Before the first step: zero rates and the resting reading.
     pub fn imu_mean(&self) -> ([f32; 3], [f32; 3]) {
         self.control.imu_mean
+    }
+
+    /// The `(v, ω)` (m/s, rad/s) requested at the last step, as checked and clamped by
+    /// [`Action::new`](crate::Action::new) (before the rate limiter); `[0, 0]` before the
+    /// first step. Part of every snapshot.
+    pub fn last_action(&self) -> [f32; 2] {
+        self.control.last_action
     }
 
     /// The terrain this world was built on.

@@ -34,6 +34,7 @@ fn obs_bits(o: &Observation) -> (Vec<u8>, Vec<u32>) {
         .iter()
         .chain(&o.imu)
         .chain(&o.goal)
+        .chain(&o.proprio)
         .map(|v| v.to_bits())
         .collect();
     (o.camera.clone(), floats)
@@ -82,6 +83,92 @@ fn imu_gyro_reads_the_spin_rate() {
         "gyro z = {} for ω = 1",
         obs.imu[2]
     );
+}
+
+#[test]
+fn proprio_driving_straight_reads_the_command() {
+    let mut sim = Sim::new(flat(), [0.0, 0.0, 0.0], vec![[15.0, 0.0]], quiet()).unwrap();
+    assert_eq!(
+        sim.observe().unwrap().proprio,
+        [0.0; 4],
+        "at rest before any step"
+    );
+    for _ in 0..30 {
+        sim.step([1.0, 0.0]).unwrap();
+    }
+    let p = sim.observe().unwrap().proprio;
+    eprintln!("proprio driving straight at 1 m/s: {p:?}");
+    // Steady state on flat ground: the motors track eq. 2's 1/0.098 = 10.204 rad/s on every
+    // wheel, so odometry gives v = 0.098·10.204 = 1 and ω = 0; the chassis really moves at it.
+    assert!((p[0] - 1.0).abs() < 0.02, "odometry v {p:?}");
+    assert!(p[1].abs() < 0.02, "odometry ω {p:?}");
+    assert!((sim.state().lin_vel_body[0] - p[0]).abs() < 0.05, "{p:?}");
+    assert_eq!(p[2..], [1.0, 0.0], "previous action");
+}
+
+#[test]
+fn proprio_spinning_in_place_reads_the_yaw_command_with_its_sign() {
+    for omega in [1.0f32, -1.0] {
+        let mut sim = Sim::new(flat(), [0.0, 0.0, 0.0], vec![[15.0, 0.0]], quiet()).unwrap();
+        for _ in 0..30 {
+            sim.step([0.0, omega]).unwrap();
+        }
+        let p = sim.observe().unwrap().proprio;
+        let gyro = sim.state().ang_vel_body[2];
+        eprintln!("proprio spinning at ω = {omega}: {p:?}, body yaw rate {gyro}");
+        // Left wheels back, right ones forward at ω·d/2/r_w = 1.9163 rad/s for ω = +1: odometry
+        // gives v = 0 and ω = 0.098·(1.9163 + 1.9163)/0.37559 = +1 (turning left, like the gyro,
+        // which reads less: skid-steer slip, ≈ 0.76 here, is what odometry cannot see).
+        assert!(p[0].abs() < 0.02, "odometry v {p:?} for ω = {omega}");
+        assert!(
+            (p[1] - omega).abs() < 0.05,
+            "odometry ω {p:?} for ω = {omega}"
+        );
+        assert_eq!(p[1].signum(), gyro.signum(), "{p:?}");
+        assert_eq!(p[2..], [0.0, omega], "previous action");
+    }
+}
+
+#[test]
+fn proprio_previous_action_is_the_clamped_action_just_stepped() {
+    let mut sim = Sim::new(flat(), [0.0, 0.0, 0.0], vec![[15.0, 0.0]], quiet()).unwrap();
+    for a in [[0.5, 0.25], [3.0, -7.0], [-1.25, 0.0]] {
+        sim.step(a).unwrap();
+        let want = [a[0].clamp(-2.0, 2.0), a[1].clamp(-2.0, 2.0)];
+        assert_eq!(sim.observe().unwrap().proprio[2..], want);
+        assert_eq!(sim.proprio()[2..], want);
+    }
+    // A rejected action steps nothing and leaves the previous one.
+    assert!(sim.step([f32::NAN, 0.0]).is_err());
+    assert_eq!(sim.proprio()[2..], [-1.25, 0.0]);
+}
+
+#[test]
+fn proprio_restores_and_predicts_bit_exactly() {
+    let mut sim = Sim::new(flat(), [0.0, 0.0, 0.0], vec![[15.0, 0.0]], quiet()).unwrap();
+    for i in 0..10 {
+        sim.step([1.0, 0.5 * (i as f32).sin()]).unwrap();
+    }
+    let snap = sim.snapshot();
+    let before = sim.proprio().map(f32::to_bits);
+    for _ in 0..5 {
+        sim.step([-1.5, 1.5]).unwrap();
+    }
+    assert_ne!(sim.proprio().map(f32::to_bits), before);
+    sim.restore(&snap);
+    assert_eq!(sim.proprio().map(f32::to_bits), before);
+    // predict holds its action, so every predicted step's previous action is that action.
+    let predicted = sim.predict([0.75, -0.5], 4).unwrap();
+    for (obs, _, _) in &predicted {
+        assert_eq!(obs.proprio[2..], [0.75, -0.5]);
+    }
+    assert_eq!(sim.proprio().map(f32::to_bits), before);
+    // A restored snapshot taken before any step reads zeros again (the autoreset of VecSim).
+    let mut fresh = Sim::new(flat(), [0.0, 0.0, 0.0], vec![[15.0, 0.0]], quiet()).unwrap();
+    let start = fresh.snapshot();
+    fresh.step([1.0, 1.0]).unwrap();
+    fresh.restore(&start);
+    assert_eq!(fresh.proprio().map(f32::to_bits), [0u32; 4]);
 }
 
 #[test]

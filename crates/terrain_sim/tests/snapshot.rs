@@ -30,6 +30,7 @@ fn observe(w: &World, ev: PhysicsEvent) -> Vec<u64> {
     let mut out = bits(&w.state());
     let (g, a) = w.imu_mean();
     out.extend(g.iter().chain(&a).map(|v| v.to_bits() as u64));
+    out.extend(w.last_action().map(|v| v.to_bits() as u64));
     for p in w.wheel_poses() {
         let t = p.translation;
         let q = p.rotation;

@@ -29,6 +29,8 @@ pub struct Job<'a> {
     pub imu: &'a mut [f32],
     /// The goal vector.
     pub goal: &'a mut [f32],
+    /// The proprioception vector.
+    pub proprio: &'a mut [f32],
     /// The step's event ([`Event::Running`] where only observing).
     pub event: &'a mut Event,
     /// How the step and the rendering went.
@@ -52,10 +54,12 @@ impl Job<'_> {
         }
         let mut imu6 = [0.0; 6];
         let mut goal2 = [0.0; 2];
+        let mut proprio4 = [0.0; 4];
         slot.sim
-            .observe_all_but_camera(self.lidar, &mut imu6, &mut goal2)?;
+            .observe_all_but_camera(self.lidar, &mut imu6, &mut goal2, &mut proprio4)?;
         self.imu.copy_from_slice(&imu6);
         self.goal.copy_from_slice(&goal2);
+        self.proprio.copy_from_slice(&proprio4);
         Ok(())
     }
 

@@ -20,6 +20,9 @@ pub struct BatchObservation {
     pub imu: Vec<f32>,
     /// Goal vectors (distance m, heading rad), `(n, 2)`.
     pub goal: Vec<f32>,
+    /// Proprioception (odometry v m/s, ω rad/s, previous action v, ω), `(n, 4)`
+    /// ([`terrain_sim::Sim::proprio`]).
+    pub proprio: Vec<f32>,
 }
 
 impl BatchObservation {
@@ -34,6 +37,7 @@ impl BatchObservation {
             lidar: vec![0.0; n * rays],
             imu: vec![0.0; n * 6],
             goal: vec![0.0; n * 2],
+            proprio: vec![0.0; n * 4],
         }
     }
 }

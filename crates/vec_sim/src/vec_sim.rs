@@ -214,20 +214,24 @@ impl VecSim {
             .zip(b.lidar.chunks_mut(b.rays))
             .zip(b.imu.chunks_mut(6))
             .zip(b.goal.chunks_mut(2))
+            .zip(b.proprio.chunks_mut(4))
             .zip(events.iter_mut())
             .enumerate()
-            .filter(|(_, (((((slot, _), _), _), _), _))| !slot.paused)
-            .map(|(i, (((((slot, camera), lidar), imu), goal), event))| Job {
-                index: i,
-                action: actions.map(|a| a[i]),
-                slot,
-                camera: Mutex::new(camera),
-                lidar,
-                imu,
-                goal,
-                event,
-                result: Mutex::new(Ok(())),
-            })
+            .filter(|(_, ((((((slot, _), _), _), _), _), _))| !slot.paused)
+            .map(
+                |(i, ((((((slot, camera), lidar), imu), goal), proprio), event))| Job {
+                    index: i,
+                    action: actions.map(|a| a[i]),
+                    slot,
+                    camera: Mutex::new(camera),
+                    lidar,
+                    imu,
+                    goal,
+                    proprio,
+                    event,
+                    result: Mutex::new(Ok(())),
+                },
+            )
             .collect();
         // The calling thread steps simulations too, so it never sits idle and the first
         // job pays no thread wake-up (costly on virtual CPUs). Jobs stay in index order:

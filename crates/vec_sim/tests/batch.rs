@@ -67,12 +67,18 @@ fn part(b: &BatchObservation, i: usize) -> Observation {
         lidar: b.lidar[i * b.rays..(i + 1) * b.rays].to_vec(),
         imu: b.imu[i * 6..(i + 1) * 6].try_into().unwrap(),
         goal: b.goal[i * 2..(i + 1) * 2].try_into().unwrap(),
+        proprio: b.proprio[i * 4..(i + 1) * 4].try_into().unwrap(),
     }
 }
 
 /// The observation as bits: NaN-safe and exact.
 fn bits(o: &Observation) -> (Vec<u8>, Vec<u32>) {
-    let floats = o.lidar.iter().chain(&o.imu).chain(&o.goal);
+    let floats = o
+        .lidar
+        .iter()
+        .chain(&o.imu)
+        .chain(&o.goal)
+        .chain(&o.proprio);
     (o.camera.clone(), floats.map(|v| v.to_bits()).collect())
 }
 
@@ -274,6 +280,7 @@ fn a_paused_simulation_stands_still_reads_zeros_and_leaves_the_others_unchanged(
         assert_eq!(events[2], Event::Running, "step {k}");
         let paused = part(&obs, 2);
         assert!(paused.camera.iter().all(|&c| c == 0) && paused.lidar.iter().all(|&r| r == 0.0));
+        assert_eq!(paused.proprio, [0.0; 4], "step {k}");
         assert_eq!(state_bits(vec.sim(2).unwrap()), frozen, "step {k}");
         // Slot 0 never ends in these steps, so it matches its lone twin step for step.
         let event = singles[0].step(actions[0]).unwrap();
