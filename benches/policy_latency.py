@@ -42,6 +42,7 @@ def random_obs(batch: int | None, seed: int = 0) -> dict[str, np.ndarray]:
         "lidar": r.random((*lead, 675), dtype=np.float32),
         "imu": r.standard_normal((*lead, 6)).astype(np.float32),
         "goal": r.random((*lead, 2)).astype(np.float32),
+        "proprio": (r.random((*lead, 4)) * 4 - 2).astype(np.float32),
     }
 
 

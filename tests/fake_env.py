@@ -48,6 +48,7 @@ def random_obs(batch: int | None = None, seed: int = 0) -> dict[str, np.ndarray]
         "lidar": r.random((*lead, 675), dtype=np.float32),
         "imu": r.standard_normal((*lead, 6)).astype(np.float32),
         "goal": (r.random((*lead, 2)) * [10, 6] - [0, 3]).astype(np.float32),
+        "proprio": (r.random((*lead, 4)) * 4 - 2).astype(np.float32),
     }
 
 
@@ -71,6 +72,7 @@ class FakeTerrainNavEnv(gym.Env):
                 "lidar": spaces.Box(0.0, 1.0, (675,), np.float32),
                 "imu": spaces.Box(-np.inf, np.inf, (6,), np.float32),
                 "goal": spaces.Box(-np.inf, np.inf, (2,), np.float32),
+                "proprio": spaces.Box(-4.0, 4.0, (4,), np.float32),
             }
         )
         self.action_space = spaces.Box(ACTION_LOW, ACTION_HIGH, dtype=np.float32)
@@ -115,6 +117,8 @@ class FakeTerrainNavEnv(gym.Env):
             "goal": np.array(
                 [math.hypot(dx, dy), _wrap(math.atan2(dy, dx) - s["yaw"])], np.float32
             ),
+            # odometry: the unicycle's own (v, ω), no slip; then the last clamped action
+            "proprio": np.array([s["v"], s["w"], *s["a_prev"]], np.float32),
         }
 
     def _info(self, event: str) -> dict[str, Any]:
@@ -139,6 +143,7 @@ class FakeTerrainNavEnv(gym.Env):
             "v": 0.0,
             "w": 0.0,
             "v_prev": 0.0,
+            "a_prev": (0.0, 0.0),
             "wp": 0,
             "step": 0,
             "trail": [(x, y)],
@@ -153,6 +158,7 @@ class FakeTerrainNavEnv(gym.Env):
         self.step_calls += 1
         s = self._s
         s["v_prev"] = s["v"]
+        s["a_prev"] = (float(a[0]), float(a[1]))
         s["v"] += 0.5 * (a[0] - s["v"])
         s["w"] += 0.5 * (a[1] - s["w"])
         s["yaw"] = _wrap(s["yaw"] + s["w"] * DT)

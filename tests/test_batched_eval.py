@@ -43,7 +43,21 @@ class RowPolicy:
         return a if np.ndim(obs["goal"]) == 2 else a[0]
 
 
-@pytest.mark.parametrize("agent", [BlindAgent(0.8), PolicyAgent(RowPolicy())])
+class ProprioRowPolicy(RowPolicy):
+    """:class:`RowPolicy` that also reads ``proprio``: equal episodes mean the vector sim's
+    proprioception (zeros where a slot starts, then odometry and the last action) is the
+    single env's."""
+
+    def act(self, obs):
+        a = np.asarray(super().act(obs), np.float32)
+        p = np.asarray(obs["proprio"], np.float64).reshape(-1, 4)
+        slow = (0.2 * np.tanh(p[:, 2] - p[:, 0])).astype(np.float32)  # commanded − odometry
+        return a + np.stack([slow, np.zeros_like(slow)], axis=1).reshape(a.shape)
+
+
+@pytest.mark.parametrize(
+    "agent", [BlindAgent(0.8), PolicyAgent(RowPolicy()), PolicyAgent(ProprioRowPolicy())]
+)
 def test_a_batch_invariant_agent_drives_every_route_exactly_as_sequentially(agent) -> None:
     backend = Backend()
     sequential = [run_episode(agent, r, backend=backend) for r in ROUTES]

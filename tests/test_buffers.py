@@ -65,6 +65,24 @@ def test_state_round_trip() -> None:
         DemoBuffer(capacity=4, bootstrap_members=2).load_state_dict(buf.state_dict("D."), "D.")
 
 
+def test_a_checkpoint_from_before_proprio_loads_it_as_zeros() -> None:
+    buf = filled_demo(5)
+    assert buf.data["proprio"].shape == (5, 4) and buf.data["proprio"].any()
+    old = {k: v for k, v in buf.state_dict("D_h.").items() if k != "D_h.proprio"}
+    clone = DemoBuffer(capacity=8)
+    clone.data["proprio"][:] = 7.0
+    clone.load_state_dict(old, "D_h.")
+    assert len(clone) == 5
+    np.testing.assert_array_equal(clone.data["proprio"][:5], np.zeros((5, 4)))
+    for k in buf.data:
+        if k != "proprio":
+            np.testing.assert_array_equal(clone.data[k][:5], buf.data[k][:5])
+    with pytest.raises(KeyError, match="imu"):  # any other missing column is still an error
+        DemoBuffer(capacity=8).load_state_dict(
+            {k: v for k, v in old.items() if k != "D_h.imu"}, "D_h."
+        )
+
+
 def test_preference_buffer_keeps_horizon_index() -> None:
     buf = PreferenceBuffer(capacity=4)
     for i in (1, 2):

@@ -73,6 +73,32 @@ def test_goal_observation_is_distance_and_heading():
     assert obs["goal"][1] == pytest.approx(0.0, abs=0.02)
 
 
+def test_proprio_is_wheel_odometry_and_the_previous_action():
+    env = flat_env(goalpoints=[(12.0, 0.0)])
+    obs, _ = env.reset(seed=0)
+    assert obs["proprio"].dtype == np.float32 and obs["proprio"].shape == (4,)
+    assert env.observation_space["proprio"].shape == (4,)
+    np.testing.assert_array_equal(obs["proprio"], np.zeros(4))  # at rest, nothing commanded
+    for _ in range(20):  # 2 s at 1 m/s: past the ramp, every wheel at 1/0.098 rad/s
+        obs, *_ = env.step([1.0, 0.0])
+    v, omega, v_prev, omega_prev = obs["proprio"]
+    assert v == pytest.approx(1.0, abs=0.02) and omega == pytest.approx(0.0, abs=0.02)
+    assert (v_prev, omega_prev) == (1.0, 0.0)
+    for _ in range(20):  # spin in place, clockwise: right wheels back, left ones forward
+        obs, *_ = env.step([0.0, -1.0])
+    v, omega, v_prev, omega_prev = obs["proprio"]
+    assert v == pytest.approx(0.0, abs=0.02) and omega == pytest.approx(-1.0, abs=0.05)
+    assert (v_prev, omega_prev) == (0.0, -1.0)
+    obs, *_ = env.step([3.0, 0.5])  # clamped to the action bounds, as the core steps it
+    np.testing.assert_array_equal(obs["proprio"][2:], [2.0, 0.5])
+    assert env.observation_space.contains(obs)
+    # the previous action of a predicted step is the held action; reset zeroes it again
+    (pred, _), *_ = env.unwrapped.predict(np.array([0.5, 0.25], np.float32), 2)
+    np.testing.assert_array_equal(pred["proprio"][2:], [0.5, 0.25])
+    obs, _ = env.reset(seed=0)
+    np.testing.assert_array_equal(obs["proprio"], np.zeros(4))
+
+
 def test_same_seeds_same_episode_bit_for_bit_and_another_seed_differs():
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1.0, 2.0, size=(200, 2)).astype(np.float32)
@@ -233,6 +259,8 @@ def test_rust_vector_env_matches_single_envs_bit_for_bit(n, spin_us, camera_size
                 assert np.array_equal(obs[k][i], o[k]), k
             assert (term[i], trunc[i], info["event"][i]) == (t, tr, inf["event"])
     assert obs["camera"].shape == (n, 3, *camera_size)
+    assert obs["proprio"].shape == (n, 4) and obs["proprio"].dtype == np.float32
+    np.testing.assert_array_equal(obs["proprio"][:, 2:], np.clip(acts, -2, 2))
     assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
 
 

@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
 
 from fake_env import random_obs
 from scppl.policy import (
+    PROPRIO_FEATURES,
     EnsemblePolicy,
     MultimodalEncoder,
     MultimodalPolicy,
@@ -18,7 +23,13 @@ from scppl.policy import (
     parameter_count,
     policy_spec,
 )
-from scppl.preprocess import as_batch, denormalize_action, normalize_action, to_tensors
+from scppl.preprocess import (
+    PROPRIO_SCALE,
+    as_batch,
+    denormalize_action,
+    normalize_action,
+    to_tensors,
+)
 from scppl.types import ACTION_HIGH, ACTION_LOW
 
 
@@ -139,3 +150,102 @@ def test_preprocessing_rejects_bad_shapes() -> None:
         as_batch(obs)
     with pytest.raises(KeyError, match="goal"):
         as_batch({k: v for k, v in random_obs().items() if k != "goal"})
+
+
+DEFAULT_KEYS = [
+    *(f"encoder.camera.{i}.{p}" for i in (0, 2, 4, 6, 9) for p in ("weight", "bias")),
+    *(f"encoder.lidar.0.{i}.{p}" for i in (1, 3, 5) for p in ("weight", "bias")),
+    "encoder.lidar.1.weight",
+    "encoder.lidar.1.bias",
+    *(f"encoder.{m}.0.{p}" for m in ("imu", "goal") for p in ("weight", "bias")),
+    *(f"encoder.trunk.{i}.{p}" for i in (0, 2) for p in ("weight", "bias")),
+    "head.weight",
+    "head.bias",
+]
+"""The state-dict keys of the default policy as built before proprioception existed."""
+DEFAULT_PARAMETERS = 233_274
+DEFAULT_WEIGHTS_SHA256 = "2773f241bde849eb"
+"""First 16 hex digits of the SHA-256 of the default policy's state dict (key, then raw
+float32 bytes, in order) after ``torch.manual_seed(0)``, computed with the code of the commit
+before proprioception (ac238e0, torch 2.15.0): the same weights bit for bit."""
+
+
+def _weights_sha256(module: torch.nn.Module) -> str:
+    h = hashlib.sha256()
+    for k, v in module.state_dict().items():
+        h.update(k.encode())
+        h.update(v.detach().contiguous().numpy().tobytes())
+    return h.hexdigest()[:16]
+
+
+def test_proprio_off_builds_the_policy_exactly_as_before() -> None:
+    for cfg in (PolicyConfig(), PolicyConfig(proprio_features=0)):
+        torch.manual_seed(0)
+        net = MultimodalPolicy(cfg)
+        assert net.encoder.proprio is None
+        assert list(net.state_dict()) == DEFAULT_KEYS
+        assert parameter_count(net) == DEFAULT_PARAMETERS
+        assert _weights_sha256(net) == DEFAULT_WEIGHTS_SHA256
+    assert not any("proprio" in name for name, _ in net.named_modules())
+
+
+def test_a_spec_without_proprio_features_is_a_policy_without_proprioception() -> None:
+    spec = policy_spec(MultimodalPolicy(PolicyConfig()))
+    assert spec["config"]["proprio_features"] == 0
+    del spec["config"]["proprio_features"]  # as in every policy.json written before it existed
+    assert PolicyConfig.from_dict(spec["config"]) == PolicyConfig()
+    assert build_policy(spec).encoder.proprio is None
+
+
+def test_a_committed_checkpoint_still_loads_strictly() -> None:
+    run = Path(__file__).resolve().parents[1] / "results/full/runs/bc-s2-n2500-ea9c206d07"
+    if not (run / "policy.safetensors").is_file():
+        pytest.skip("no committed run")
+    from scppl.checkpoint import load_policy
+
+    spec = json.loads((run / "policy.json").read_text())["spec"]
+    assert "proprio_features" not in spec["config"]
+    actor = load_policy(run)
+    assert actor.module.encoder.proprio is None
+    assert parameter_count(actor.module) == DEFAULT_PARAMETERS
+
+
+def test_proprio_encoder_is_fused_into_the_trunk_when_on() -> None:
+    torch.manual_seed(0)
+    net = MultimodalPolicy(PolicyConfig(proprio_features=PROPRIO_FEATURES))
+    assert PROPRIO_FEATURES == 32
+    assert net.encoder.proprio is not None
+    assert net.encoder.proprio[0].weight.shape == (32, 4)
+    fused = 128 + 64 + 32 + 32 + 32
+    assert net.encoder.trunk[0].weight.shape == (256, fused)
+    # the extra parameters: the 4 → 32 layer and 32 more trunk inputs
+    assert parameter_count(net) == DEFAULT_PARAMETERS + 4 * 32 + 32 + 32 * 256
+    rebuilt = build_policy(json.loads(json.dumps(policy_spec(net))))
+    rebuilt.load_state_dict(net.state_dict())
+    with pytest.raises(ValueError, match="proprio_features"):
+        MultimodalPolicy(PolicyConfig(proprio_features=-1))
+
+
+@pytest.mark.parametrize("features", [0, PROPRIO_FEATURES])
+def test_the_action_depends_on_proprio_exactly_when_the_encoder_is_on(features: int) -> None:
+    torch.manual_seed(4)
+    net = MultimodalPolicy(PolicyConfig(proprio_features=features)).eval()
+    obs = random_obs(6, seed=1)
+    other = {**obs, "proprio": -obs["proprio"]}
+    with torch.no_grad():
+        a, b = net(to_tensors(obs)), net(to_tensors(other))
+    if features:
+        assert (a - b).abs().max() > 1e-4
+    else:
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+
+
+def test_proprio_is_scaled_by_the_action_bounds() -> None:
+    obs = random_obs()
+    obs["proprio"][:] = [1.0, -4.0, 2.0, -2.0]
+    np.testing.assert_array_equal(PROPRIO_SCALE, [2, 2, 2, 2])
+    torch.testing.assert_close(
+        to_tensors(obs)["proprio"][0], torch.tensor([0.5, -2.0, 1.0, -1.0]), rtol=0, atol=0
+    )
+    with pytest.raises(KeyError, match="proprio"):
+        as_batch({k: v for k, v in obs.items() if k != "proprio"})

@@ -100,3 +100,16 @@ def test_a_config_s_hash_covers_its_own_fields_and_the_legacy_ones() -> None:
     assert "gamma" not in legacy_view(pvp)
     assert config_hash([], TrainConfig(method="pvp", gamma=0.9)) != config_hash([], pvp)
     assert legacy_view(TrainConfig(method="pvp", gamma=0.9))["gamma"] == 0.9
+
+
+def test_proprioception_off_hashes_as_before_and_on_makes_a_new_run() -> None:
+    for method in ("bc", "sc-ppl", "ensemble-dagger"):
+        off = TrainConfig(method=method)
+        assert off.proprioception is False and "proprioception" not in legacy_view(off)
+        on = TrainConfig(method=method, proprioception=True)
+        assert legacy_view(on)["proprioception"] is True
+        assert config_hash([], on) != config_hash([], off)
+    # a config.json written before the field existed reads back with it off
+    data = TrainConfig(method="bc").to_dict()
+    del data["proprioception"]
+    assert TrainConfig.from_dict(data).proprioception is False

@@ -325,6 +325,54 @@ def test_a_drive_dataset_is_all_demonstrations(tmp_path):
     np.testing.assert_array_equal(demos.actions, np.tile([1.0, 0.0], (5, 1)))
 
 
+class NoProprioEnv(LoggingEnv):
+    """The fake env as datasets were recorded before the ``proprio`` observation existed."""
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        keep = {k: v for k, v in self.env.observation_space.items() if k != "proprio"}
+        self.observation_space = gym.spaces.Dict(keep)
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = super().reset(seed=seed, options=options)
+        return {k: v for k, v in obs.items() if k != "proprio"}, info
+
+    def step(self, action):
+        obs, *rest = super().step(action)
+        return ({k: v for k, v in obs.items() if k != "proprio"}, *rest)
+
+
+def test_a_dataset_recorded_before_proprio_loads_with_the_previous_action(
+    tmp_path, capsys, monkeypatch
+):
+    env = NoProprioEnv(max_steps=5)
+    script = ScriptedInput(lambda t: Command(np.array([0.5 + 0.1 * t, -0.2], np.float32)))
+    summary = session(tmp_path, script, env=env).run()
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "datasets"))
+    dataset = minari.load_dataset(summary["dataset_id"])
+    assert "proprio" not in next(iter(dataset.iterate_episodes())).observations
+    demos = load_demonstrations(summary["dataset_path"])
+    assert "proprio" in capsys.readouterr().err.split("warning:")[1]
+    assert len(demos) == 5 and demos.obs["proprio"].dtype == np.float32
+    executed = np.stack(env.executed[0])
+    expected = np.zeros((5, 4), np.float32)
+    expected[1:, 2:] = executed[:-1]  # the previous action; none at the first step
+    np.testing.assert_array_equal(demos.obs["proprio"], expected)
+    np.testing.assert_array_equal(demos.actions, executed)
+
+
+def test_a_dataset_recorded_with_proprio_loads_it_as_recorded(tmp_path, capsys):
+    env = LoggingEnv(max_steps=4)
+    summary = session(
+        tmp_path, ScriptedInput([Command(np.array([1.0, 0.5], np.float32))]), env=env
+    ).run()
+    demos = load_demonstrations(summary["dataset_path"])
+    assert "warning" not in capsys.readouterr().err
+    seen = np.stack([o["proprio"] for o in env.seen[0][:-1]])
+    np.testing.assert_array_equal(demos.obs["proprio"], seen)
+    np.testing.assert_array_equal(seen[1:, 2:], np.tile([1.0, 0.5], (3, 1)))
+
+
 def test_demos_of_another_kind_of_dataset_are_refused(tmp_path):
     with pytest.raises(ConfigError, match="not a Minari dataset"):
         load_demonstrations(tmp_path / "nothing-here")

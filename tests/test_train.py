@@ -219,6 +219,34 @@ def test_load_policy_acts_on_single_and_batched_obs(tmp_path: Path) -> None:
     assert policy.meta["method"] == "moe" and policy.meta["step"] == 60
 
 
+@pytest.mark.parametrize("method", METHODS)
+def test_proprioception_gives_every_learner_a_proprio_encoder(method: str, tmp_path: Path) -> None:
+    from scppl.policy import PROPRIO_FEATURES, MultimodalEncoder
+
+    for on in (False, True):
+        trainer = Trainer(cfg(tmp_path, f"{method}-{on}", method=method, proprioception=on))
+        encoders = [
+            m for m in trainer.algo.learner.module.modules() if isinstance(m, MultimodalEncoder)
+        ]
+        assert encoders, method
+        for e in encoders:
+            assert (e.proprio is not None) is on, method
+            if on:
+                assert e.proprio[0].out_features == PROPRIO_FEATURES
+
+
+def test_a_proprioception_run_trains_saves_and_loads_its_encoder(tmp_path: Path) -> None:
+    train(cfg(tmp_path, "run", method="bc", steps=60, proprioception=True))
+    spec = json.loads((tmp_path / "run" / "policy.json").read_text())["spec"]
+    assert spec["config"]["proprio_features"] == 32
+    assert json.loads((tmp_path / "run" / "config.json").read_text())["proprioception"] is True
+    policy = checkpoint.load_policy(tmp_path / "run")
+    assert policy.module.encoder.proprio is not None
+    obs = random_obs(3)
+    moved = {**obs, "proprio": obs["proprio"] + 1.0}
+    assert not np.array_equal(policy.act(obs), policy.act(moved))
+
+
 # -- CLI ----------------------------------------------------------------------------------------
 
 
@@ -240,9 +268,11 @@ def test_arguments_round_trip_to_config() -> None:
             "5",
             "--no-progress",
             "--resume",
+            "--proprioception",
         ]
     )
     c = config_from_args(ns)
+    assert c.proprioception is True and TrainConfig().proprioception is False
     assert (c.method, c.steps, c.L, c.beta, c.progress) == ("ppl", 7, 3, 0.5, False)
     assert c.train_terrain_seeds == (4, 5) and ns.resume
     assert config_from_args(parser.parse_args([])) == TrainConfig()

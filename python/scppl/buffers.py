@@ -16,6 +16,8 @@ import torch
 from scppl.preprocess import OBS_DTYPES, OBS_KEYS, OBS_SHAPES, Obs
 
 ColumnSpec = dict[str, tuple[tuple[int, ...], np.dtype]]
+LEGACY_OBS_KEY = "proprio"
+"""The observation column a checkpoint written before it existed lacks (loaded as zeros)."""
 
 
 class ArrayBuffer:
@@ -86,15 +88,26 @@ class ArrayBuffer:
         }
 
     def load_state_dict(self, tensors: Mapping[str, torch.Tensor], prefix: str) -> None:
-        """Restore from :meth:`state_dict` output (sizes must fit the capacity)."""
-        sizes = {tensors[prefix + k].shape[0] for k in self.columns}
+        """Restore from :meth:`state_dict` output (sizes must fit the capacity).
+
+        A checkpoint written before the ``proprio`` observation existed has no such column;
+        it loads as zeros. Its run cannot read them: its policy was built without a
+        proprioception encoder, and a resumed run keeps its config.
+        """
+        legacy = {
+            k for k in self.columns if prefix + k not in tensors and k.endswith(LEGACY_OBS_KEY)
+        }
+        present = [k for k in self.columns if k not in legacy]
+        sizes = {tensors[prefix + k].shape[0] for k in present}
         if len(sizes) != 1:
             raise ValueError(f"buffer {prefix!r}: columns have different lengths {sizes}")
         (n,) = sizes
         if n > self.capacity:
             raise ValueError(f"buffer {prefix!r}: {n} rows exceed capacity {self.capacity}")
-        for k in self.columns:
+        for k in present:
             self.data[k][:n] = tensors[prefix + k].numpy()
+        for k in legacy:
+            self.data[k][:n] = 0
         self.size = n
 
 

@@ -1,9 +1,13 @@
 """Demonstrations from Minari datasets, for ``scppl train --demos PATH``.
 
 Reads any Minari dataset whose observations are this env's Dict (``camera`` uint8
-(3, 64, 64), ``lidar``, ``imu``, ``goal``) and whose actions are ``(v, ω)``: the datasets
-``scppl teleop`` writes (docs/teleop.md) and any other recorded the same way (an expert's,
-a DataCollector's). Which steps are demonstrations:
+(3, 64, 64), ``lidar``, ``imu``, ``goal``, ``proprio``) and whose actions are ``(v, ω)``: the
+datasets ``scppl teleop`` writes (docs/teleop.md) and any other recorded the same way (an
+expert's, a DataCollector's). A dataset recorded before the env had ``proprio`` loads with
+it rebuilt as far as the recording allows (one warning line on stderr): the previous action
+from the recorded actions (zeros at an episode's first step, clamped to the action bounds as
+the simulator does) and zeros for the wheel odometry, which was not recorded. Which steps are
+demonstrations:
 
 - a dataset with a per-step ``takeover`` info (every teleop dataset): the steps where the
   person's action was executed — all of them in ``--drive`` mode, the taken-over ones in
@@ -19,6 +23,7 @@ executes code from the files (the dataset's env is never rebuilt).
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,6 +32,10 @@ import numpy as np
 
 from scppl.errors import ConfigError
 from scppl.preprocess import OBS_DTYPES, OBS_KEYS, OBS_SHAPES
+from scppl.types import ACTION_HIGH, ACTION_LOW
+
+LEGACY_MISSING = "proprio"
+"""The observation key a dataset recorded before it existed lacks (rebuilt on loading)."""
 
 
 @dataclass(frozen=True)
@@ -70,11 +79,12 @@ def load_demonstrations(source: str | Path) -> Demonstrations:
     dataset = open_dataset(source)
     obs: dict[str, list[np.ndarray]] = {k: [] for k in OBS_KEYS}
     actions: list[np.ndarray] = []
-    episodes = 0
+    episodes = legacy = 0
     for ep in dataset.iterate_episodes():
         episodes += 1
         o = ep.observations
-        if not isinstance(o, dict) or not set(OBS_KEYS) <= set(o):
+        required = set(OBS_KEYS) - {LEGACY_MISSING}
+        if not isinstance(o, dict) or not required <= set(o):
             found = sorted(o) if isinstance(o, dict) else type(o).__name__
             raise ConfigError(
                 f"--demos {source}: observations must be a dict with keys {list(OBS_KEYS)}, "
@@ -83,6 +93,9 @@ def load_demonstrations(source: str | Path) -> Demonstrations:
         a = np.asarray(ep.actions, np.float32)
         if a.ndim != 2 or a.shape[1] != 2:
             raise ConfigError(f"--demos {source}: actions must be (T, 2) = (v, ω), got {a.shape}")
+        if LEGACY_MISSING not in o:
+            o = {**o, LEGACY_MISSING: legacy_proprio(a)}
+            legacy += 1
         steps = len(a)
         take = np.ones(steps, bool)
         if "takeover" in ep.infos:
@@ -98,5 +111,22 @@ def load_demonstrations(source: str | Path) -> Demonstrations:
         actions.append(a[take])
     if episodes == 0:
         raise ConfigError(f"--demos {source}: the dataset holds no episode")
+    if legacy:
+        print(
+            f"warning: --demos {source}: {legacy} of {episodes} episodes have no 'proprio' "
+            "observation (recorded before it existed): previous action rebuilt from the "
+            "recorded actions, wheel odometry zeros",
+            file=sys.stderr,
+        )
     stacked = {k: np.concatenate(v) for k, v in obs.items()}
     return Demonstrations(stacked, np.concatenate(actions), episodes)
+
+
+def legacy_proprio(actions: np.ndarray) -> np.ndarray:
+    """``proprio`` (T, 4) for an episode recorded without it, from its actions (T, 2): at
+    step t the previous action ``actions[t − 1]`` clamped to the action bounds (zeros at
+    t = 0, as after a reset), and zeros for the unrecorded wheel odometry."""
+    a = np.asarray(actions, np.float32).reshape(-1, 2)
+    out = np.zeros((len(a), 4), np.float32)
+    out[1:, 2:] = np.clip(a[:-1], ACTION_LOW, ACTION_HIGH)
+    return out

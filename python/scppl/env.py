@@ -29,6 +29,11 @@ IMU_RANGE = np.array([34.906586] * 3 + [156.9065] * 3, np.float32)
 """IMU saturation: ±2000 °/s gyro, ±16 g accelerometer (the core clamps to it)."""
 MAX_GOAL_DISTANCE = 1500.0
 """Bound of the goal distance (m): the diagonal of the largest allowed map."""
+PROPRIO_RANGE = np.concatenate([2.0 * ACTION_HIGH, ACTION_HIGH]).astype(np.float32)
+"""Bounds of ``proprio``: the wheel odometry (v, ω) saturates at twice the action bounds,
+±(4 m/s, 4 rad/s) (the core clamps to it; the motors track the command, so only wheels
+driven past their torque limit read more than ±2); the previous action lies within the
+action bounds ±(2, 2)."""
 
 
 @functools.lru_cache(maxsize=16)
@@ -102,7 +107,10 @@ class TerrainNavEnv(gym.Env):
     """A Jackal driving a route of goalpoints on uneven terrain.
 
     Observation: ``Dict(camera uint8 (3, H, W), lidar float32 (675,) in [0, 1],
-    imu float32 (6,), goal float32 (2,) = (distance m, heading rad))``.
+    imu float32 (6,), goal float32 (2,) = (distance m, heading rad), proprio float32 (4,) =
+    (wheel-odometry forward speed m/s, wheel-odometry yaw rate rad/s, previous commanded
+    v m/s, previous commanded omega rad/s))``; the previous action is the last step's, as
+    clamped to the action bounds, zeros after reset (see :data:`PROPRIO_RANGE`).
     Action: ``(v m/s, omega rad/s)`` in ``[-2, 2]²``, any array-like of two floating-point
     numbers (finite values outside are clamped by the core; NaN/inf, another shape or a
     non-floating dtype raise :class:`scppl.ActionError`, and nothing steps).
@@ -144,6 +152,7 @@ class TerrainNavEnv(gym.Env):
                     np.array([0.0, -np.pi], np.float32),
                     np.array([MAX_GOAL_DISTANCE, np.pi], np.float32),
                 ),
+                "proprio": spaces.Box(-PROPRIO_RANGE, PROPRIO_RANGE, dtype=np.float32),
             }
         )
         self.action_space = spaces.Box(ACTION_LOW, ACTION_HIGH, dtype=np.float32)

@@ -1,8 +1,10 @@
 """The one multimodal policy architecture every learner uses (docs/architecture.md).
 
 Per-modality encoders — a small CNN for the camera, a 1-D conv (or MLP) for the LiDAR, MLPs
-for the IMU and the goal — are concatenated, passed through an MLP trunk, and a tanh head
-gives the mean action ``μ(s)`` in normalised units ``[-1, 1]²`` (see :mod:`scppl.preprocess`).
+for the IMU and the goal, and with ``proprio_features > 0`` one for the proprioception
+(wheel odometry and the previous action) — are concatenated, passed through an MLP trunk,
+and a tanh head gives the mean action ``μ(s)`` in normalised units ``[-1, 1]²`` (see
+:mod:`scppl.preprocess`).
 With ``num_heads > 1`` the head is a mixture: K tanh heads and a gating softmax over them
 (the Mixture-of-Experts learner). :class:`EnsemblePolicy` holds K independent policies
 (Ensemble DAgger). As in the PPL reference code the policy is a fixed-variance Gaussian,
@@ -21,6 +23,10 @@ from torch import nn
 from scppl.preprocess import GOAL_FEATURES, OBS_SHAPES, Obs, denormalize_action, is_batched
 from scppl.preprocess import to_tensors as _to_tensors
 
+PROPRIO_FEATURES = 32
+"""Width of the proprioception embedding when a run turns it on (``--proprioception``; as
+wide as the IMU's and the goal's)."""
+
 
 @dataclass(frozen=True)
 class PolicyConfig:
@@ -35,6 +41,11 @@ class PolicyConfig:
         goal_features: width of the goal embedding.
         trunk_hidden: hidden widths of the MLP trunk after concatenation.
         num_heads: 1 for a single tanh head; K > 1 for K heads and a gating softmax.
+        proprio_features: width of the proprioception embedding; 0 (the default, and what
+            a spec written before it existed means) builds no such encoder and the policy
+            ignores ``obs["proprio"]``: the module is then built exactly as before the
+            option existed (same modules, same order, so the same initial weights for a
+            torch seed).
     """
 
     camera_channels: tuple[int, int, int, int] = (8, 16, 32, 32)
@@ -45,6 +56,7 @@ class PolicyConfig:
     goal_features: int = 32
     trunk_hidden: tuple[int, ...] = (256, 256)
     num_heads: int = 1
+    proprio_features: int = 0
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PolicyConfig:
@@ -69,7 +81,7 @@ def _mlp(sizes: list[int]) -> nn.Sequential:
 
 
 class MultimodalEncoder(nn.Module):
-    """Camera CNN + LiDAR encoder + IMU/goal MLPs + trunk → feature vector (B, trunk_hidden[-1])."""
+    """Camera CNN + LiDAR encoder + IMU/goal(/proprio) MLPs + trunk → (B, trunk_hidden[-1])."""
 
     nhwc_training: bool = True
     """Run the camera CNN channels-last (NHWC) when autograd records: oneDNN's kernels for these
@@ -110,6 +122,14 @@ class MultimodalEncoder(nn.Module):
         self.imu = _mlp([OBS_SHAPES["imu"][0], cfg.imu_features])
         self.goal = _mlp([GOAL_FEATURES, cfg.goal_features])
         fused = cfg.camera_features + cfg.lidar_features + cfg.imu_features + cfg.goal_features
+        if cfg.proprio_features < 0:
+            raise ValueError(f"proprio_features must be >= 0, got {cfg.proprio_features}")
+        # Registered only when on: at 0 the modules (and the RNG draws of their init) are
+        # exactly those of a policy built before proprioception existed.
+        self.proprio: nn.Sequential | None = None
+        if cfg.proprio_features > 0:
+            self.proprio = _mlp([OBS_SHAPES["proprio"][0], cfg.proprio_features])
+            fused += cfg.proprio_features
         self.trunk = _mlp([fused, *cfg.trunk_hidden])
         self.out_features = cfg.trunk_hidden[-1] if cfg.trunk_hidden else fused
 
@@ -118,16 +138,15 @@ class MultimodalEncoder(nn.Module):
         camera = obs["camera"]
         if self.nhwc_training and torch.is_grad_enabled():
             camera = camera.contiguous(memory_format=torch.channels_last)
-        z = torch.cat(
-            [
-                self.camera(camera),
-                self.lidar(obs["lidar"]),
-                self.imu(obs["imu"]),
-                self.goal(obs["goal"]),
-            ],
-            dim=1,
-        )
-        return self.trunk(z)
+        parts = [
+            self.camera(camera),
+            self.lidar(obs["lidar"]),
+            self.imu(obs["imu"]),
+            self.goal(obs["goal"]),
+        ]
+        if self.proprio is not None:
+            parts.append(self.proprio(obs["proprio"]))
+        return self.trunk(torch.cat(parts, dim=1))
 
 
 class MultimodalPolicy(nn.Module):

@@ -2,13 +2,19 @@
 
 Raw observations (docs/architecture.md) are dicts ``camera`` uint8 (3, 64, 64), ``lidar`` float32
 (675,) in [0, 1], ``imu`` float32 (6,) = (ωx, ωy, ωz rad/s, ax, ay, az m/s²), ``goal``
-float32 (2,) = (distance m, heading rad). Buffers keep them raw (images stay uint8); this
-module turns a batch of them into float tensors:
+float32 (2,) = (distance m, heading rad), ``proprio`` float32 (4,) = (wheel-odometry
+forward speed m/s, wheel-odometry yaw rate rad/s, previous commanded v m/s, previous commanded
+ω rad/s; the previous action is the one requested at the last step, clamped to the action
+bounds, zeros after reset). Buffers keep them raw (images stay uint8); this module turns a
+batch of them into float tensors:
 
 - camera → ``x / 255 − 0.5``;
 - lidar → unchanged (already normalised ranges);
 - imu → ``(imu − (0, 0, 0, 0, 0, 9.81)) / (1, 1, 1, 5, 5, 5)`` (gravity removed from az);
-- goal → ``(min(d, 20) / 10, sin h, cos h)`` (3 features; no heading wrap discontinuity).
+- goal → ``(min(d, 20) / 10, sin h, cos h)`` (3 features; no heading wrap discontinuity);
+- proprio → ``proprio / (2, 2, 2, 2)``: the action bounds ±(2 m/s, 2 rad/s) map to ±1 (the
+  odometry saturates at twice them, ±2 here). Only a policy built with
+  ``PolicyConfig.proprio_features > 0`` reads it; every buffer stores it.
 
 Actions are learnt in normalised units ``[-1, 1]²``: ``a_n = 2 (a − low) / (high − low) − 1``.
 """
@@ -22,13 +28,14 @@ import torch
 
 from scppl.types import ACTION_HIGH, ACTION_LOW
 
-OBS_KEYS: tuple[str, ...] = ("camera", "lidar", "imu", "goal")
+OBS_KEYS: tuple[str, ...] = ("camera", "lidar", "imu", "goal", "proprio")
 """Observation keys, in the order the policy consumes them."""
 OBS_SHAPES: dict[str, tuple[int, ...]] = {
     "camera": (3, 64, 64),
     "lidar": (675,),
     "imu": (6,),
     "goal": (2,),
+    "proprio": (4,),
 }
 """Per-sample shape of each raw observation entry."""
 OBS_DTYPES: dict[str, np.dtype] = {
@@ -36,6 +43,7 @@ OBS_DTYPES: dict[str, np.dtype] = {
     "lidar": np.dtype(np.float32),
     "imu": np.dtype(np.float32),
     "goal": np.dtype(np.float32),
+    "proprio": np.dtype(np.float32),
 }
 """Storage dtype of each raw observation entry."""
 GOAL_FEATURES = 3
@@ -44,6 +52,8 @@ GOAL_FEATURES = 3
 _IMU_OFFSET = np.array([0, 0, 0, 0, 0, 9.81], dtype=np.float32)
 _IMU_SCALE = np.array([1, 1, 1, 5, 5, 5], dtype=np.float32)
 _GOAL_DIST_CLIP = 20.0
+PROPRIO_SCALE = np.concatenate([ACTION_HIGH, ACTION_HIGH]).astype(np.float32)
+"""Divisor of the proprioception vector: the action bounds (2, 2) for both its halves."""
 
 Obs = Mapping[str, np.ndarray]
 """One observation or a batch of them (leading batch axis)."""
@@ -94,6 +104,7 @@ def to_tensors(obs: Obs, device: torch.device | str = "cpu") -> dict[str, torch.
         "lidar": _tensor(b["lidar"], dev),
         "imu": _tensor((b["imu"] - _IMU_OFFSET) / _IMU_SCALE, dev),
         "goal": _tensor(goal_f, dev),
+        "proprio": _tensor(b["proprio"] / PROPRIO_SCALE, dev),
     }
 
 

@@ -83,6 +83,10 @@ class TrainConfig:
     )
     train_route_seeds: tuple[int, ...] = option((0, 1, 2, 3), "route seeds of training routes")
     lidar_encoder: Literal["conv", "mlp"] = option("conv", "LiDAR encoder of the policy")
+    proprioception: bool = option(
+        False,
+        "policy also sees wheel odometry and the previous action (a fifth observation entry)",
+    )
     device: str = option("cpu", "torch device (determinism is guaranteed on cpu)")
     num_threads: int = option(
         1, "torch intra-op threads for gradient updates (2+ only on idle cores)"

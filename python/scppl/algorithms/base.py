@@ -34,7 +34,13 @@ from torch import nn
 
 from scppl.algorithms.registry import MethodConfig, option
 from scppl.buffers import DemoBuffer
-from scppl.policy import MultimodalPolicy, PolicyActor, PolicyConfig, log_prob
+from scppl.policy import (
+    PROPRIO_FEATURES,
+    MultimodalPolicy,
+    PolicyActor,
+    PolicyConfig,
+    log_prob,
+)
 from scppl.preprocess import Obs, denormalize_action, normalize_action, to_tensors
 from scppl.types import RobotState, Route
 
@@ -240,9 +246,11 @@ def bc_updates(
 def learner_kwargs(config: Any, rng: np.random.Generator) -> dict[str, Any]:
     """The keywords every learner's constructor takes, from a run's
     :class:`~scppl.train_config.TrainConfig`: policy, capacity (the step budget), batch size,
-    gradient steps, learning rate, generator and device."""
+    gradient steps, learning rate, generator and device. With ``proprioception`` the
+    policy gets a :data:`~scppl.policy.PROPRIO_FEATURES`-wide proprioception encoder."""
+    proprio = PROPRIO_FEATURES if config.proprioception else 0
     return {
-        "policy_config": PolicyConfig(lidar_encoder=config.lidar_encoder),
+        "policy_config": PolicyConfig(lidar_encoder=config.lidar_encoder, proprio_features=proprio),
         "capacity": config.steps,
         "batch_size": config.batch_size,
         "grad_steps": config.grad_steps,
