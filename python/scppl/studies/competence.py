@@ -58,13 +58,16 @@ _COMMON: tuple[tuple[str, str, str, tuple[tuple[str, Any], ...]], ...] = (
 ROWS: tuple[AblationRow, ...] = (
     AblationRow("centre", "bc", "centre", "BC at the defaults", seeds=SEEDS),
     *(AblationRow(k, "bc", f, d, o, seeds=SEEDS) for k, f, d, o in _COMMON),
-    AblationRow(
-        "dart",
-        "bc",
-        "dart",
-        "DART: noise σ = 0.3 (m/s, rad/s) on the expert's driving, clean labels",
-        (("dart_noise", 0.3),),
-        seeds=SEEDS,
+    *(
+        AblationRow(
+            key,
+            "bc",
+            "dart",
+            f"DART: noise σ = {sigma} (m/s, rad/s) on the expert's driving, clean labels",
+            (("dart_noise", sigma),),
+            seeds=SEEDS,
+        )
+        for key, sigma in (("dart", 0.3), ("dart0.6", 0.6))
     ),
     AblationRow("centre", "sc-ppl", "centre", "SC-PPL at the defaults", seeds=SEEDS),
     AblationRow("centre", "ppl", "centre", "PPL at the defaults", seeds=SEEDS),
