@@ -69,6 +69,15 @@ ROWS: tuple[AblationRow, ...] = (
         )
         for key, sigma in (("dart", 0.3), ("dart0.6", 0.6))
     ),
+    AblationRow(
+        "dart-budget16k",
+        "bc",
+        "combination",
+        "DART σ = 0.3 with 16K gradient steps (the one factor that moved success, with the "
+        "budget that restores the open-loop fit DART costs)",
+        (("dart_noise", 0.3), ("update_every", 10)),
+        seeds=SEEDS,
+    ),
     AblationRow("centre", "sc-ppl", "centre", "SC-PPL at the defaults", seeds=SEEDS),
     AblationRow("centre", "ppl", "centre", "PPL at the defaults", seeds=SEEDS),
     *(AblationRow(k, "sc-ppl", f, d, o, seeds=SEEDS) for k, f, d, o in _COMMON),
