@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from fake_env import FAST_TRAIN_ARGS, random_obs
-from scppl.algorithms.base import Learner
+from scppl.algorithms.base import Learner, learner_kwargs
 from scppl.augment import random_shift, shift
 from scppl.errors import ConfigError
 from scppl.policy import MultimodalPolicy, PolicyConfig
@@ -115,3 +115,25 @@ def test_plain_bc_executes_the_expert_action(tmp_path) -> None:
     executed, expert, labels = _bc_steps(tmp_path, dart_noise=0.0, steps=60)
     np.testing.assert_array_equal(executed, expert)
     np.testing.assert_array_equal(labels, expert)
+
+
+def test_an_odometry_only_policy_ignores_the_previous_action() -> None:
+    torch.manual_seed(4)
+    net = MultimodalPolicy(PolicyConfig(proprio_features=32, proprio_inputs=2)).eval()
+    obs = random_obs(6, seed=1)
+    action_only = {**obs, "proprio": obs["proprio"] * np.array([1, 1, -1, -1], np.float32)}
+    odometry = {**obs, "proprio": obs["proprio"] * np.array([-1, -1, 1, 1], np.float32)}
+    with torch.no_grad():
+        a, b, c = (net(to_tensors(o)) for o in (obs, action_only, odometry))
+    torch.testing.assert_close(a, b, rtol=0, atol=0)  # the previous action is not read
+    assert (a - c).abs().max() > 1e-4  # the odometry is
+    with pytest.raises(ValueError, match="proprio_inputs"):
+        MultimodalPolicy(PolicyConfig(proprio_features=32, proprio_inputs=3))
+
+
+def test_no_previous_action_reaches_the_policy_and_needs_proprioception() -> None:
+    config = TrainConfig(method="bc", proprioception=True, previous_action=False)
+    policy = learner_kwargs(config, np.random.default_rng(0))["policy_config"]
+    assert (policy.proprio_features, policy.proprio_inputs) == (32, 2)
+    with pytest.raises(ConfigError, match="previous_action"):
+        TrainConfig(method="bc", previous_action=False)

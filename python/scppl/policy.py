@@ -46,6 +46,8 @@ class PolicyConfig:
             ignores ``obs["proprio"]``: the module is then built exactly as before the
             option existed (same modules, same order, so the same initial weights for a
             torch seed).
+        proprio_inputs: how many leading entries of ``obs["proprio"]`` its encoder reads: 4
+            (odometry v, ω and the previous action) or 2 (odometry only).
     """
 
     camera_channels: tuple[int, int, int, int] = (8, 16, 32, 32)
@@ -57,6 +59,7 @@ class PolicyConfig:
     trunk_hidden: tuple[int, ...] = (256, 256)
     num_heads: int = 1
     proprio_features: int = 0
+    proprio_inputs: int = 4
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PolicyConfig:
@@ -124,11 +127,14 @@ class MultimodalEncoder(nn.Module):
         fused = cfg.camera_features + cfg.lidar_features + cfg.imu_features + cfg.goal_features
         if cfg.proprio_features < 0:
             raise ValueError(f"proprio_features must be >= 0, got {cfg.proprio_features}")
+        if cfg.proprio_inputs not in (2, OBS_SHAPES["proprio"][0]):
+            raise ValueError(f"proprio_inputs must be 2 or 4, got {cfg.proprio_inputs}")
+        self.proprio_inputs = cfg.proprio_inputs
         # Registered only when on: at 0 the modules (and the RNG draws of their init) are
         # exactly those of a policy built before proprioception existed.
         self.proprio: nn.Sequential | None = None
         if cfg.proprio_features > 0:
-            self.proprio = _mlp([OBS_SHAPES["proprio"][0], cfg.proprio_features])
+            self.proprio = _mlp([cfg.proprio_inputs, cfg.proprio_features])
             fused += cfg.proprio_features
         self.trunk = _mlp([fused, *cfg.trunk_hidden])
         self.out_features = cfg.trunk_hidden[-1] if cfg.trunk_hidden else fused
@@ -145,7 +151,7 @@ class MultimodalEncoder(nn.Module):
             self.goal(obs["goal"]),
         ]
         if self.proprio is not None:
-            parts.append(self.proprio(obs["proprio"]))
+            parts.append(self.proprio(obs["proprio"][:, : self.proprio_inputs]))
         return self.trunk(torch.cat(parts, dim=1))
 
 

@@ -93,6 +93,11 @@ class TrainConfig:
         False,
         "policy also sees wheel odometry and the previous action (a fifth observation entry)",
     )
+    previous_action: bool = option(
+        True,
+        "with --proprioception: its encoder also reads the previous action (--no-previous-"
+        "action: wheel odometry only; a policy that sees its last action tends to copy it)",
+    )
     device: str = option("cpu", "torch device (determinism is guaranteed on cpu)")
     num_threads: int = option(
         1, "torch intra-op threads for gradient updates (2+ only on idle cores)"
@@ -171,6 +176,8 @@ class TrainConfig:
             raise ConfigError(
                 f"image_shift must be in [0, {augment.MAX_SHIFT}] pixels, got {self.image_shift}"
             )
+        if not self.previous_action and not self.proprioception:
+            raise ConfigError("previous_action=False needs proprioception=True")
         if not self.train_terrain_seeds or not self.train_route_seeds:
             raise ConfigError("train_terrain_seeds and train_route_seeds must be non-empty")
         self.train_terrain_seeds = tuple(int(s) for s in self.train_terrain_seeds)

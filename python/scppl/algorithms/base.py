@@ -265,10 +265,16 @@ def learner_kwargs(config: Any, rng: np.random.Generator) -> dict[str, Any]:
     :class:`~scppl.train_config.TrainConfig`: policy, capacity (the step budget), batch size,
     gradient steps, learning rate, image augmentation, generator and device. With
     ``proprioception`` the policy gets a :data:`~scppl.policy.PROPRIO_FEATURES`-wide
-    proprioception encoder."""
+    proprioception encoder (reading the previous action too unless ``previous_action`` is
+    off)."""
     proprio = PROPRIO_FEATURES if config.proprioception else 0
+    policy = PolicyConfig(
+        lidar_encoder=config.lidar_encoder,
+        proprio_features=proprio,
+        proprio_inputs=4 if config.previous_action else 2,
+    )
     return {
-        "policy_config": PolicyConfig(lidar_encoder=config.lidar_encoder, proprio_features=proprio),
+        "policy_config": policy,
         "capacity": config.steps,
         "batch_size": config.batch_size,
         "grad_steps": config.grad_steps,

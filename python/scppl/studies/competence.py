@@ -46,6 +46,12 @@ _COMMON: tuple[tuple[str, str, str, tuple[tuple[str, Any], ...]], ...] = (
         "wheel odometry and the previous action (a fifth observation entry)",
         (("proprioception", True),),
     ),
+    (
+        "odometry",
+        "proprioception",
+        "wheel odometry only (proprioception without the previous action)",
+        (("proprioception", True), ("previous_action", False)),
+    ),
     ("shift4", "augmentation", "random-shift camera augmentation (pad 4)", (("image_shift", 4),)),
     (
         "terrains64",
