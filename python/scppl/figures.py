@@ -325,13 +325,19 @@ def ablation_bars(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
     return _save(fig, path)
 
 
-def factor_effects(rows: Sequence[Mapping[str, Any]], path: str | Path, title: str) -> Path:
+def factor_effects(
+    rows: Sequence[Mapping[str, Any]],
+    path: str | Path,
+    title: str,
+    marks: Mapping[str, float] | None = None,
+) -> Path:
     """Validation success per factor row (left: mean ± std over seeds, a dot per seed) and its
     paired gap to the row it is compared with (right: mean and 95 % interval; none for a row
     without one).
 
     Args:
         rows: :func:`scppl.studies.ablation.table_rows` entries, drawn top to bottom.
+        marks: labelled success levels drawn as dashed lines on the left (the blind rule).
     """
     fig, (ax, dx) = plt.subplots(
         1, 2, figsize=(10, 0.34 * max(len(rows), 4) + 1.3), sharey=True, width_ratios=(1, 1)
@@ -347,6 +353,10 @@ def factor_effects(rows: Sequence[Mapping[str, Any]], path: str | Path, title: s
         d, lo, hi = r["delta"]
         if not np.isnan(d):
             dx.errorbar(d, y, xerr=[[d - lo], [hi - d]], fmt="o", color=color, capsize=3)
+    for i, (label, level) in enumerate((marks or {}).items()):
+        ax.axvline(level, color=f"C{i + 7}", ls="--", lw=1.2, label=label)
+    if marks:
+        ax.legend(fontsize=7, loc="lower right")
     ax.set_yticks(ys, [f"{r['row']} ({r['factor']})" for r in rows], fontsize=8)
     ax.set_xlim(0, 1)
     ax.set_xlabel("validation success (mean ± std over seeds; dots: seeds)")

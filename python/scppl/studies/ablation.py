@@ -260,6 +260,7 @@ def write_outputs(
     routes: int,
     name: str = "ablation",
     columns: Mapping[str, str] = COLUMNS,
+    marks: Mapping[str, float] | None = None,
 ) -> None:
     """``NAME.md``, ``NAME.csv`` and ``fig_NAME.png`` (``name``: ablation, competence) of
     :func:`table_rows` made with the same ``columns``."""
@@ -303,7 +304,8 @@ def write_outputs(
     if name == "ablation":
         figures.ablation_bars(rows, out / "fig_ablation.png")
     else:
-        figures.factor_effects(rows, out / f"fig_{name}.png", f"{name.capitalize()} factors")
+        title = f"{name.capitalize()} factors"
+        figures.factor_effects(rows, out / f"fig_{name}.png", title, marks)
 
 
 def routes(scale: str | None) -> list[EvalRoute]:

@@ -37,6 +37,8 @@ SEEDS = SWEEP_SEEDS
 """Seeds of every row: 3."""
 BLIND = "blind rule"
 """The label BC's centre is compared with."""
+TARGET = 0.30
+"""Issue #32's bar: BC's validation success at least the blind rule's + 0.30."""
 
 _COMMON: tuple[tuple[str, str, str, tuple[tuple[str, Any], ...]], ...] = (
     ("budget16k", "budget", "16K gradient steps (update every 10 steps)", (("update_every", 10),)),
@@ -177,8 +179,12 @@ def outputs(finished: Finished) -> dict[str, Any]:
         columns=COLUMNS,
         completion=completion,
     )
+    marks = {}
+    if blind is not None:
+        level = float(blind.evaluation["summary"].get("success") or 0.0)
+        marks = {f"blind rule {blind.speed} m/s": level, "target: blind + 0.30": level + TARGET}
     ablation.write_outputs(
-        finished.out, rows, len(setting.routes), name="competence", columns=COLUMNS
+        finished.out, rows, len(setting.routes), name="competence", columns=COLUMNS, marks=marks
     )
     result: dict[str, Any] = {"competence": rows}
     if blind is not None:
