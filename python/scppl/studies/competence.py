@@ -90,6 +90,14 @@ ROWS: tuple[AblationRow, ...] = (
     AblationRow("centre", "ppl", "centre", "PPL at the defaults", seeds=SEEDS),
     *(AblationRow(k, "sc-ppl", f, d, o, seeds=SEEDS) for k, f, d, o in _COMMON),
     AblationRow(
+        "lambda0",
+        "sc-ppl",
+        "loss",
+        "preference term off (λ = 0): BC on the takeover labels D_h only",
+        (("pref_weight", 0.0),),
+        seeds=SEEDS,
+    ),
+    AblationRow(
         "hold20",
         "sc-ppl",
         "takeover",
