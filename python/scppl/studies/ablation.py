@@ -319,8 +319,11 @@ def check(setting: Setting) -> None:
     check_selection_routes(setting.routes)
 
 
-def ablation_specs(setting: Setting) -> list[tuple[RunSpec, AblationRow]]:
-    """The ablation's runs, seed-major, each with its row (``--methods`` filters rows)."""
+def ablation_specs(
+    setting: Setting, rows: Sequence[AblationRow] = ROWS
+) -> list[tuple[RunSpec, AblationRow]]:
+    """The runs of ``rows`` (the ablation's, or another one-factor study's), seed-major,
+    each with its row (``--methods`` and ``--rows`` filter rows)."""
     return [
         (
             RunSpec(
@@ -335,7 +338,7 @@ def ablation_specs(setting: Setting) -> list[tuple[RunSpec, AblationRow]]:
             row,
         )
         for seed in range(setting.seeds)
-        for row in ROWS
+        for row in rows
         if seed < min(row.seeds, setting.seeds)
         and row.method in setting.methods
         and (setting.rows is None or row_label(row) in setting.rows)

@@ -27,10 +27,10 @@ from typing import Any
 from scppl.heldout import EvalRoute, validation_routes
 from scppl.routes import DEFAULT_ROUTE_SCALE
 from scppl.studies import ablation
-from scppl.studies.ablation import AblationRow, row_label
+from scppl.studies.ablation import AblationRow
 from scppl.studies.outputs import episodes_of
 from scppl.studies.references import blind_reference
-from scppl.studies.runs import SWEEP_SEEDS, RunSpec, Setting
+from scppl.studies.runs import SWEEP_SEEDS, Setting
 from scppl.studies.study import Finished, PlannedRun, Study
 
 SEEDS = SWEEP_SEEDS
@@ -123,25 +123,7 @@ def routes(scale: str | None) -> list[EvalRoute]:
 
 def plan(setting: Setting) -> list[PlannedRun]:
     """Every row's runs, seed-major (``--methods`` and ``--rows`` filter rows)."""
-    return [
-        PlannedRun(
-            RunSpec(
-                row.method,
-                seed,
-                setting.steps,
-                overrides=row.overrides,
-                tag="" if row.key == "centre" else row.key,
-                route_scale=setting.route_scale,
-                expert=setting.expert,
-            ),
-            row,
-        )
-        for seed in range(setting.seeds)
-        for row in ROWS
-        if seed < min(row.seeds, setting.seeds)
-        and row.method in setting.methods
-        and (setting.rows is None or row_label(row) in setting.rows)
-    ]
+    return [PlannedRun(spec, row) for spec, row in ablation.ablation_specs(setting, ROWS)]
 
 
 def run_row(run_dir: Path, evaluation: dict, summary: dict) -> dict[str, Any]:
