@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from scppl.episode import Episode, Observer, Step
-from scppl.heldout import EvalRoute, validation_routes
+from scppl.heldout import EvalRoute, training_order, validation_routes
 from scppl.rollout import Backend, ExpertAgent, run_episode
 from scppl.routes import DEFAULT_ROUTE_SCALE
 
@@ -84,19 +84,24 @@ def open_loop_fit(
     return out
 
 
+def _route_scale(config: dict[str, Any]) -> str:
+    """A run's training route scale from its ``config.json`` data: ``null`` is the env's
+    default (``blocked``), and a config without the field predates route scales, whose
+    routes were ``long``."""
+    return (config["route_scale"] or DEFAULT_ROUTE_SCALE) if "route_scale" in config else "long"
+
+
 def visited_routes(config: dict[str, Any], limit: int = TRAIN_SUCCESS_ROUTES) -> list[EvalRoute]:
     """The first ``limit`` training routes in the order training episodes visit them
-    (route seed outer, terrain seed inner, as :class:`scppl.train.Trainer` cycles)."""
-    by_name = {(r.terrain_seed, r.route_seed): r for r in training_routes(config)}
-    order = [(t, r) for r in config["train_route_seeds"] for t in config["train_terrain_seeds"]]
-    return [by_name[k] for k in order[:limit]]
+    (:func:`scppl.heldout.training_order`)."""
+    order = training_order(config["train_terrain_seeds"], config["train_route_seeds"])
+    return [EvalRoute(t, r, _route_scale(config)) for t, r in order[:limit]]
 
 
 def training_routes(config: dict[str, Any]) -> list[EvalRoute]:
-    """A run's own training routes (terrain-major), from its ``config.json`` data: at its
-    route scale; ``null`` is the env's default (``blocked``), and a config without the
-    field predates route scales, whose routes were ``long``."""
-    scale = (config["route_scale"] or DEFAULT_ROUTE_SCALE) if "route_scale" in config else "long"
+    """A run's own training routes (terrain-major) at its route scale, from its
+    ``config.json`` data."""
+    scale = _route_scale(config)
     return [
         EvalRoute(int(t), int(r), scale)
         for t in config["train_terrain_seeds"]

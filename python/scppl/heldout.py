@@ -115,6 +115,15 @@ def quick_routes(num_routes: int = 2) -> list[EvalRoute]:
     return heldout_routes()[:num_routes]
 
 
+def training_order(
+    terrain_seeds: Iterable[int], route_seeds: Iterable[int]
+) -> list[tuple[int, int]]:
+    """``(terrain seed, route seed)`` in the order training episodes cycle through them:
+    route seed outer, terrain seed inner, so the first episodes spread over the terrains."""
+    terrains = [int(t) for t in terrain_seeds]
+    return [(t, int(r)) for r in route_seeds for t in terrains]
+
+
 def _as_seeds(value: Any) -> set[int]:
     if value is None or isinstance(value, bool):
         return set()

@@ -40,6 +40,7 @@ from scppl.algorithms import Algorithm, Stopwatch, registry
 from scppl.collection import LearnerDriver, Progress
 from scppl.episode import Episode, Observer, Step
 from scppl.errors import ConfigError
+from scppl.heldout import training_order
 from scppl.machine import machine_info
 from scppl.policy import parameter_count
 from scppl.train_config import (  # re-exported: ``scppl.train.TrainConfig`` stays the name
@@ -115,7 +116,7 @@ class Trainer(Observer):
             resolve(config.env_entry_point),
             resolve(config.expert_entry_point),
         )
-        self.pairs = [(t, r) for r in config.train_route_seeds for t in config.train_terrain_seeds]
+        self.pairs = training_order(config.train_terrain_seeds, config.train_route_seeds)
         self.env: Any = None
         self.env_key: tuple[int, int] | None = None
         self.ep: Episode | None = None
