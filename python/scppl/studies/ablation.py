@@ -242,16 +242,14 @@ def _verdict(d: paired.PairedDiff) -> str:
     return {1: "better", -1: "worse", 0: "no decision"}[d.sign]
 
 
-def _delta_cell(r: Mapping[str, Any]) -> str:
-    mean, lo, hi = r["delta"]
-    if np.isnan(mean):
-        return "—"
-    return f"{mean:+.2f} [{lo:+.2f}, {hi:+.2f}] vs {r['vs']}: {r['verdict']}"
-
-
 def _interval_cell(delta: tuple[float, float, float]) -> str:
     mean, lo, hi = delta
     return "—" if np.isnan(mean) else f"{mean:+.2f} [{lo:+.2f}, {hi:+.2f}]"
+
+
+def _delta_cell(r: Mapping[str, Any]) -> str:
+    cell = _interval_cell(r["delta"])
+    return cell if cell == "—" else f"{cell} vs {r['vs']}: {r['verdict']}"
 
 
 def write_outputs(
